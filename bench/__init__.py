@@ -1,0 +1,1 @@
+"""ViSurf benchmarks (not tests): ``python -m bench SUITE --json OUT.json``."""

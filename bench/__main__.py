@@ -1,0 +1,72 @@
+"""Benchmark runner: ``python -m bench SUITE [--json OUT.json] [--seconds S]``.
+
+Run from the repository root. Each suite is a module ``bench/_<suite>.py``
+exposing ``run(args) -> dict`` that returns ``{"suite": NAME, "cases": {...}}``;
+each case holds ``visurf_s`` (median seconds) and, for every peer measured in
+the same run, ``<peer>_s`` and ``ratio_vs_<peer>`` (peer time / ViSurf time, so
+larger is better for ViSurf), plus suite-specific figures. Register a suite in
+:data:`SUITES`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import os
+import sys
+import tempfile
+from typing import Any
+
+SUITES: tuple[str, ...] = ("geometry",)
+
+
+def _print_table(result: dict[str, Any]) -> None:
+    print(f"\n== suite: {result['suite']} ==")
+    for case, figures in result["cases"].items():
+        print(f"[{case}]")
+        for key, value in figures.items():
+            if isinstance(value, float):
+                shown = f"{value:.3e}" if abs(value) < 1e-2 or abs(value) >= 1e5 else f"{value:.4g}"
+            else:
+                shown = str(value)
+            print(f"  {key:<28} {shown}")
+
+
+def _write_json(path: str, payload: Any) -> None:
+    """Write ``payload`` atomically: temporary file in the same folder, then rename."""
+    folder = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(dir=folder, prefix=".bench-", suffix=".json")
+    try:
+        with os.fdopen(fd, "w") as fh:
+            json.dump(payload, fh, indent=2)
+        os.replace(tmp, path)
+    except BaseException:
+        os.unlink(tmp)
+        raise
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m bench", description=__doc__)
+    parser.add_argument("suite", choices=[*SUITES, "all"], help="which suite to run")
+    parser.add_argument("--json", metavar="OUT.json", help="also write the figures as JSON")
+    parser.add_argument(
+        "--seconds", type=float, default=None, help="shorten long suites (seconds per case)"
+    )
+    parser.add_argument("--quick", action="store_true", help="fewer repetitions (smoke run)")
+    args = parser.parse_args(argv)
+    names = SUITES if args.suite == "all" else (args.suite,)
+    results = []
+    for name in names:
+        module = importlib.import_module(f"bench._{name}")
+        result = module.run(args)
+        _print_table(result)
+        results.append(result)
+    if args.json:
+        _write_json(args.json, results[0] if len(results) == 1 else results)
+        print(f"\nwrote {args.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,113 @@
+"""The one exception tree of ViSurf.
+
+Every error ViSurf raises on purpose derives from :class:`VisurfError`, so a
+caller can catch the whole family with one clause. Bad values are also
+``ValueError`` (and bad types ``TypeError``) so ordinary Python code that
+expects those keeps working::
+
+    VisurfError
+    ├── GeometryError
+    │   ├── InvalidFormError          (ValueError)  bad knots, degree, weights, points
+    │   ├── ParameterDomainError      (ValueError)  a parameter outside the domain
+    │   └── FormatError               (ValueError)  a malformed or future-version file
+    ├── DeformationError              (ValueError)  a deformation that cannot be applied
+    ├── ConfigError                   (ValueError)  launch / rig / EDS file rejected
+    ├── ActorError
+    │   ├── AskTimeoutError           (TimeoutError) an ask got no reply in time
+    │   ├── ActorStoppedError                        message to a stopped actor
+    │   └── MailboxFullError                         bounded mailbox rejected a message
+    ├── RecordingError                (ValueError)  unreadable or truncated recording
+    └── DeviceError
+        ├── CanBusError                              python-can / canopen failures, wrapped
+        ├── NodeTimeoutError          (TimeoutError) SDO / NMT / state machine waits
+        ├── DriveFaultError                          a CiA 402 drive reported a fault
+        ├── EmergencyError                           an EMCY frame arrived
+        ├── HeartbeatLostError                       a node fell silent
+        ├── BusLoadError              (ValueError)  the PDO configuration overloads the bus
+        └── SafetyStopError                          the haptic loop went to quick stop
+
+Foreign exceptions are wrapped with ``raise ... from err`` so the cause stays
+visible.
+"""
+
+from __future__ import annotations
+
+
+class VisurfError(Exception):
+    """Base of every error ViSurf raises on purpose."""
+
+
+class GeometryError(VisurfError):
+    """A B-spline form or a geometric query was invalid."""
+
+
+class InvalidFormError(GeometryError, ValueError):
+    """A form's definition breaks a rule (knots, degree, weights, points)."""
+
+
+class ParameterDomainError(GeometryError, ValueError):
+    """A parameter lies outside the form's parameter domain."""
+
+
+class FormatError(GeometryError, ValueError):
+    """A serialized file is malformed, or of a version this ViSurf cannot read."""
+
+
+class DeformationError(VisurfError, ValueError):
+    """A deformation request cannot be applied; the form is left unchanged."""
+
+
+class ConfigError(VisurfError, ValueError):
+    """A configuration file (launch, rig, EDS) was rejected."""
+
+
+class ActorError(VisurfError):
+    """An actor-runtime failure."""
+
+
+class AskTimeoutError(ActorError, TimeoutError):
+    """An ask got no reply within its timeout."""
+
+
+class ActorStoppedError(ActorError):
+    """A message was sent to an actor that has stopped."""
+
+
+class MailboxFullError(ActorError):
+    """A bounded mailbox refused a message under the ``reject`` overflow policy."""
+
+
+class RecordingError(VisurfError, ValueError):
+    """A recording could not be read or written."""
+
+
+class DeviceError(VisurfError):
+    """A failure on the device side (CAN bus, drives, sensor, haptic loop)."""
+
+
+class CanBusError(DeviceError):
+    """python-can or canopen failed; the original error is the ``__cause__``."""
+
+
+class NodeTimeoutError(DeviceError, TimeoutError):
+    """A CANopen node did not answer (SDO, NMT, CiA 402 transition) in time."""
+
+
+class DriveFaultError(DeviceError):
+    """A CiA 402 drive is in FAULT."""
+
+
+class EmergencyError(DeviceError):
+    """A node sent an EMCY frame."""
+
+
+class HeartbeatLostError(DeviceError):
+    """A node's heartbeat stopped arriving within its consumer time."""
+
+
+class BusLoadError(DeviceError, ValueError):
+    """The configured PDO traffic exceeds the allowed bus-load ceiling."""
+
+
+class SafetyStopError(DeviceError):
+    """The haptic loop stopped the drives (quick stop) for a safety reason."""

@@ -1,0 +1,212 @@
+"""Typed, frozen messages that flow between actors, drivers and viz.
+
+Data flows one way: device -> tool -> form -> viz / force. Every message is a
+frozen, slotted dataclass; vectors are tuples of floats and every field name
+carries its unit (``_m``, ``_s``, ``_n``, ``_nm``, ``_rad``, ...). Time stamps
+(``stamp_s``) are seconds on the runtime's clock (wall or simulated).
+
+Orientation is a unit quaternion ``(x, y, z, w)`` (scipy's scalar-last order).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+Vec3 = tuple[float, float, float]
+Quat = tuple[float, float, float, float]
+
+IDENTITY_QUAT: Quat = (0.0, 0.0, 0.0, 1.0)
+ZERO3: Vec3 = (0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True, slots=True)
+class Pose:
+    """The device (tool) pose: 6 DOF.
+
+    Attributes:
+        stamp_s: time of the measurement, seconds.
+        position_m: tool reference point in the world frame, metres.
+        orientation_xyzw: unit quaternion (x, y, z, w), world from tool.
+    """
+
+    stamp_s: float
+    position_m: Vec3
+    orientation_xyzw: Quat = IDENTITY_QUAT
+
+
+@dataclass(frozen=True, slots=True)
+class Twist:
+    """Device velocity in the world frame.
+
+    Attributes:
+        stamp_s: time, seconds.
+        linear_m_per_s: linear velocity, m/s.
+        angular_rad_per_s: angular velocity, rad/s.
+    """
+
+    stamp_s: float
+    linear_m_per_s: Vec3 = ZERO3
+    angular_rad_per_s: Vec3 = ZERO3
+
+
+@dataclass(frozen=True, slots=True)
+class Wrench:
+    """A force and torque at the end effector in the world frame.
+
+    Attributes:
+        stamp_s: time, seconds.
+        force_n: force, newtons.
+        torque_nm: torque, newton-metres.
+    """
+
+    stamp_s: float
+    force_n: Vec3 = ZERO3
+    torque_nm: Vec3 = ZERO3
+
+
+@dataclass(frozen=True, slots=True)
+class VelocityCommand:
+    """A commanded Cartesian velocity for the device (CSV mode).
+
+    Attributes:
+        stamp_s: time, seconds.
+        linear_m_per_s: commanded linear velocity, m/s.
+        angular_rad_per_s: commanded angular velocity, rad/s.
+    """
+
+    stamp_s: float
+    linear_m_per_s: Vec3 = ZERO3
+    angular_rad_per_s: Vec3 = ZERO3
+
+
+@dataclass(frozen=True, slots=True)
+class PositionCommand:
+    """A commanded Cartesian pose for the device (CSP mode).
+
+    Attributes:
+        stamp_s: time, seconds.
+        position_m: target position, metres.
+        orientation_xyzw: target orientation quaternion (x, y, z, w).
+    """
+
+    stamp_s: float
+    position_m: Vec3
+    orientation_xyzw: Quat = IDENTITY_QUAT
+
+
+@dataclass(frozen=True, slots=True)
+class ForceCommand:
+    """A force to render on the user's hand (the haptic output).
+
+    Attributes:
+        stamp_s: time, seconds.
+        force_n: force, newtons.
+        torque_nm: torque, newton-metres.
+    """
+
+    stamp_s: float
+    force_n: Vec3 = ZERO3
+    torque_nm: Vec3 = ZERO3
+
+
+@dataclass(frozen=True, slots=True)
+class Contact:
+    """A tool's contact with a form, for force feedback.
+
+    Attributes:
+        stamp_s: time of the pose that produced this contact, seconds.
+        tool: name of the tool instance.
+        form_id: the form touched ("" when ``in_contact`` is False).
+        in_contact: whether the tool penetrates the form.
+        penetration_m: depth of penetration along ``normal``, metres (>= 0).
+        normal: unit contact normal pointing out of the form toward the tool.
+        point_m: contact point on the form, metres.
+        resisting_force_n: the force the form pushes back with, newtons.
+        deformed: whether this contact made the form deform.
+    """
+
+    stamp_s: float
+    tool: str
+    form_id: str = ""
+    in_contact: bool = False
+    penetration_m: float = 0.0
+    normal: Vec3 = (0.0, 0.0, 1.0)
+    point_m: Vec3 = ZERO3
+    resisting_force_n: Vec3 = ZERO3
+    deformed: bool = False
+
+
+@dataclass(frozen=True, slots=True)
+class DeformRequest:
+    """A tool tells a form how to deform (paper section 3, merit 3).
+
+    Attributes:
+        stamp_s: time, seconds.
+        form_id: the form to deform.
+        tool: the tool's spec as a plain, JSON-safe mapping (``kind`` plus its
+            parameters); the form actor rebuilds the tool from it, so the
+            request is data and replays exactly.
+        position_m: locus position, metres.
+        orientation_xyzw: locus orientation quaternion (x, y, z, w).
+        seq: sender's sequence number, for ordering and diagnostics.
+    """
+
+    stamp_s: float
+    form_id: str
+    tool: dict[str, Any]
+    position_m: Vec3
+    orientation_xyzw: Quat = IDENTITY_QUAT
+    seq: int = 0
+
+
+@dataclass(frozen=True, slots=True)
+class FormState:
+    """A form's state after a change.
+
+    Attributes:
+        stamp_s: time, seconds.
+        form_id: the form's name.
+        version: increases by one with every applied change (undo/redo too).
+        form: the immutable form snapshot (``BSplineCurve`` or ``BSplineSurface``).
+        region: the parameter region last deformed, ``((u0, u1), (v0, v1))`` for a
+            surface or ``((t0, t1),)`` for a curve; empty when unknown.
+    """
+
+    stamp_s: float
+    form_id: str
+    version: int
+    form: Any
+    region: tuple[tuple[float, float], ...] = field(default=())
+
+
+@dataclass(frozen=True, slots=True)
+class SelectTool:
+    """Switch the active tool of a tool actor.
+
+    Attributes:
+        stamp_s: time, seconds.
+        tool: the new tool's spec (``kind`` plus parameters).
+    """
+
+    stamp_s: float
+    tool: dict[str, Any]
+
+
+@dataclass(frozen=True, slots=True)
+class DeviceStatus:
+    """The device's state, published by the driver.
+
+    Attributes:
+        stamp_s: time, seconds.
+        state: a short state name (``"operational"``, ``"quick_stop"``, ...).
+        reason: why the device is in this state (empty when nominal).
+        cycle_hz: measured cycle rate, hertz.
+        skipped_cycles: cycles skipped after stalls since start.
+    """
+
+    stamp_s: float
+    state: str
+    reason: str = ""
+    cycle_hz: float = 0.0
+    skipped_cycles: int = 0
