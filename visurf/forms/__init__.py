@@ -1,0 +1,34 @@
+"""Non-uniform B-spline curves and surfaces: the pure geometry core of ViSurf.
+
+No asyncio, CAN or vispy here. Forms are immutable values; every operation
+returns a new form.
+"""
+
+from visurf.forms._curve import BSplineCurve
+from visurf.forms._factories import (
+    curve_through_points,
+    curve_through_polyline,
+    flat_patch,
+    surface_from_grid,
+    uniform_clamped_knots,
+)
+from visurf.forms._serialize import FORM_FORMAT, FORM_VERSION, form_from_dict, load_form, save_form
+from visurf.forms._surface import BSplineSurface
+
+Form = BSplineCurve | BSplineSurface
+
+__all__ = [
+    "FORM_FORMAT",
+    "FORM_VERSION",
+    "BSplineCurve",
+    "BSplineSurface",
+    "Form",
+    "curve_through_points",
+    "curve_through_polyline",
+    "flat_patch",
+    "form_from_dict",
+    "load_form",
+    "save_form",
+    "surface_from_grid",
+    "uniform_clamped_knots",
+]

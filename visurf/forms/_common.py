@@ -1,0 +1,110 @@
+"""Validation helpers shared by curves and surfaces."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from visurf.errors import InvalidFormError
+from visurf.forms._types import ArrayLike, FloatArray
+
+
+def frozen(arr: FloatArray) -> FloatArray:
+    """Mark an array read-only and return it (forms are immutable values)."""
+    arr.flags.writeable = False
+    return arr
+
+
+def check_points(points: ArrayLike, head_ndim: int, *, what: str, layout: str) -> FloatArray:
+    """Return a float64 copy of ``points`` with ``head_ndim`` index axes plus coordinates.
+
+    Args:
+        points: the control points.
+        head_ndim: number of index axes (1 for a curve, 2 for a surface).
+        what: name used in messages.
+        layout: the expected shape, spelled for messages (``"(n, dim)"``).
+
+    Raises:
+        InvalidFormError: on a wrong shape or a NaN/inf coordinate.
+    """
+    arr = np.array(points, dtype=np.float64)
+    if arr.ndim != head_ndim + 1 or arr.shape[-1] < 1:
+        raise InvalidFormError(f"{what} must have shape {layout}, got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        idx = tuple(int(i) for i in np.argwhere(~np.isfinite(arr))[0])
+        raise InvalidFormError(
+            f"{what}{list(idx)}={arr[idx]} is not finite; control points must be finite numbers"
+        )
+    return arr
+
+
+def check_weights(
+    weights: ArrayLike | None, shape: tuple[int, ...], *, what: str = "weights"
+) -> FloatArray | None:
+    """Return a float64 copy of positive finite ``weights`` of ``shape``, or None.
+
+    Raises:
+        InvalidFormError: on a wrong shape or a non-positive or non-finite weight.
+    """
+    if weights is None:
+        return None
+    arr = np.array(weights, dtype=np.float64)
+    if arr.shape != shape:
+        raise InvalidFormError(
+            f"{what} must have shape {shape} (one per control point), got {arr.shape}"
+        )
+    bad = ~np.isfinite(arr) | (arr <= 0)
+    if np.any(bad):
+        idx = tuple(int(i) for i in np.argwhere(bad)[0])
+        raise InvalidFormError(f"{what}{list(idx)}={arr[idx]} must be a positive finite number")
+    return arr
+
+
+def rational_derivatives_1d(aders: FloatArray, wders: FloatArray) -> FloatArray:
+    """Derivatives of a rational curve from those of its homogeneous form (A4.2).
+
+    Args:
+        aders: derivatives of the weighted coordinates, shape (N, K + 1, dim).
+        wders: derivatives of the weight, shape (N, K + 1).
+
+    Returns:
+        Shape (N, K + 1, dim).
+    """
+    from math import comb
+
+    order = aders.shape[1] - 1
+    out = np.empty_like(aders)
+    for k in range(order + 1):
+        val = aders[:, k].copy()
+        for i in range(1, k + 1):
+            val -= comb(k, i) * wders[:, i, None] * out[:, k - i]
+        out[:, k] = val / wders[:, 0, None]
+    return out
+
+
+def rational_derivatives_2d(aders: FloatArray, wders: FloatArray) -> FloatArray:
+    """Partial derivatives of a rational surface from its homogeneous form (A4.4).
+
+    Args:
+        aders: shape (N, K + 1, K + 1, 3), ``[:, k, l]`` = d^(k+l) A / du^k dv^l.
+        wders: shape (N, K + 1, K + 1).
+
+    Returns:
+        Shape (N, K + 1, K + 1, 3).
+    """
+    from math import comb
+
+    order = aders.shape[1] - 1
+    out = np.empty_like(aders)
+    for k in range(order + 1):
+        for ell in range(order + 1):
+            val = aders[:, k, ell].copy()
+            for j in range(1, ell + 1):
+                val -= comb(ell, j) * wders[:, 0, j, None] * out[:, k, ell - j]
+            for i in range(1, k + 1):
+                val -= comb(k, i) * wders[:, i, 0, None] * out[:, k - i, ell]
+                acc = np.zeros_like(val)
+                for j in range(1, ell + 1):
+                    acc += comb(ell, j) * wders[:, i, j, None] * out[:, k - i, ell - j]
+                val -= comb(k, i) * acc
+            out[:, k, ell] = val / wders[:, 0, 0, None]
+    return out

@@ -1,0 +1,162 @@
+"""Lossless serialization of forms: ``to_dict`` / ``form_from_dict`` and JSON files.
+
+File format ``visurf.form`` version 1 (JSON, UTF-8)::
+
+    {
+      "format": "visurf.form",
+      "version": 1,
+      "type": "curve" | "surface",
+      "degree": p            | [p, q],
+      "knots": [k0, k1, ...] | [[ku...], [kv...]],
+      "control_points": [[x, y(, z)], ...] | [[[x, y, z], ...], ...],   # (n, dim) | (n_u, n_v, 3)
+      "weights": null | [w...] | [[w...], ...]
+    }
+
+Numbers are written with Python's shortest round-trip ``repr``, so reading a
+file back gives bit-identical floats. NaN and infinity are rejected on both
+ends. Readers reject unknown ``format``, a ``version`` newer than they know,
+missing or extra fields, naming the field.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from visurf.errors import FormatError, InvalidFormError
+
+if TYPE_CHECKING:
+    from visurf.forms._curve import BSplineCurve
+    from visurf.forms._surface import BSplineSurface
+
+FORM_FORMAT = "visurf.form"
+FORM_VERSION = 1
+_FIELDS = {"format", "version", "type", "degree", "knots", "control_points", "weights"}
+
+
+def _header(kind: str) -> dict[str, Any]:
+    return {"format": FORM_FORMAT, "version": FORM_VERSION, "type": kind}
+
+
+def curve_to_dict(curve: BSplineCurve) -> dict[str, Any]:
+    """The mapping of a curve (see the module docstring for the layout)."""
+    return {
+        **_header("curve"),
+        "degree": curve.degree,
+        "knots": curve.knots.tolist(),
+        "control_points": curve.control_points.tolist(),
+        "weights": None if curve.weights is None else curve.weights.tolist(),
+    }
+
+
+def surface_to_dict(surface: BSplineSurface) -> dict[str, Any]:
+    """The mapping of a surface (see the module docstring for the layout)."""
+    return {
+        **_header("surface"),
+        "degree": list(surface.degree),
+        "knots": [surface.knots[0].tolist(), surface.knots[1].tolist()],
+        "control_points": surface.control_points.tolist(),
+        "weights": None if surface.weights is None else surface.weights.tolist(),
+    }
+
+
+def form_from_dict(data: Any) -> BSplineCurve | BSplineSurface:
+    """Rebuild a form from :meth:`to_dict` output, validating everything.
+
+    Raises:
+        FormatError: for a wrong format name, a future version, or a missing,
+            extra or ill-typed field (the message names it).
+        InvalidFormError: if the form itself breaks a rule.
+    """
+    from visurf.forms._curve import BSplineCurve
+    from visurf.forms._surface import BSplineSurface
+
+    if not isinstance(data, dict):
+        raise FormatError(f"a form must be a JSON object, got {type(data).__name__}")
+    if data.get("format") != FORM_FORMAT:
+        raise FormatError(f"field 'format' must be {FORM_FORMAT!r}, got {data.get('format')!r}")
+    version = data.get("version")
+    if not isinstance(version, int) or isinstance(version, bool) or version < 1:
+        raise FormatError(f"field 'version' must be a positive integer, got {version!r}")
+    if version > FORM_VERSION:
+        raise FormatError(
+            f"field 'version' is {version}, newer than this ViSurf reads ({FORM_VERSION}); upgrade ViSurf"
+        )
+    missing = _FIELDS - data.keys()
+    if missing:
+        raise FormatError(f"form is missing field(s) {sorted(missing)}")
+    extra = data.keys() - _FIELDS
+    if extra:
+        raise FormatError(f"form has unknown field(s) {sorted(extra)}")
+    kind = data["type"]
+    try:
+        if kind == "curve":
+            if not isinstance(data["degree"], int):
+                raise FormatError(
+                    f"field 'degree' of a curve must be an integer, got {data['degree']!r}"
+                )
+            return BSplineCurve(
+                data["degree"], data["knots"], data["control_points"], data["weights"]
+            )
+        if kind == "surface":
+            deg, knots = data["degree"], data["knots"]
+            if not (
+                isinstance(deg, list) and len(deg) == 2 and all(isinstance(d, int) for d in deg)
+            ):
+                raise FormatError(f"field 'degree' of a surface must be [p, q], got {deg!r}")
+            if not (isinstance(knots, list) and len(knots) == 2):
+                raise FormatError("field 'knots' of a surface must be [knots_u, knots_v]")
+            return BSplineSurface(
+                (deg[0], deg[1]), (knots[0], knots[1]), data["control_points"], data["weights"]
+            )
+    except (TypeError, ValueError) as err:
+        if isinstance(err, FormatError | InvalidFormError):
+            raise
+        raise FormatError(f"form fields have the wrong shape or type: {err}") from err
+    raise FormatError(f"field 'type' must be 'curve' or 'surface', got {kind!r}")
+
+
+def write_json_atomic(path: str | os.PathLike[str], payload: Any) -> Path:
+    """Write JSON to ``path`` through a temporary file and a rename (no torn file)."""
+    target = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=target.parent or ".", prefix=f".{target.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            json.dump(payload, fh, allow_nan=False)
+            fh.write("\n")
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, target)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return target
+
+
+def save_form(path: str | os.PathLike[str], form: BSplineCurve | BSplineSurface) -> Path:
+    """Save a form as a ``visurf.form`` JSON file, atomically."""
+    return write_json_atomic(path, form.to_dict())
+
+
+def load_form(path: str | os.PathLike[str]) -> BSplineCurve | BSplineSurface:
+    """Load a ``visurf.form`` JSON file.
+
+    Raises:
+        FormatError: if the file is not valid JSON or not a valid form file.
+    """
+    text = Path(path).read_text(encoding="utf-8")
+    try:
+        data = json.loads(text, parse_constant=_reject_constant)
+    except json.JSONDecodeError as err:
+        raise FormatError(f"{path}: not valid JSON ({err})") from err
+    try:
+        return form_from_dict(data)
+    except FormatError as err:
+        raise FormatError(f"{path}: {err}") from err
+
+
+def _reject_constant(name: str) -> float:
+    raise FormatError(f"{name} is not allowed in a form file; numbers must be finite")
