@@ -210,3 +210,76 @@ class DeviceStatus:
     reason: str = ""
     cycle_hz: float = 0.0
     skipped_cycles: int = 0
+
+
+@dataclass(frozen=True, slots=True)
+class UndoRequest:
+    """Ask a form actor to step back one change in its history.
+
+    Attributes:
+        stamp_s: time, seconds.
+        form_id: the form.
+    """
+
+    stamp_s: float
+    form_id: str
+
+
+@dataclass(frozen=True, slots=True)
+class RedoRequest:
+    """Ask a form actor to re-apply the change it last undid.
+
+    Attributes:
+        stamp_s: time, seconds.
+        form_id: the form.
+    """
+
+    stamp_s: float
+    form_id: str
+
+
+@dataclass(frozen=True, slots=True)
+class DeformRejected:
+    """A form actor refused a deform request; the form is unchanged.
+
+    Attributes:
+        stamp_s: time of the request, seconds.
+        form_id: the form.
+        seq: the request's sequence number.
+        reason: why (the :class:`visurf.errors.DeformationError` message).
+    """
+
+    stamp_s: float
+    form_id: str
+    seq: int
+    reason: str
+
+
+@dataclass(frozen=True, slots=True)
+class SaveFormRequest:
+    """Ask a form actor to save its state to a file (atomic write).
+
+    Attributes:
+        stamp_s: time, seconds.
+        form_id: the form.
+        path: the file to write.
+    """
+
+    stamp_s: float
+    form_id: str
+    path: str
+
+
+@dataclass(frozen=True, slots=True)
+class RestoreFormRequest:
+    """Ask a form actor to restore its state from a file saved by :class:`SaveFormRequest`.
+
+    Attributes:
+        stamp_s: time, seconds.
+        form_id: the form.
+        path: the file to read.
+    """
+
+    stamp_s: float
+    form_id: str
+    path: str
