@@ -1,0 +1,221 @@
+"""The haptic control law against a simulated 1-D plant and a flat surface.
+
+The plant is the handle following the commanded velocity through a first-order
+velocity loop (as the drives do); the surface is the plane z = surface_z whose
+contact the "tool actor" reports every few cycles with a delay. A surface that
+is pushed harder than its hardness gives way (it deforms as pushed), the way
+the tool actor deforms the form.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import pytest
+
+from visurf.drivers.haptics import (
+    AdmittanceController,
+    ContactParams,
+    ContactSample,
+    HapticInput,
+    HapticsParams,
+    SafetyParams,
+    haptics_params_from_mapping,
+)
+from visurf.errors import ConfigError
+
+CYCLE_S = 0.002
+UP = (0.0, 0.0, 1.0)
+
+
+class Plant:
+    """Handle + deformable flat surface, stepped at the cycle rate."""
+
+    def __init__(self, params: HapticsParams, z0_m: float, surface_z_m: float = 0.0) -> None:
+        self.params = params
+        self.z = z0_m
+        self.vz = 0.0
+        self.surface_z = surface_z_m
+        self.contact: ContactSample | None = None
+        self.t = 0.0
+        self.noise = 0
+        self.velocity_gain_per_s = 150.0
+
+    def tool_actor(self) -> None:
+        """Contact as the tool actor computes it (penetration below the surface)."""
+        depth = self.surface_z - self.z
+        cp = self.params.contact
+        if depth > cp.hardness_n / cp.stiffness_n_per_m:
+            # Pushed above the hardness: the form deforms as pushed.
+            self.surface_z = self.z + cp.hardness_n / cp.stiffness_n_per_m
+            depth = self.surface_z - self.z
+        self.contact = (
+            ContactSample(self.t, max(depth, 0.0), UP, (0.0, 0.0, self.z)) if depth > 0 else None
+        )
+
+    def run(
+        self, ctrl: AdmittanceController, hand_fz_n: float, seconds: float, contact_every: int = 5
+    ):
+        out = None
+        for k in range(round(seconds / CYCLE_S)):
+            if k % contact_every == 0:
+                self.tool_actor()
+            self.noise += 1
+            jitter = 1e-4 * (self.noise % 3)  # a live sensor is never bit-identical
+            inp = HapticInput(
+                self.t, (0.0, 0.0, self.z), (0.0, 0.0, hand_fz_n + jitter), contact=self.contact
+            )
+            out = ctrl.step(inp)
+            # Drive velocity loop: first-order toward the command.
+            self.vz += (out.linear_m_per_s[2] - self.vz) * min(
+                1.0, self.velocity_gain_per_s * CYCLE_S
+            )
+            self.z += self.vz * CYCLE_S
+            self.t += CYCLE_S
+        return out
+
+
+def make(**safety) -> tuple[HapticsParams, AdmittanceController]:
+    params = HapticsParams(safety=replace(SafetyParams(), **safety))
+    return params, AdmittanceController(params, CYCLE_S)
+
+
+def test_handle_moves_freely_in_the_air_at_force_over_damping():
+    params, ctrl = make()
+    plant = Plant(params, z0_m=0.1)
+    out = plant.run(ctrl, hand_fz_n=-2.0, seconds=0.5)
+    expected = -2.0 / params.admittance.damping_n_s_per_m  # steady state v = F / D
+    assert out.linear_m_per_s[2] == pytest.approx(expected, rel=1e-3)
+    assert out.contact_force_n == (0.0, 0.0, 0.0)
+    assert not out.quick_stop
+
+
+def test_handle_stops_at_the_surface_below_the_hardness():
+    params, ctrl = make(ramp_s=0.0)  # the start-up ramp softens the first 0.2 s
+    plant = Plant(params, z0_m=0.001)  # close: a fast impact would overshoot the hardness
+    push_n = 0.5 * params.contact.hardness_n
+    out = plant.run(ctrl, hand_fz_n=-push_n, seconds=2.0)
+    # At rest the surface pushes back with the hand's force, at depth F / k.
+    assert abs(plant.vz) < 1e-4
+    assert out.contact_force_n[2] == pytest.approx(push_n, rel=0.02)
+    assert plant.surface_z - plant.z == pytest.approx(
+        push_n / params.contact.stiffness_n_per_m, rel=0.05
+    )
+    assert plant.surface_z == 0.0  # the form did not deform
+
+
+def test_surface_deforms_above_the_hardness_while_the_force_stays_at_the_hardness():
+    params, ctrl = make(ramp_s=0.0)
+    plant = Plant(params, z0_m=0.002)
+    hardness = params.contact.hardness_n
+    forces = []
+    for _ in range(10):
+        out = plant.run(ctrl, hand_fz_n=-1.5 * hardness, seconds=0.1)
+        forces.append(out.contact_force_n[2])
+    assert plant.surface_z < -0.01  # pushed in by more than a centimetre
+    # The reaction force stays at the hardness (within 5 %) while sculpting.
+    assert all(abs(f - hardness) <= 0.05 * hardness for f in forces[2:])
+    # and the handle moves at the excess force over the damping.
+    assert plant.vz == pytest.approx(
+        -0.5 * hardness / params.admittance.damping_n_s_per_m, rel=0.05
+    )
+
+
+def test_stale_contact_counts_as_no_contact():
+    params, ctrl = make(ramp_s=0.0)
+    old = ContactSample(0.0, 0.004, UP, (0.0, 0.0, -0.004))
+    inp = HapticInput(
+        params.contact.max_age_s + 0.001, (0.0, 0.0, -0.004), (0.0, 0.0, 0.0), contact=old
+    )
+    out = ctrl.step(inp)
+    assert out.contact_force_n == (0.0, 0.0, 0.0)
+    fresh = replace(inp, stamp_s=params.contact.max_age_s - 0.001)
+    assert ctrl.step(fresh).contact_force_n[2] > 0
+
+
+def test_force_ramps_in_at_start_and_is_clamped():
+    _, ctrl = make(ramp_s=0.1, force_max_n=5.0)
+    contact = ContactSample(0.0, 1.0, UP, (0.0, 0.0, 0.0))  # deep: spring force huge
+    first = ctrl.step(HapticInput(0.0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), contact=contact))
+    assert first.contact_force_n[2] == 0.0
+    half = ctrl.step(
+        HapticInput(0.05, (0.0, 0.0, 0.0), (0.0, 0.0, 1e-3), contact=replace(contact, stamp_s=0.05))
+    )
+    assert half.contact_force_n[2] == pytest.approx(2.5)
+    full = ctrl.step(
+        HapticInput(0.2, (0.0, 0.0, 0.0), (0.0, 0.0, 2e-3), contact=replace(contact, stamp_s=0.2))
+    )
+    assert full.contact_force_n[2] == pytest.approx(5.0)  # min(hardness 8, clamp 5)
+
+
+def test_velocity_and_workspace_limits():
+    params, ctrl = make(velocity_max_m_per_s=0.05)
+    plant = Plant(params, z0_m=0.1)
+    out = plant.run(ctrl, hand_fz_n=50.0, seconds=0.3)
+    assert math.isclose(out.linear_m_per_s[2], 0.0) or out.linear_m_per_s[2] <= 0.05 + 1e-12
+    at_edge = HapticInput(1.0, (0.0, 0.0, params.safety.workspace_max_m[2]), (0.0, 0.0, 10.0))
+    assert ctrl.step(at_edge).linear_m_per_s[2] == 0.0  # no motion further out
+    back = HapticInput(1.002, (0.0, 0.0, params.safety.workspace_max_m[2]), (0.0, 0.0, -10.0))
+    assert ctrl.step(back).linear_m_per_s[2] < 0.0  # back inside is allowed
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "reason"),
+    [
+        ("hand_force_n", (0.0, math.nan, 0.0), "non-finite input: hand_force_n"),
+        ("position_m", (math.inf, 0.0, 0.0), "non-finite input: position_m"),
+        ("hand_force_n", (0.0, 0.0, 1000.0), "force sensor out of range"),
+    ],
+)
+def test_bad_inputs_quick_stop_in_the_same_cycle_and_latch(field, value, reason):
+    _, ctrl = make()
+    ctrl.step(HapticInput(0.0, (0.0, 0.0, 0.1), (0.0, 0.0, -5.0)))
+    bad = replace(HapticInput(0.002, (0.0, 0.0, 0.1), (0.0, 0.0, -5.0)), **{field: value})
+    out = ctrl.step(bad)
+    assert out.quick_stop and out.reason.startswith(reason)
+    assert out.linear_m_per_s == (0.0, 0.0, 0.0)
+    later = ctrl.step(HapticInput(0.004, (0.0, 0.0, 0.1), (0.0, 0.0, -5.0)))
+    assert later.quick_stop and later.reason.startswith(reason)
+    ctrl.reset()
+    assert not ctrl.step(HapticInput(0.006, (0.0, 0.0, 0.1), (0.0, 0.0, -5.0))).quick_stop
+
+
+def test_stuck_sensor_and_overruns_are_faults():
+    _, ctrl = make(stuck_cycles=10)
+    outs = [
+        ctrl.step(HapticInput(k * CYCLE_S, (0.0, 0.0, 0.1), (0.0, 0.0, -1.0))) for k in range(11)
+    ]
+    assert not outs[9].quick_stop and outs[10].quick_stop
+    assert "stuck" in outs[10].reason
+    _, ctrl = make(overrun_limit=3)
+    outs = [
+        ctrl.step(
+            HapticInput(k * CYCLE_S, (0.0, 0.0, 0.1), (0.0, 0.0, -1.0 - k * 1e-3), overrun=True)
+        )
+        for k in range(3)
+    ]
+    assert [o.quick_stop for o in outs] == [False, False, True]
+    assert "overrun" in outs[2].reason
+
+
+def test_external_fault_stops_on_the_next_cycle_with_its_reason():
+    _, ctrl = make()
+    ctrl.step(HapticInput(0.0, (0.0, 0.0, 0.1), (0.0, 0.0, -5.0)))
+    ctrl.fault("heartbeat lost: node 3 (axis_z) silent for 0.35 s")
+    out = ctrl.step(HapticInput(0.002, (0.0, 0.0, 0.1), (0.0, 0.0, -5.0)))
+    assert out.quick_stop and out.reason == "heartbeat lost: node 3 (axis_z) silent for 0.35 s"
+
+
+def test_params_from_rig_file_section_are_validated():
+    params = haptics_params_from_mapping(
+        {"contact": {"hardness_n": 12.0}, "safety": {"workspace_min_m": [-0.1, -0.1, -0.2]}}
+    )
+    assert params.contact == replace(ContactParams(), hardness_n=12.0)
+    assert params.safety.workspace_min_m == (-0.1, -0.1, -0.2)
+    with pytest.raises(ConfigError, match=r"haptics.contact: unknown key\(s\) \['hardnes'\]"):
+        haptics_params_from_mapping({"contact": {"hardnes": 3}})
+    with pytest.raises(ConfigError, match=r"haptics\.admittance\.mass_kg must be > 0"):
+        haptics_params_from_mapping({"admittance": {"mass_kg": 0}})
+    with pytest.raises(ConfigError, match=r"haptics\.safety\.overrun_limit must be an integer"):
+        haptics_params_from_mapping({"safety": {"overrun_limit": 2.5}})
