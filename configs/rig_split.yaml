@@ -1,0 +1,108 @@
+# ViSurf haptic rig split over two CAN buses for a faster cycle (800 Hz).
+# The linear axes sit on can0; the rotary axes and the force/torque sensor on can1.
+# The master sends SYNC on both buses from the same clock thread.
+#
+# Bus load at 800 Hz (nominal frame lengths):
+#   can0: SYNC 47 + 3 RPDO x 95 + 3 TPDO x 95               =  617 bit/cycle = 49.4 %
+#   can1: SYNC 47 + 3 RPDO x 95 + 3 TPDO x 95 + 2 x 95      =  807 bit/cycle = 64.6 %
+# The single-bus rig (configs/rig.yaml) tops out at 500 Hz (68.9 %).
+rig:
+  backend: sim              # sim: in-process simulated rig on the bus; canopen: real hardware
+  cycle_hz: 800             # SYNC and control cycle, both buses
+  mode: csv                 # csv (target_velocity) or csp (target_position)
+  bus_load_ceiling: 0.70    # refuse a PDO configuration above this fraction of the bit rate
+  bit_stuffing: none        # none (nominal frame length) or worst_case
+  boot_timeout_s: 2.0       # boot-up / NMT state waits
+  sdo_timeout_s: 0.3        # SDO response timeout
+  state_timeout_s: 0.5      # CiA 402 transition timeout
+  heartbeat_producer_ms: 100
+  heartbeat_consumer_ms: 350
+  pdo_miss_limit: 50        # consecutive cycles without a node's TPDO -> fault
+
+buses:
+  can0:
+    interface: virtual      # python-can interface: virtual, socketcan (vcan0 / can0), pcan, ...
+    channel: visurf-can0
+    bitrate: 1000000
+  can1:
+    interface: virtual
+    channel: visurf-can1
+    bitrate: 1000000
+
+defaults:
+  drive:
+    eds: eds/drive.eds
+    rpdo:
+      - [controlword, target_velocity]          # 6 bytes, taken at the next SYNC
+    tpdo:
+      - [statusword, position_actual_value]     # 6 bytes, sent on every SYNC
+  ft_sensor:
+    eds: eds/ft_sensor.eds
+    tpdo:
+      - [force_x, force_y, force_z]             # 3 x INTEGER16
+      - [torque_x, torque_y, torque_z]
+
+nodes:
+  axis_x:
+    role: drive
+    bus: can0
+    node_id: 1
+    joint: &linear
+      kind: linear
+      axis: x
+      direction: 1
+      position_counts_per_unit: 1000000        # counts per metre (1 um)
+      velocity_counts_per_unit_per_s: 1000000  # counts per m/s
+      position_min: -0.15                      # m
+      position_max: 0.15
+      velocity_max: 0.5                        # m/s
+      accel_max: 10.0                          # m/s^2
+  axis_y:
+    role: drive
+    bus: can0
+    node_id: 2
+    joint: {<<: *linear, axis: y}
+  axis_z:
+    role: drive
+    bus: can0
+    node_id: 3
+    joint: {<<: *linear, axis: z, direction: -1}
+  axis_rx:
+    role: drive
+    bus: can1
+    node_id: 4
+    joint: &rotary
+      kind: rotary
+      axis: x
+      direction: 1
+      position_counts_per_unit: 1000000        # counts per radian
+      velocity_counts_per_unit_per_s: 1000000  # counts per rad/s
+      position_min: -1.0                       # rad
+      position_max: 1.0
+      velocity_max: 3.0                        # rad/s
+      accel_max: 60.0                          # rad/s^2
+  axis_ry:
+    role: drive
+    bus: can1
+    node_id: 5
+    joint: {<<: *rotary, axis: y}
+  axis_rz:
+    role: drive
+    bus: can1
+    node_id: 6
+    joint: {<<: *rotary, axis: z}
+  ft_sensor:
+    role: ft_sensor
+    bus: can1
+    node_id: 7
+    force_n_per_count: 0.01                    # +-327 N range
+    torque_nm_per_count: 0.0005                # +-16 N.m range
+    frame: tool                                # the sensor rotates with the handle
+
+sim:
+  seed: 1
+  handle_mass_kg: 0.8
+  handle_inertia_kg_m2: 0.002
+  velocity_loop_gain_per_s: 150.0
+  force_noise_n: 0.02
+  torque_noise_nm: 0.0005

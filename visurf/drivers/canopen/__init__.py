@@ -1,0 +1,62 @@
+"""The CANopen master for the 6-DOF haptic rig and its simulated twin.
+
+Public surface:
+
+- :func:`load_rig` / :class:`RigConfig`: the rig file (``configs/rig.yaml``).
+- :func:`open_device`: backend (by ``rig.backend``) plus booted master, as an
+  async context manager; :class:`CanopenMaster` for finer control.
+- :class:`DeviceSample`: one cycle's measurements (SI units) with conversions to
+  the shared Pose / Twist / Wrench / DeviceStatus messages.
+- :class:`LatestValue`: the latest-value-wins sample subscription.
+- CiA 402: :class:`State`, :class:`Command`, :func:`decode_statusword`.
+- Bus load: :func:`bus_loads`, :func:`check_bus_load`, :func:`frame_bits`.
+- The simulated rig lives in :mod:`visurf.drivers.canopen._sim` (backend
+  ``sim``), imported only when used.
+"""
+
+from ._asyncio_bridge import LatestValue, NodeLocks
+from ._backends import BACKENDS, HardwareBackend, backend_class, open_device
+from ._busload import BusLoad, bus_loads, check_bus_load, frame_bits
+from ._cia402 import Command, State, decode_statusword, device_transition, next_command
+from ._clock import CycleClock
+from ._cycle import CycleHook, DeviceCommand
+from ._eds import PdoLayout, load_eds, pdo_layouts
+from ._emcy import EmcyRecord, describe_emcy
+from ._master import CanopenMaster
+from ._rigfile import BusConfig, JointConfig, NodeConfig, RigConfig, SimConfig, load_rig, parse_rig
+from ._sample import DeviceSample
+
+__all__ = [
+    "BACKENDS",
+    "BusConfig",
+    "BusLoad",
+    "CanopenMaster",
+    "Command",
+    "CycleClock",
+    "CycleHook",
+    "DeviceCommand",
+    "DeviceSample",
+    "EmcyRecord",
+    "HardwareBackend",
+    "JointConfig",
+    "LatestValue",
+    "NodeConfig",
+    "NodeLocks",
+    "PdoLayout",
+    "RigConfig",
+    "SimConfig",
+    "State",
+    "backend_class",
+    "bus_loads",
+    "check_bus_load",
+    "decode_statusword",
+    "describe_emcy",
+    "device_transition",
+    "frame_bits",
+    "load_eds",
+    "load_rig",
+    "next_command",
+    "open_device",
+    "parse_rig",
+    "pdo_layouts",
+]

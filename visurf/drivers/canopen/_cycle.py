@@ -1,0 +1,417 @@
+"""One control cycle: SYNC out, every TPDO in, sample and hook, RPDOs out.
+
+:class:`CycleEngine` runs on the clock thread (or on the caller's thread when a
+test steps it). TPDO callbacks on the Notifier threads only copy the frame bytes
+into a slot and count arrivals; all decoding happens on the cycle thread. A
+frame that arrives after its cycle's deadline is used in the next cycle.
+"""
+
+from __future__ import annotations
+
+import collections
+import logging
+import threading
+import time
+from collections.abc import Callable, Sequence
+
+import can
+import canopen
+
+from visurf.errors import (
+    CanBusError,
+    DeviceError,
+    DriveFaultError,
+    EmergencyError,
+    HeartbeatLostError,
+    NodeTimeoutError,
+)
+from visurf.messages import PositionCommand, VelocityCommand
+
+from . import _kinematics as kin
+from . import _od
+from ._boot import NodeLink
+from ._cia402 import Command, State, decode_statusword
+from ._emcy import EmcyRecord
+from ._rigfile import RigConfig
+from ._sample import DeviceSample, Joints
+
+logger = logging.getLogger(__name__)
+
+DeviceCommand = VelocityCommand | PositionCommand
+CycleHook = Callable[[DeviceSample], DeviceCommand | None]
+
+_I32_MIN, _I32_MAX = -(1 << 31), (1 << 31) - 1
+#: Fraction of the period the cycle waits for TPDOs before it goes on without them.
+WAIT_FRACTION = 0.8
+
+
+class CycleEngine:
+    """The per-cycle logic of the master; see the module docstring.
+
+    Args:
+        rig: the validated rig.
+        drives: the six drive links in kinematic order.
+        sensor: the sensor link.
+        networks: every bus's network (SYNC goes out on each).
+        hook: ``on_cycle(sample) -> command | None``, run inside the cycle after
+            the sample is built; a returned command is what this cycle's RPDOs
+            carry. Exceptions from it trip a fault.
+    """
+
+    def __init__(
+        self,
+        rig: RigConfig,
+        drives: Sequence[NodeLink],
+        sensor: NodeLink,
+        networks: Sequence[canopen.Network],
+        hook: CycleHook | None = None,
+    ) -> None:
+        self.rig = rig
+        self.drives = list(drives)
+        self.sensor = sensor
+        self.links = [*self.drives, sensor]
+        self.networks = list(networks)
+        self.hook = hook
+        self.joints = [d.config.joint for d in self.drives]
+        self._lock = threading.Lock()
+        self._all_in = threading.Event()
+        self._frames: dict[tuple[int, int], bytes] = {}
+        self._fresh: set[tuple[int, int]] = set()
+        self._expected = {(id(link.network), t.cob_id) for link in self.links for t in link.tx}
+        self._emcy: collections.deque[EmcyRecord] = collections.deque()
+        self.last_emcy: dict[str, EmcyRecord] = {}
+        self._misses = {link.name: 0 for link in self.links}
+        self.controlwords = [int(Command.DISABLE_VOLTAGE)] * len(self.drives)
+        self.command: DeviceCommand | None = None
+        self.state = "offline"
+        self.reason = ""
+        self.fault: DeviceError | None = None
+        self.armed = False
+        self.cycles_complete = 0
+        self.cycles_total = 0
+        self.skipped_cycles = 0
+        self._previous_q: Joints | None = None
+        self._previous_cycle = 0
+        self._q: list[float] = [0.0] * 6
+        self._states: list[State] = [State.UNKNOWN] * len(self.drives)
+        self._wrench_counts = [0] * 6
+        for link in self.links:
+            for layout in link.tx:
+                link.network.subscribe(layout.cob_id, self._tpdo_callback(link.network))
+            link.remote.emcy.add_callback(self._emcy_callback(link.name))
+
+    # -- Notifier-thread callbacks ----------------------------------------------------
+
+    def _tpdo_callback(self, network: canopen.Network):  # type: ignore[no-untyped-def]
+        key_net = id(network)
+
+        def on_tpdo(can_id: int, data: bytearray, timestamp: float) -> None:
+            key = (key_net, can_id)
+            payload = bytes(data)  # the Notifier reuses nothing, but copy before crossing
+            with self._lock:
+                self._frames[key] = payload
+                self._fresh.add(key)
+                if len(self._fresh) >= len(self._expected):
+                    self._all_in.set()
+
+        return on_tpdo
+
+    def _emcy_callback(self, name: str):  # type: ignore[no-untyped-def]
+        def on_emcy(entry: canopen.emcy.EmcyError) -> None:
+            self._emcy.append(EmcyRecord(name, entry.code, entry.register, bytes(entry.data)))
+
+        return on_emcy
+
+    def detach(self) -> None:
+        """Unsubscribe the TPDO callbacks (the networks are closing)."""
+        for link in self.links:
+            for layout in link.tx:
+                link.network.subscribers.pop(layout.cob_id, None)
+
+    # -- commands (any thread) ----------------------------------------------------------
+
+    def set_command(self, command: DeviceCommand | None) -> None:
+        """Set the command the next cycle's RPDOs carry (None: stop / hold)."""
+        with self._lock:
+            self.command = command
+
+    def set_controlword(self, axis: int, controlword: int) -> None:
+        """Set the controlword of drive ``axis`` for the next RPDO."""
+        with self._lock:
+            self.controlwords[axis] = controlword
+
+    def states(self) -> list[State]:
+        """The latest decoded drive states."""
+        return list(self._states)
+
+    def quick_stop(self, reason: str) -> None:
+        """Quick-stop every drive on command; the cause is kept as the reason."""
+        with self._lock:
+            self.command = None
+            self.controlwords = [int(Command.QUICK_STOP)] * len(self.drives)
+            if self.fault is None:
+                self.state = "quick_stop"
+                self.reason = reason
+        logger.warning("quick stop: %s", reason)
+
+    def trip(self, error: DeviceError) -> None:
+        """Record the first fault and quick-stop every drive."""
+        with self._lock:
+            if self.fault is not None:
+                return
+            self.fault = error
+            self.state = "fault"
+            self.reason = str(error)
+            self.command = None
+            self.controlwords = [int(Command.QUICK_STOP)] * len(self.drives)
+        logger.error("device fault, quick stop: %s", error)
+
+    def clear_fault(self) -> None:
+        """Forget the fault (after the cause is gone); the device is not enabled."""
+        with self._lock:
+            self.fault = None
+            self.state = "operational"
+            self.reason = ""
+            self._emcy.clear()
+            self._misses = dict.fromkeys(self._misses, 0)
+
+    # -- the cycle ----------------------------------------------------------------------
+
+    def run_cycle(self, index: int, start_s: float) -> DeviceSample:
+        """Run cycle ``index`` whose SYNC goes out now; returns its sample."""
+        period = self.rig.cycle_s
+        with self._lock:
+            self._fresh.clear()
+            self._all_in.clear()
+        try:
+            for network in self.networks:
+                network.send_message(_od.SYNC_ID, b"")
+        except (can.CanError, OSError, RuntimeError) as err:
+            self.trip(CanBusError(f"cannot send SYNC: {err}"))
+        complete = self._all_in.wait(max(0.0, start_s + WAIT_FRACTION * period - time.monotonic()))
+        with self._lock:
+            frames = dict(self._frames)
+            fresh = set(self._fresh)
+        sample = self._build_sample(index, start_s, frames, fresh, complete)
+        if self.hook is not None and self.fault is None:
+            try:
+                command = self.hook(sample)
+            except Exception as err:
+                self.trip(DeviceError(f"the on_cycle hook raised {type(err).__name__}: {err}"))
+            else:
+                if command is not None:
+                    self.set_command(command)
+        self._send_rpdos()
+        self.cycles_total += 1
+        if complete and time.monotonic() < start_s + period:
+            self.cycles_complete += 1
+        return sample
+
+    def _build_sample(
+        self,
+        index: int,
+        start_s: float,
+        frames: dict[tuple[int, int], bytes],
+        fresh: set[tuple[int, int]],
+        complete: bool,
+    ) -> DeviceSample:
+        velocities: list[float | None] = [None] * 6
+        for axis, link in enumerate(self.drives):
+            joint = self.joints[axis]
+            if joint is None:
+                continue
+            values = self._decode(link, frames, fresh)
+            if _od.STATUSWORD in values:
+                self._states[axis] = decode_statusword(values[_od.STATUSWORD])
+            if _od.POSITION_ACTUAL_VALUE in values:
+                self._q[axis] = (
+                    joint.direction
+                    * values[_od.POSITION_ACTUAL_VALUE]
+                    / joint.position_counts_per_unit
+                )
+            if _od.VELOCITY_ACTUAL_VALUE in values:
+                velocities[axis] = (
+                    joint.direction
+                    * values[_od.VELOCITY_ACTUAL_VALUE]
+                    / joint.velocity_counts_per_unit_per_s
+                )
+        self._decode(self.sensor, frames, fresh, wrench=True)
+        q: Joints = (self._q[0], self._q[1], self._q[2], self._q[3], self._q[4], self._q[5])
+        qdot = self._velocity(index, q, velocities)
+        rotation = kin.rotation_matrix(q[3], q[4], q[5])
+        c = self._wrench_counts
+        force = tuple(v * self.sensor.config.force_n_per_count for v in c[:3])
+        torque = tuple(v * self.sensor.config.torque_nm_per_count for v in c[3:])
+        if self.sensor.config.sensor_frame == "tool":
+            force = kin.rotate(rotation, force)
+            torque = kin.rotate(rotation, torque)
+        if self.armed:
+            self._check_faults(start_s)
+        return DeviceSample(
+            cycle=index,
+            stamp_s=start_s,
+            complete=complete,
+            joint_position=q,
+            joint_velocity=qdot,
+            position_m=(q[0], q[1], q[2]),
+            orientation_xyzw=kin.orientation(q[3], q[4], q[5]),
+            linear_m_per_s=(qdot[0], qdot[1], qdot[2]),
+            angular_rad_per_s=kin.angular_velocity(q, qdot),
+            force_n=(force[0], force[1], force[2]),
+            torque_nm=(torque[0], torque[1], torque[2]),
+            drive_states=tuple(self._states),
+            state=self.state,
+            reason=self.reason,
+            skipped_cycles=self.skipped_cycles,
+            cycle_hz=self.rig.cycle_hz,
+        )
+
+    def _decode(
+        self,
+        link: NodeLink,
+        frames: dict[tuple[int, int], bytes],
+        fresh: set[tuple[int, int]],
+        wrench: bool = False,
+    ) -> dict[int, int]:
+        """Unpack the node's TPDOs; counts consecutive cycles with a TPDO missing."""
+        values: dict[int, int] = {}
+        missing = False
+        net = id(link.network)
+        for layout in link.tx:
+            key = (net, layout.cob_id)
+            frame = frames.get(key)
+            if key not in fresh:
+                missing = True
+            if frame is None or len(frame) < layout.size_bytes:
+                continue
+            for obj, value in zip(layout.objects, layout.codec.unpack_from(frame), strict=True):
+                if wrench and obj in _od.WRENCH_OBJECTS:
+                    self._wrench_counts[_od.WRENCH_OBJECTS.index(obj)] = int(value)
+                elif obj[1] == 0:
+                    values[obj[0]] = int(value)
+        self._misses[link.name] = self._misses[link.name] + 1 if missing else 0
+        return values
+
+    def _velocity(self, index: int, q: Joints, measured: list[float | None]) -> Joints:
+        """Measured velocities where mapped, else the position difference per cycle."""
+        previous = self._previous_q
+        cycles = max(1, index - self._previous_cycle)
+        self._previous_q, self._previous_cycle = q, index
+        dt = cycles * self.rig.cycle_s
+        out = [
+            m if m is not None else (0.0 if previous is None else (q[i] - previous[i]) / dt)
+            for i, m in enumerate(measured)
+        ]
+        return (out[0], out[1], out[2], out[3], out[4], out[5])
+
+    def _check_faults(self, now_s: float) -> None:
+        consumer_s = self.rig.heartbeat_consumer_ms / 1000.0
+        for axis, link in enumerate(self.drives):
+            state = self._states[axis]
+            if state is State.FAULT or state is State.FAULT_REACTION_ACTIVE:
+                emcy = self.last_emcy.get(link.name)
+                cause = f"; last EMCY: {emcy}" if emcy else ""
+                self._drain_emcy()
+                self.trip(DriveFaultError(f"drive {link.where()} is in {state.name}{cause}"))
+            elif self.state == "enabled" and state is not State.OPERATION_ENABLED:
+                self.trip(
+                    DriveFaultError(
+                        f"drive {link.where()} left OPERATION_ENABLED (now {state.name})"
+                    )
+                )
+        emcy = self._drain_emcy()
+        if emcy is not None:
+            self.trip(EmergencyError(str(emcy)))
+        for link in self.links:
+            silent_s = time.monotonic() - link.heartbeat_at
+            if silent_s > consumer_s:
+                self.trip(
+                    HeartbeatLostError(
+                        f"node {link.where()} sent no heartbeat for {1e3 * silent_s:.0f} ms "
+                        f"(consumer time {self.rig.heartbeat_consumer_ms} ms); check its power "
+                        "and cabling"
+                    )
+                )
+            elif link.nmt_state not in (None, _od.NMT_OPERATIONAL):
+                self.trip(
+                    DeviceError(
+                        f"node {link.where()} left OPERATIONAL (NMT state {link.nmt_state})"
+                    )
+                )
+            if self._misses[link.name] >= self.rig.pdo_miss_limit:
+                self.trip(
+                    NodeTimeoutError(
+                        f"node {link.where()} sent no TPDO for {self._misses[link.name]} cycles "
+                        f"(rig.pdo_miss_limit {self.rig.pdo_miss_limit})"
+                    )
+                )
+
+    def _drain_emcy(self) -> EmcyRecord | None:
+        first: EmcyRecord | None = None
+        while self._emcy:
+            record = self._emcy.popleft()
+            if record.code & 0xFF00 == 0:
+                continue  # error reset
+            self.last_emcy[record.node] = record
+            first = first or record
+        return first
+
+    # -- RPDOs ----------------------------------------------------------------------------
+
+    def _send_rpdos(self) -> None:
+        with self._lock:
+            command = self.command
+            words = list(self.controlwords)
+        active = (
+            self.state == "enabled"
+            and self.fault is None
+            and all(s is State.OPERATION_ENABLED for s in self._states)
+        )
+        targets = self._targets(command if active else None)
+        try:
+            for axis, link in enumerate(self.drives):
+                values = {_od.CONTROLWORD: words[axis], targets[0]: targets[1][axis]}
+                for layout in link.rx:
+                    data = layout.codec.pack(
+                        *(values.get(obj[0], 0) if obj[1] == 0 else 0 for obj in layout.objects)
+                    )
+                    link.network.send_message(layout.cob_id, data)
+        except (can.CanError, OSError, RuntimeError) as err:
+            self.trip(CanBusError(f"cannot send RPDO: {err}"))
+
+    def _targets(self, command: DeviceCommand | None) -> tuple[int, list[int]]:
+        """The target object and per-drive counts; zero velocity / hold when inactive."""
+        q = self._q
+        if self.rig.mode == "csv":
+            qdot: Sequence[float] = (0.0,) * 6
+            if isinstance(command, VelocityCommand):
+                try:
+                    qdot = kin.joint_velocity(q, command.linear_m_per_s, command.angular_rad_per_s)
+                except ValueError:
+                    qdot = (0.0,) * 6
+            counts = []
+            for axis, joint in enumerate(self.joints):
+                if joint is None:
+                    counts.append(0)
+                    continue
+                v = max(-joint.velocity_max, min(joint.velocity_max, qdot[axis]))
+                counts.append(_i32(joint.direction * v * joint.velocity_counts_per_unit_per_s))
+            return _od.TARGET_VELOCITY, counts
+        target: Sequence[float] = q
+        if isinstance(command, PositionCommand):
+            try:
+                target = kin.joints_from_pose(command.position_m, command.orientation_xyzw)
+            except ValueError:
+                target = q
+        counts = []
+        for axis, joint in enumerate(self.joints):
+            if joint is None:
+                counts.append(0)
+                continue
+            p = max(joint.position_min, min(joint.position_max, target[axis]))
+            counts.append(_i32(joint.direction * p * joint.position_counts_per_unit))
+        return _od.TARGET_POSITION, counts
+
+
+def _i32(value: float) -> int:
+    return max(_I32_MIN, min(_I32_MAX, round(value)))

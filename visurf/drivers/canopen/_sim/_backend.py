@@ -1,0 +1,40 @@
+"""The ``sim`` backend: starts the simulated rig next to the master."""
+
+from __future__ import annotations
+
+import logging
+
+from .._rigfile import RigConfig
+from ._hand import Hand
+from ._rig import SimRig
+
+logger = logging.getLogger(__name__)
+
+
+class SimBackend:
+    """Backend ``sim``: the device side is a :class:`SimRig` in this process.
+
+    Args:
+        rig: the validated rig.
+        hand: the scripted hand (see :mod:`._hand`).
+        notifier_cycle_s: receive timeout of the rig's Notifier threads, s.
+    """
+
+    name = "sim"
+
+    def __init__(
+        self, rig: RigConfig, *, hand: Hand | None = None, notifier_cycle_s: float = 0.05
+    ) -> None:
+        self.sim = SimRig(rig, hand=hand, notifier_cycle_s=notifier_cycle_s)
+
+    def start(self) -> None:
+        """Open the rig's buses and power its nodes on.
+
+        Raises:
+            CanBusError: a bus could not be opened.
+        """
+        self.sim.start()
+
+    def stop(self) -> None:
+        """Close the rig (idempotent)."""
+        self.sim.stop()

@@ -1,0 +1,202 @@
+"""The simulated rig: every node of the rig file as a simulated CANopen slave."""
+
+from __future__ import annotations
+
+import logging
+import math
+import threading
+from collections.abc import Sequence
+
+import canopen
+
+from visurf.messages import Vec3
+
+from .. import _od
+from .._eds import load_eds
+from .._kinematics import rotation_matrix
+from .._network import close_network, open_network
+from .._rigfile import RigConfig
+from ._drive import SimDrive
+from ._hand import ForceScript, Hand
+from ._node import SimNode
+from ._sensor import SimSensor
+
+logger = logging.getLogger(__name__)
+
+
+def joint_efforts(q: Sequence[float], force_n: Vec3, torque_nm: Vec3) -> tuple[float, ...]:
+    """Generalised forces on the six joints from a world wrench at the handle.
+
+    Linear joints take the force components; the rotary joints take the torque
+    projected on their axes, ``tau_joint = J^T tau`` with ``J``'s columns the joint
+    axes ``ex``, ``Rx(a) ey`` and ``Rx(a) Ry(b) ez`` (see ``_kinematics``).
+    """
+    a, b = q[3], q[4]
+    ca, sa, cb, sb = math.cos(a), math.sin(a), math.cos(b), math.sin(b)
+    tx, ty, tz = torque_nm
+    return (
+        force_n[0],
+        force_n[1],
+        force_n[2],
+        tx,
+        ca * ty + sa * tz,
+        sb * tx - sa * cb * ty + ca * cb * tz,
+    )
+
+
+class SimRig:
+    """The rig's drives and sensor as simulated CANopen slaves on the rig's buses.
+
+    Each bus gets its own python-can bus instance on the configured channel (for
+    ``virtual``: same process only), with one canopen ``LocalNode`` per node. On
+    every SYNC of a bus the nodes on it step once by the nominal cycle
+    (``rig.cycle_s``) and send their TPDOs. Fault injection methods may be called
+    from any thread; they act at the next frame or SYNC.
+
+    Args:
+        rig: the validated rig.
+        hand: the scripted hand; no force when None. Settable later via :attr:`hand`.
+        notifier_cycle_s: receive timeout of the sim side's Notifier threads, s.
+    """
+
+    def __init__(
+        self, rig: RigConfig, *, hand: Hand | None = None, notifier_cycle_s: float = 0.05
+    ) -> None:
+        self.rig = rig
+        self.hand: Hand = hand or ForceScript()
+        self.notifier_cycle_s = notifier_cycle_s
+        self.networks: dict[str, canopen.Network] = {}
+        self.drives: list[SimDrive] = []
+        self.sensor: SimSensor | None = None
+        self.nodes: dict[str, SimNode] = {}
+        self._sync_counts: dict[str, int] = {}
+        self._lock = threading.Lock()
+        for config in rig.nodes:
+            od = load_eds(config.eds_path, config.node_id)
+            if config.role == "drive":
+                drive = SimDrive(config, od, rig.sim, rig.cycle_s)
+                self.drives.append(drive)
+                self.nodes[config.name] = drive
+            else:
+                self.sensor = SimSensor(config, od, rig.sim)
+                self.nodes[config.name] = self.sensor
+        self._bus_of = {config.name: config.bus for config in rig.nodes}
+
+    # -- lifecycle ----------------------------------------------------------------
+
+    def start(self) -> None:
+        """Open the buses and power the nodes on (each sends its boot-up).
+
+        Raises:
+            CanBusError: a bus could not be opened; nothing stays open.
+        """
+        try:
+            for bus in self.rig.buses:
+                network = open_network(bus, notifier_cycle_s=self.notifier_cycle_s)
+                self.networks[bus.name] = network
+                self._sync_counts[bus.name] = 0
+                network.subscribe(_od.SYNC_ID, self._sync_handler(bus.name))
+            for name, node in self.nodes.items():
+                node.attach(self.networks[self._bus_of[name]])
+        except BaseException:
+            self.stop()
+            raise
+
+    def stop(self) -> None:
+        """Stop heartbeats and close the buses (idempotent)."""
+        for node in self.nodes.values():
+            node.detach()
+        for network in self.networks.values():
+            close_network(network)
+        self.networks.clear()
+
+    def __enter__(self) -> SimRig:
+        self.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+    # -- state for tests and the demo ---------------------------------------------
+
+    def joint_positions(self) -> tuple[float, ...]:
+        """The true joint positions (m, rad) in kinematic order."""
+        return tuple(d.q for d in self.drives)
+
+    def joint_velocities(self) -> tuple[float, ...]:
+        """The true joint velocities (m/s, rad/s) in kinematic order."""
+        return tuple(d.v for d in self.drives)
+
+    def sync_count(self, bus: str | None = None) -> int:
+        """SYNCs received on ``bus`` (the first bus by default)."""
+        return self._sync_counts[bus or self.rig.buses[0].name]
+
+    # -- fault injection ----------------------------------------------------------
+
+    def node(self, name: str) -> SimNode:
+        """The simulated node called ``name``.
+
+        Raises:
+            KeyError: no such node; the message lists the names.
+        """
+        try:
+            return self.nodes[name]
+        except KeyError:
+            raise KeyError(f"no simulated node {name!r} (nodes: {', '.join(self.nodes)})") from None
+
+    def drop_frames(self, name: str, count: int) -> None:
+        """Drop the next ``count`` TPDO frames of node ``name``."""
+        node = self.node(name)
+        with node.lock:
+            node.drop_tpdo_frames += count
+
+    def silence(self, name: str) -> None:
+        """Node ``name`` falls silent: no heartbeat, no PDO, no SDO answer."""
+        self.node(name).go_silent()
+
+    def emcy(self, name: str, code: int, register: int = 0x01, data: bytes = b"") -> None:
+        """Node ``name`` sends an EMCY frame now (its state is unchanged)."""
+        self.node(name).send_emcy(code, register, data)
+
+    def drive_fault(self, name: str, code: int = 0x2310) -> None:
+        """Drive ``name`` goes to FAULT at the next SYNC and sends EMCY ``code``.
+
+        Raises:
+            TypeError: ``name`` is not a drive.
+        """
+        node = self.node(name)
+        if not isinstance(node, SimDrive):
+            raise TypeError(f"{name} is not a drive")
+        node.inject_fault(code)
+
+    def stick_sensor(self, stuck: bool = True) -> None:
+        """Freeze (or release) the force/torque sensor's output."""
+        if self.sensor is not None:
+            self.sensor.stick(stuck)
+
+    # -- the cycle ----------------------------------------------------------------
+
+    def _sync_handler(self, bus: str):  # type: ignore[no-untyped-def]
+        drives = [d for d in self.drives if self._bus_of[d.name] == bus]
+        sensor = self.sensor if self.sensor and self._bus_of[self.sensor.name] == bus else None
+        on_bus = [n for n in self.nodes.values() if self._bus_of[n.name] == bus]
+        index = {id(d): i for i, d in enumerate(self.drives)}
+
+        def on_sync(can_id: int, data: bytearray, timestamp: float) -> None:
+            with self._lock:
+                count = self._sync_counts[bus] + 1
+                self._sync_counts[bus] = count
+            t_s = count * self.rig.cycle_s
+            q = self.joint_positions()
+            qdot = self.joint_velocities()
+            force, torque = self.hand.wrench(t_s, q, qdot)
+            efforts = joint_efforts(q, force, torque)
+            for drive in drives:
+                if drive.operational and not drive.silent:
+                    drive.step(efforts[index[id(drive)]])
+            if sensor is not None and sensor.operational:
+                sensor.step(force, torque, rotation_matrix(q[3], q[4], q[5]))
+            for node in on_bus:
+                node.send_tpdos()
+
+        return on_sync
