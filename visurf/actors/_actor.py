@@ -73,7 +73,12 @@ class Actor:
     Attributes:
         processed: messages handled so far (mailbox and topics).
         restarts: how many times supervision restarted this actor.
+        expected_errors: exception classes :meth:`receive` raises on purpose for
+            a bad request (a subclass sets it): they go back to the asker (or are
+            logged, for a tell) and do not count as a failure of the actor.
     """
+
+    expected_errors: tuple[type[Exception], ...] = ()
 
     def __init__(
         self,
@@ -355,6 +360,12 @@ class Actor:
                 return  # the asker gave up (timeout); do not act on a stale request
             try:
                 result = await self.receive(env.message)
+            except self.expected_errors as err:
+                if env.reply is not None and not env.reply.done():
+                    env.reply.set_exception(err)
+                else:
+                    logger.error("%s: refused %s: %s", self.name, type(env.message).__name__, err)
+                return
             except Exception as err:
                 if env.reply is not None and not env.reply.done():
                     env.reply.set_exception(err)

@@ -80,8 +80,8 @@ def _from_json(value: Any, hint: Any) -> Any:
     if origin in (typing.Union, types.UnionType):
         if value is None:
             return None
-        args = [a for a in typing.get_args(hint) if a is not type(None)]
-        return _from_json(value, args[0]) if len(args) == 1 else value
+        members = [a for a in typing.get_args(hint) if a is not type(None)]
+        return _from_json(value, members[0]) if len(members) == 1 else value
     if hint is float:
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise TypeError(f"expected a number, got {type(value).__name__}")
@@ -188,9 +188,7 @@ class MessageCodec:
                 an unknown object).
         """
         try:
-            return json.dumps(
-                _to_json(message), separators=(",", ":"), allow_nan=False
-            ).encode()
+            return json.dumps(_to_json(message), separators=(",", ":"), allow_nan=False).encode()
         except (TypeError, ValueError) as err:
             raise RecordingError(f"cannot encode {type(message).__name__}: {err}") from err
 

@@ -324,6 +324,8 @@ class ActorSystem:
         quiet = 0
         while quiet < settle_turns:
             await asyncio.sleep(pause_s if quiet == 0 else 0)
+            if self._stopping and self._fatal is None:
+                return  # stopped on request (Ctrl-C, stop()): nothing more will happen
             if self._fatal is not None:
                 raise ActorError(
                     f"system stopped: actor {self._fatal.actor!r} failed: {self._fatal.error}"

@@ -30,18 +30,6 @@ M = TypeVar("M")
 POSE_TOPIC = "/device/pose"
 WRENCH_TOPIC = "/device/wrench"
 CONTACT_TOPIC = "/tool/contact"
-DEFORM_TOPIC = "/tool/deform_requests"
-FORCE_TOPIC = "/tool/force_command"
-
-
-def form_state_topic(form_id: str) -> str:
-    """Return the name of the topic on which form ``form_id`` publishes its state."""
-    return f"/forms/{form_id}/state"
-
-
-def form_rejected_topic(form_id: str) -> str:
-    """Return the name of the topic on which form ``form_id`` reports refused deformations."""
-    return f"/forms/{form_id}/rejected"
 
 
 @dataclass(frozen=True, slots=True)

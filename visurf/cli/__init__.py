@@ -19,7 +19,7 @@ from collections.abc import Sequence
 
 from visurf.errors import VisurfError
 
-SUBCOMMANDS: tuple[str, ...] = ("_demo",)
+SUBCOMMANDS: tuple[str, ...] = ("_demo", "_launch", "_record", "_replay", "_info")
 
 EXIT_OK = 0
 EXIT_FAILED = 1

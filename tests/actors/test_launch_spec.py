@@ -1,0 +1,122 @@
+"""Launch file validation: unknown keys and wrong types name the file, key and reason."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from visurf.actors import load_launch, parse_launch
+from visurf.errors import ConfigError
+
+REPO = Path(__file__).resolve().parents[2]
+
+MINIMAL = {
+    "forms": [{"id": "plate", "shape": {"kind": "flat_patch", "n_u": 8, "n_v": 8}}],
+    "tools": [{"name": "hand", "tool": {"kind": "push"}, "forms": ["plate"]}],
+    "scripted": [
+        {
+            "name": "script",
+            "waypoints": [
+                {"t_s": 0.0, "position_m": [0, 0, 0.1]},
+                {"t_s": 1.0, "position_m": [0, 0, -0.01]},
+            ],
+        }
+    ],
+}
+
+
+def with_(path: list[object], value: object) -> dict[str, object]:
+    import copy
+
+    data = copy.deepcopy(MINIMAL)
+    node: object = data
+    for key in path[:-1]:
+        node = node[key]  # type: ignore[index]
+    node[path[-1]] = value  # type: ignore[index]
+    return data
+
+
+def test_minimal_file_parses_with_defaults() -> None:
+    spec = parse_launch(MINIMAL, "x.toml")
+    assert spec.clock == "wall" and spec.strategy == "restart" and spec.max_restarts == 3
+    assert spec.tools[0].stiffness_n_per_m == 1000.0
+    assert spec.scripted[0].waypoints[1].orientation_xyzw == (0.0, 0.0, 0.0, 1.0)
+
+
+@pytest.mark.parametrize(
+    ("path", "value", "message"),
+    [
+        (
+            ["tools", 0, "stiffnes_n_per_m"],
+            5.0,
+            r"x\.toml: tools\[0\]\.stiffnes_n_per_m: unknown key",
+        ),
+        (
+            ["tools", 0, "stiffness_n_per_m"],
+            "hard",
+            r"tools\[0\]\.stiffness_n_per_m: must be int or float, got str",
+        ),
+        (
+            ["tools", 0, "forms"],
+            ["lid"],
+            r"tools\[0\]\.forms: unknown form 'lid'; declared forms: plate",
+        ),
+        (["forms", 0, "hardness_n"], -1, r"forms\[0\]\.hardness_n: must be >= 0"),
+        (
+            ["scripted", 0, "rate_hz"],
+            True,
+            r"scripted\[0\]\.rate_hz: must be int or float, got bool",
+        ),
+        (["scripted", 0, "waypoints", 1, "t_s"], 0.0, r"waypoints\[1\]\.t_s: must be later"),
+        (
+            ["scripted", 0, "waypoints", 0, "position_m"],
+            [0, 0],
+            r"position_m: must be a list of 3 numbers",
+        ),
+        (["system"], {"clock": "sundial"}, r"system\.clock: must be 'wall' or 'sim'"),
+        (["system"], {"supervision": {"strategy": "pray"}}, r"system\.supervision\.strategy"),
+        (["tools", 0, "forms"], [], r"tools\[0\]\.forms: must be a non-empty list"),
+        (["bogus"], 1, r"x\.toml: bogus: unknown key"),
+    ],
+)
+def test_bad_values_are_rejected_naming_key(
+    path: list[object], value: object, message: str
+) -> None:
+    with pytest.raises(ConfigError, match=message):
+        parse_launch(with_(path, value), "x.toml")
+
+
+def test_form_needs_exactly_one_source() -> None:
+    with pytest.raises(ConfigError, match="exactly one of 'shape'"):
+        parse_launch(with_(["forms", 0, "file"], "plate.json"), "x.toml")
+
+
+def test_file_errors_name_the_file(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.toml"
+    bad.write_text("forms = [ {id = 'a'\n")
+    with pytest.raises(ConfigError, match=r"bad\.toml: syntax error"):
+        load_launch(bad)
+    with pytest.raises(ConfigError, match="cannot read launch file"):
+        load_launch(tmp_path / "missing.toml")
+    other = tmp_path / "x.ini"
+    other.write_text("")
+    with pytest.raises(ConfigError, match=r"not '\.ini'"):
+        load_launch(other)
+
+
+def test_yaml_is_parsed_safely(tmp_path: Path) -> None:
+    evil = tmp_path / "evil.yaml"
+    evil.write_text("forms: !!python/object/apply:os.system ['echo pwned']\n")
+    with pytest.raises(ConfigError, match="syntax error"):
+        load_launch(evil)
+
+
+def test_shipped_launch_files_are_valid() -> None:
+    files = sorted((REPO / "configs" / "launch").glob("*.toml"))
+    assert files, "configs/launch/*.toml must exist"
+    for f in files:
+        spec = load_launch(f)
+        assert spec.forms and spec.scripted
+    # the name without suffix resolves too, as `visurf launch configs/launch/<name>` does
+    assert load_launch(files[0].with_suffix("")).source == str(files[0])

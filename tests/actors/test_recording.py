@@ -1,0 +1,133 @@
+"""Codec, MCAP recording, truncated-recording recovery, the recorder node."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from mcap.reader import make_reader
+
+from visurf.actors import (
+    ActorSystem,
+    MessageCodec,
+    RecorderActor,
+    RecordingReader,
+    RecordingWriter,
+    SimClock,
+    format_recording_info,
+    read_recording,
+    recording_info,
+)
+from visurf.errors import RecordingError
+from visurf.forms import flat_patch
+from visurf.messages import Contact, DeformRequest, FormState, Pose
+
+
+def test_codec_round_trips_every_field_exactly() -> None:
+    codec = MessageCodec()
+    form = flat_patch(5, 4, size_m=(0.3, 0.1))
+    msgs = [
+        FormState(0.1 + 0.2, "plate", 7, form, ((0.25, 0.5), (1 / 3, 2 / 3))),
+        DeformRequest(1e-9, "plate", {"kind": "push", "radius_m": 0.02}, (0.1, -0.2, 3e-5), seq=4),
+        Contact(2.5, "hand", "plate", True, 0.001, (0.0, 0.0, 1.0), (1.0, 2.0, 3.0), (0, 0, 2.0)),
+    ]
+    for m in msgs:
+        back = codec.decode(type(m).__name__, codec.encode(m))
+        assert back == m
+    assert codec.decode("FormState", codec.encode(msgs[0])).form == form
+
+
+def test_codec_rejects_bad_data_clearly() -> None:
+    codec = MessageCodec()
+    with pytest.raises(RecordingError, match="unknown message type 'Nope'"):
+        codec.decode("Nope", b"{}")
+    with pytest.raises(RecordingError, match=r"Pose\.position_m: expected 3 items"):
+        codec.decode("Pose", b'{"stamp_s": 0, "position_m": [1, 2]}')
+    with pytest.raises(RecordingError, match="unknown fields"):
+        codec.decode("Pose", b'{"stamp_s": 0, "position_m": [1, 2, 3], "x": 1}')
+    with pytest.raises(RecordingError, match="cannot encode"):
+        codec.encode(Pose(float("nan"), (0.0, 0.0, 0.0)))
+
+
+def test_schema_describes_fields() -> None:
+    schema = MessageCodec().schema(Pose)
+    assert schema["title"] == "Pose"
+    assert schema["required"] == ["stamp_s", "position_m"]
+    assert schema["properties"]["position_m"]["minItems"] == 3
+
+
+def write_sample(path: Path, n: int = 300) -> None:
+    with RecordingWriter(path, flush_interval_s=0.01) as w:
+        w.write("/forms/plate/state", FormState(0.0, "plate", 0, flat_patch(4, 4)), 0.0)
+        for i in range(n):
+            w.write("/device/pose", Pose(i * 0.001, (i * 1e-3, 0.0, 0.0)), i * 0.001)
+
+
+def test_recording_is_standard_mcap_with_json_schemas(tmp_path: Path) -> None:
+    path = tmp_path / "r.mcap"
+    write_sample(path)
+    with open(path, "rb") as fh:  # the mcap library's own reader opens it
+        reader = make_reader(fh)
+        summary = reader.get_summary()
+        assert summary is not None
+        schemas = {s.name: s for s in summary.schemas.values()}
+        assert schemas["Pose"].encoding == "jsonschema"
+        assert json.loads(schemas["Pose"].data)["title"] == "Pose"
+        assert {c.message_encoding for c in summary.channels.values()} == {"json"}
+        assert summary.statistics is not None and summary.statistics.message_count == 301
+    msgs, reader2 = read_recording(path)
+    assert not reader2.truncated
+    assert [m.message.position_m[0] for m in msgs[1:4]] == [0.0, 0.001, 0.002]
+    info = recording_info(path)
+    assert [(t.topic, t.count) for t in info.topics] == [
+        ("/device/pose", 300),
+        ("/forms/plate/state", 1),
+    ]
+    assert info.topics[0].rate_hz == pytest.approx(1000.0)
+    assert "/device/pose" in format_recording_info(info)
+
+
+def test_truncated_recording_reads_up_to_last_complete_chunk(tmp_path: Path) -> None:
+    path = tmp_path / "r.mcap"
+    write_sample(path, n=2000)
+    data = path.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: len(data) // 2])
+    reader = RecordingReader(cut)
+    msgs = list(reader)
+    assert reader.truncated
+    assert "truncated" in reader.note and f"read {len(msgs)} messages" in reader.note
+    assert 200 < len(msgs) < 2001
+    # what was read is exactly the start of the recording, in order
+    stamps = [m.message.stamp_s for m in msgs[1:]]
+    assert stamps == [i * 0.001 for i in range(len(stamps))]
+    assert recording_info(cut).truncated
+
+
+def test_unreadable_files_raise_recording_error(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(b"this is not an mcap file at all")
+    with pytest.raises(RecordingError, match="not a readable MCAP"):
+        list(RecordingReader(bad))
+    with pytest.raises(RecordingError, match="no recording"):
+        RecordingReader(tmp_path / "missing.mcap")
+
+
+async def test_recorder_node_records_topics_and_closes(tmp_path: Path) -> None:
+    path = tmp_path / "rec.mcap"
+    clock = SimClock()
+    async with ActorSystem(clock=clock, auto_advance=True) as system:
+        rec = RecorderActor(path, topics=("/device/pose",), flush_interval_s=0.01)
+        system.spawn(rec)
+        await system.wait_idle()
+        for i in range(50):
+            system.bus.publish("/device/pose", Pose(clock.now_s(), (float(i), 0.0, 0.0)))
+            system.bus.publish("/other", Contact(0.0, "x"))
+            await clock.sleep(0.001)
+        await system.wait_idle()
+    msgs, reader = read_recording(path)  # closed cleanly: not truncated
+    assert not reader.truncated
+    assert [m.message.position_m[0] for m in msgs] == [float(i) for i in range(50)]
+    assert {m.topic for m in msgs} == {"/device/pose"}
+    assert rec.dropped_messages == 0

@@ -1,0 +1,238 @@
+"""The form actor: owns one form, deforms it on request, keeps undo/redo, persists.
+
+Paper, section 3 (merit 3): a tool that collides with a form sends the form a
+message telling it how to deform; the form deforms itself. Requests are
+applied one at a time in arrival order and all-or-nothing: the form is an
+immutable value that is replaced only after the tool's deforming function
+returned a complete new form, so neither a refused request
+(:class:`~visurf.errors.DeformationError`, reported on
+``/forms/<id>/rejected``) nor a crash of any tool actor can leave it half
+changed. Every change (deform, undo, redo, restore) publishes a
+:class:`~visurf.messages.FormState` with ``version + 1``.
+
+Each request received is also published on ``/forms/<id>/deform_requests``
+*in the order applied*, which is what a recording replays to reproduce the
+final form bit for bit.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from pathlib import Path
+from typing import Any
+
+from visurf.actors._actor import Actor, OverflowPolicy
+from visurf.errors import DeformationError, FormatError
+from visurf.messages import (
+    DeformRejected,
+    DeformRequest,
+    FormState,
+    RedoRequest,
+    RestoreFormRequest,
+    SaveFormRequest,
+    UndoRequest,
+)
+from visurf.tools._protocol import Locus
+
+logger = logging.getLogger(__name__)
+
+STATE_FORMAT = "visurf.form_actor_state"
+STATE_VERSION = 1
+DEFAULT_HARDNESS_N = 2.0
+
+
+def form_actor_name(form_id: str) -> str:
+    """The actor name of the form actor owning ``form_id``."""
+    return f"form:{form_id}"
+
+
+def form_state_topic(form_id: str) -> str:
+    """The topic on which form ``form_id`` publishes its state (latest value wins)."""
+    return f"/forms/{form_id}/state"
+
+
+def form_rejected_topic(form_id: str) -> str:
+    """The topic on which form ``form_id`` reports refused deform requests."""
+    return f"/forms/{form_id}/rejected"
+
+
+def form_deform_topic(form_id: str) -> str:
+    """The topic on which form ``form_id`` echoes each deform request, in applied order."""
+    return f"/forms/{form_id}/deform_requests"
+
+
+def hardness_param(form_id: str) -> str:
+    """Parameter name of the form's hardness (the force that makes it yield), newtons."""
+    return f"/forms/{form_id}/hardness_n"
+
+
+class FormActor(Actor):
+    """Owns one form.
+
+    Handles :class:`DeformRequest` (reply: the new :class:`FormState`, or a
+    :class:`DeformRejected`), :class:`UndoRequest` / :class:`RedoRequest`
+    (reply: the current state), :class:`SaveFormRequest` (reply: the path
+    written) and :class:`RestoreFormRequest` (reply: the new state).
+
+    Args:
+        form_id: the form's name (topics and parameters derive from it).
+        form: the initial form (``BSplineCurve`` or ``BSplineSurface``).
+        registry: a :class:`visurf.tools.ToolRegistry` to rebuild tools from specs
+            (default: ``visurf.tools.default_registry()``).
+        history_limit: how many states undo can reach back.
+        hardness_n: default of the ``/forms/<id>/hardness_n`` parameter.
+        mailbox_capacity: mailbox size; the policy is ``block``, so senders
+            wait rather than lose a deform request.
+    """
+
+    expected_errors = (FormatError, OSError)
+
+    def __init__(
+        self,
+        form_id: str,
+        form: Any,
+        registry: Any = None,
+        history_limit: int = 100,
+        hardness_n: float = DEFAULT_HARDNESS_N,
+        mailbox_capacity: int = 1024,
+    ) -> None:
+        super().__init__(
+            form_actor_name(form_id),
+            mailbox_capacity=mailbox_capacity,
+            overflow=OverflowPolicy.BLOCK,
+        )
+        from visurf.tools import History
+
+        if history_limit < 1:
+            raise ValueError(f"history_limit must be >= 1, got {history_limit}")
+        self.form_id = form_id
+        if registry is None:
+            from visurf.tools import default_registry
+
+            registry = default_registry()
+        self.registry = registry
+        self.history = History(form, limit=history_limit)
+        self.version = 0
+        self.region: tuple[tuple[float, float], ...] = ()
+        self.hardness_n = hardness_n
+        self.rejected_count = 0
+        self._tools: dict[str, Any] = {}
+        self._state_topic = form_state_topic(form_id)
+        self._service = f"/forms/{form_id}/deform"
+
+    @property
+    def form(self) -> Any:
+        """The current form."""
+        return self.history.current
+
+    def snapshot(self, stamp_s: float | None = None) -> FormState:
+        """The current state as a message."""
+        stamp = self.clock.now_s() if stamp_s is None else stamp_s
+        return FormState(stamp, self.form_id, self.version, self.form, self.region)
+
+    async def on_start(self) -> None:
+        """Declare the hardness parameter, serve ``/forms/<id>/deform`` and publish the state.
+
+        Runs again after a restart; the form is kept (it is never half changed).
+        """
+        self.system.params.declare(
+            hardness_param(self.form_id),
+            self.hardness_n,
+            "force at which the form yields to a tool, N",
+            minimum=0.0,
+        )
+        if self._service not in self.system.services.names():
+            self.system.services.advertise(self._service, DeformRequest, self)
+        self.publish(self._state_topic, self.snapshot())
+
+    async def on_stop(self) -> None:
+        """Stop serving; the form stays in memory for the caller to inspect."""
+        self.system.services.withdraw(self._service)
+
+    def _tool(self, spec: dict[str, Any]) -> Any:
+        key = json.dumps(spec, sort_keys=True, default=str)
+        tool = self._tools.get(key)
+        if tool is None:
+            tool = self.registry.make(spec)
+            if len(self._tools) > 64:
+                self._tools.clear()
+            self._tools[key] = tool
+        return tool
+
+    def _changed(self, region: tuple[tuple[float, float], ...]) -> FormState:
+        self.version += 1
+        self.region = region
+        state = self.snapshot()
+        self.publish(self._state_topic, state)
+        return state
+
+    def _reject(self, req: DeformRequest, reason: str) -> DeformRejected:
+        self.rejected_count += 1
+        logger.warning("form %s: deform request %d refused: %s", self.form_id, req.seq, reason)
+        out = DeformRejected(req.stamp_s, self.form_id, req.seq, reason)
+        self.publish(form_rejected_topic(self.form_id), out)
+        return out
+
+    def _deform(self, req: DeformRequest) -> FormState | DeformRejected:
+        self.publish(form_deform_topic(self.form_id), req)
+        if req.form_id != self.form_id:
+            return self._reject(req, f"request is for form {req.form_id!r}, not {self.form_id!r}")
+        try:
+            tool = self._tool(req.tool)
+            locus = Locus(tuple(req.position_m), tuple(req.orientation_xyzw), req.stamp_s)  # type: ignore[arg-type]
+            result = tool.deform(self.form, locus)
+        except (DeformationError, ValueError, TypeError, KeyError) as err:
+            # a bad tool spec or a deformation that cannot be applied: the form stays
+            return self._reject(req, f"{type(err).__name__}: {err}")
+        if not result.changed:
+            return self.snapshot()
+        self.history.push(result.form)
+        return self._changed(tuple(result.region))
+
+    def _save(self, path: str) -> str:
+        from visurf.forms._serialize import write_json_atomic
+
+        payload = {
+            "format": STATE_FORMAT,
+            "version": STATE_VERSION,
+            "form_id": self.form_id,
+            "state_version": self.version,
+            "region": [list(r) for r in self.region],
+            "form": self.form.to_dict(),
+        }
+        return str(write_json_atomic(path, payload))
+
+    def _restore(self, path: str) -> FormState:
+        from visurf.forms import form_from_dict
+
+        try:
+            data = json.loads(Path(path).read_text(encoding="utf-8"))
+        except (OSError, json.JSONDecodeError) as err:
+            raise FormatError(f"{path}: cannot read form actor state: {err}") from err
+        if not isinstance(data, dict) or data.get("format") != STATE_FORMAT:
+            raise FormatError(f"{path}: not a {STATE_FORMAT} file")
+        if data.get("version") != STATE_VERSION:
+            raise FormatError(
+                f"{path}: state version {data.get('version')!r}; this ViSurf reads {STATE_VERSION}"
+            )
+        form = form_from_dict(data.get("form"))
+        self.history.push(form)
+        return self._changed(())
+
+    async def receive(self, message: Any) -> Any:
+        """Apply one request (see the class docstring for the replies)."""
+        if isinstance(message, DeformRequest):
+            return self._deform(message)
+        if isinstance(message, UndoRequest | RedoRequest):
+            before = self.form
+            if isinstance(message, UndoRequest):
+                self.history.undo()
+            else:
+                self.history.redo()
+            return self._changed(()) if self.form is not before else self.snapshot()
+        if isinstance(message, SaveFormRequest):
+            return self._save(message.path)
+        if isinstance(message, RestoreFormRequest):
+            return self._restore(message.path)
+        raise TypeError(f"form actor {self.name!r} does not handle {type(message).__name__}")

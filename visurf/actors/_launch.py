@@ -1,0 +1,170 @@
+"""Run a launch file: build the nodes, wire topics, run until done, shut down cleanly.
+
+"Done" means every scripted input node has played its trajectory and every
+actor is idle (all deformations applied); ``system.duration_s`` caps the run,
+and a stop request (Ctrl-C in ``visurf launch``) ends it early. Leaving
+:func:`run_launch` every task has ended and every file is closed.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import signal
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+from visurf.actors._clock import Clock, SimClock, WallClock
+from visurf.actors._form_actor import FormActor
+from visurf.actors._introspect import SystemInfo, introspect
+from visurf.actors._launch_spec import FormSpec, LaunchSpec
+from visurf.actors._replay import RecorderActor
+from visurf.actors._scripted import ScriptedPoseSource
+from visurf.actors._system import ActorSystem, Failure, SupervisionPolicy
+from visurf.actors._tool_actor import ToolActor
+from visurf.errors import AskTimeoutError, ConfigError
+from visurf.messages import FormState
+
+logger = logging.getLogger(__name__)
+
+SHAPE_FACTORIES = ("flat_patch",)
+
+
+def make_form(spec: FormSpec, source: str = "<launch>") -> Any:
+    """Build a form node's initial form from its ``shape`` or ``file``.
+
+    Raises:
+        ConfigError: for an unknown shape kind or bad factory arguments.
+    """
+    from visurf import forms
+
+    if spec.file is not None:
+        try:
+            return forms.load_form(spec.file)
+        except (OSError, ValueError) as err:
+            raise ConfigError(f"{source}: forms[{spec.id}].file: {err}") from err
+    shape = dict(spec.shape or {})
+    kind = shape.pop("kind")
+    if kind not in SHAPE_FACTORIES:
+        raise ConfigError(
+            f"{source}: forms[{spec.id}].shape.kind: unknown shape {kind!r}; "
+            f"known: {', '.join(SHAPE_FACTORIES)}"
+        )
+    for key in ("degree", "size_m", "center_m"):
+        if key in shape and isinstance(shape[key], list):
+            shape[key] = tuple(shape[key])
+    try:
+        return getattr(forms, kind)(**shape)
+    except (TypeError, ValueError) as err:
+        raise ConfigError(f"{source}: forms[{spec.id}].shape: {err}") from err
+
+
+@dataclass(slots=True)
+class LaunchResult:
+    """The outcome of a run.
+
+    Attributes:
+        forms: the final state of every form.
+        info: introspection snapshot taken just before shutdown.
+        failures: every failure supervision saw.
+        reason: why the run ended (``"done"``, ``"duration"``, ``"stopped"``).
+        recording: the recording written, if any.
+    """
+
+    forms: dict[str, FormState] = field(default_factory=dict)
+    info: SystemInfo | None = None
+    failures: list[Failure] = field(default_factory=list)
+    reason: str = ""
+    recording: str | None = None
+
+
+def _spawn_nodes(system: ActorSystem, spec: LaunchSpec, registry: Any) -> list[FormActor]:
+    form_actors = []
+    for f in spec.forms:
+        form = make_form(f, spec.source)
+        actor = FormActor(
+            f.id, form, registry=registry, history_limit=f.history_limit, hardness_n=f.hardness_n
+        )
+        form_actors.append(actor)
+        system.spawn(actor)
+    for t in spec.tools:
+        try:
+            tool_actor = ToolActor(
+                t.name,
+                t.tool,
+                t.forms,
+                registry=registry,
+                stiffness_n_per_m=t.stiffness_n_per_m,
+                mailbox_capacity=t.mailbox_capacity,
+            )
+        except (KeyError, TypeError, ValueError) as err:
+            raise ConfigError(f"{spec.source}: tools[{t.name}].tool: {err}") from err
+        system.spawn(tool_actor)
+    for s in spec.scripted:
+        system.spawn(
+            ScriptedPoseSource(
+                s.name,
+                s.waypoints,
+                rate_hz=s.rate_hz,
+                events=s.events,
+            )
+        )
+    return form_actors
+
+
+async def run_launch(
+    spec: LaunchSpec,
+    clock: Clock | None = None,
+    record_path: str | None = None,
+    registry: Any = None,
+    handle_sigint: bool = False,
+    on_started: Callable[[ActorSystem], Any] | None = None,
+) -> LaunchResult:
+    """Run ``spec`` until done, ``duration_s``, or a stop request.
+
+    Args:
+        spec: the validated launch file.
+        clock: override the file's clock choice.
+        record_path: record to this file (overrides ``[record].path``).
+        registry: tool registry (default ``visurf.tools.default_registry()``).
+        handle_sigint: make Ctrl-C stop the system cleanly instead of cancelling it.
+        on_started: called with the running system once every node is spawned.
+
+    Raises:
+        ConfigError: if a node cannot be built from the file.
+        ActorError: if supervision stopped the system after a failure.
+    """
+    if clock is None:
+        clock = SimClock() if spec.clock == "sim" else WallClock()
+    policy = SupervisionPolicy(spec.strategy, spec.max_restarts, spec.window_s)  # type: ignore[arg-type]
+    result = LaunchResult()
+    system = ActorSystem(clock=clock, supervision=policy, auto_advance=isinstance(clock, SimClock))
+    loop = asyncio.get_running_loop()
+    async with system:
+        if handle_sigint:
+            loop.add_signal_handler(signal.SIGINT, system.stop)
+        try:
+            for name, value in spec.params.items():
+                system.params.preset(name, value)
+            path = record_path or (spec.record.path if spec.record else None)
+            if path:
+                topics = spec.record.topics if spec.record else ()
+                system.spawn(RecorderActor(path, topics))
+                result.recording = path
+            form_actors = _spawn_nodes(system, spec, registry)
+            if on_started is not None:
+                on_started(system)
+            timeout = spec.duration_s if spec.duration_s is not None else float("inf")
+            try:
+                await system.wait_idle(timeout_s=timeout)
+                result.reason = "stopped" if system.stopping else "done"
+            except AskTimeoutError:
+                result.reason = "duration"
+            result.info = introspect(system)
+            result.forms = {a.form_id: a.snapshot() for a in form_actors}
+        finally:
+            if handle_sigint:
+                loop.remove_signal_handler(signal.SIGINT)
+            result.failures = system.failures
+    return result

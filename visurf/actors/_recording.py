@@ -1,0 +1,342 @@
+"""Recording topics to MCAP (JSON messages, a JSON schema per message type) and reading back.
+
+Recordings are plain MCAP files (profile ``""``, message encoding ``json``,
+schema encoding ``jsonschema``) so Foxglove and the ``mcap`` CLI open them.
+Each topic is one channel; the schema is named after the message class,
+which is how a reader knows what to rebuild. Reading parses data only.
+
+Crash safety: the writer closes a chunk at least every ``flush_interval_s``
+(and whenever it grows past ``chunk_size``), so a crash loses at most the
+last interval. A recording is written in place, not to a temporary file:
+that is what lets a crash leave a readable prefix. :class:`RecordingReader`
+reads a file cut short up to its last complete chunk and says so.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import struct
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, BinaryIO
+
+from mcap.exceptions import McapError
+from mcap.records import Channel, Chunk, Footer, Header, Message, Schema
+from mcap.stream_reader import StreamReader, breakup_chunk
+from mcap.writer import CompressionType, Writer
+
+from visurf.actors._codec import MessageCodec
+from visurf.errors import RecordingError
+
+logger = logging.getLogger(__name__)
+
+MESSAGE_ENCODING = "json"
+SCHEMA_ENCODING = "jsonschema"
+PROFILE = ""
+_NS = 1_000_000_000
+
+
+def _compression() -> CompressionType:
+    try:
+        import zstandard  # noqa: F401
+    except ImportError:  # pragma: no cover - mcap normally brings it
+        return CompressionType.NONE
+    return CompressionType.ZSTD
+
+
+class RecordingWriter:
+    """Writes messages of known types to an MCAP file.
+
+    Args:
+        path: the file to write (created or truncated).
+        codec: message codec (default: every :mod:`visurf.messages` class).
+        chunk_size: bytes per chunk before it is closed.
+        flush_interval_s: close the open chunk when its first message is this
+            much older (log time) than the newest one, so a crash loses little.
+
+    Raises:
+        RecordingError: if the file cannot be created.
+    """
+
+    def __init__(
+        self,
+        path: str | os.PathLike[str],
+        codec: MessageCodec | None = None,
+        chunk_size: int = 256 * 1024,
+        flush_interval_s: float = 0.5,
+    ) -> None:
+        self.path = Path(path)
+        self.codec = codec or MessageCodec()
+        self.flush_interval_s = flush_interval_s
+        self.messages_written = 0
+        self.skipped = 0
+        try:
+            self._fh: BinaryIO | None = open(self.path, "wb")  # noqa: SIM115 - closed in close()
+        except OSError as err:
+            raise RecordingError(f"cannot create recording {self.path}: {err}") from err
+        self._writer = Writer(self._fh, chunk_size=chunk_size, compression=_compression())
+        self._writer.start(profile=PROFILE, library="visurf")
+        self._schemas: dict[type, int] = {}
+        self._channels: dict[str, int] = {}
+        self._chunk_start_ns: int | None = None
+
+    def _channel(self, topic: str, cls: type) -> int:
+        cid = self._channels.get(topic)
+        if cid is not None:
+            return cid
+        sid = self._schemas.get(cls)
+        if sid is None:
+            import json
+
+            schema = json.dumps(self.codec.schema(cls)).encode()
+            sid = self._writer.register_schema(cls.__name__, SCHEMA_ENCODING, schema)
+            self._schemas[cls] = sid
+        cid = self._writer.register_channel(topic, MESSAGE_ENCODING, sid)
+        self._channels[topic] = cid
+        return cid
+
+    def write(self, topic: str, message: Any, log_time_s: float) -> None:
+        """Append ``message`` published on ``topic`` at ``log_time_s``.
+
+        A message JSON cannot carry (e.g. a NaN) is skipped, logged and counted
+        in ``skipped``, rather than ending the recording.
+
+        Raises:
+            RecordingError: if the recording is closed.
+        """
+        if self._fh is None:
+            raise RecordingError(f"recording {self.path} is closed")
+        try:
+            data = self.codec.encode(message)
+        except RecordingError as err:
+            self.skipped += 1
+            logger.warning("recording %s: skipped a message on %s: %s", self.path, topic, err)
+            return
+        cid = self._channel(topic, type(message))
+        t_ns = max(0, round(log_time_s * _NS))
+        self._writer.add_message(
+            cid, log_time=t_ns, data=data, publish_time=t_ns, sequence=self.messages_written
+        )
+        self.messages_written += 1
+        if self._chunk_start_ns is None:
+            self._chunk_start_ns = t_ns
+        elif t_ns - self._chunk_start_ns >= self.flush_interval_s * _NS:
+            self.flush()
+
+    def flush(self) -> None:
+        """Close the open chunk and push it to the OS (what a crash would keep)."""
+        if self._fh is not None:
+            self._writer.flush()
+            self._chunk_start_ns = None
+
+    def close(self) -> None:
+        """Write the summary and footer and close the file. Idempotent."""
+        if self._fh is None:
+            return
+        try:
+            self._writer.finish()
+        finally:
+            self._fh.close()
+            self._fh = None
+        logger.info("recording %s closed: %d messages", self.path, self.messages_written)
+
+    def __enter__(self) -> RecordingWriter:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+@dataclass(frozen=True, slots=True)
+class RecordedMessage:
+    """One message read back from a recording.
+
+    Attributes:
+        topic: the topic it was published on.
+        log_time_s: when it was recorded, seconds on the recording system's clock.
+        message: the decoded message.
+    """
+
+    topic: str
+    log_time_s: float
+    message: Any
+
+
+@dataclass(slots=True)
+class TopicSummary:
+    """Per-topic figures of a recording."""
+
+    topic: str
+    type_name: str
+    count: int = 0
+    first_s: float = 0.0
+    last_s: float = 0.0
+
+    @property
+    def rate_hz(self) -> float:
+        """Average rate, hertz (0 for fewer than two messages)."""
+        span = self.last_s - self.first_s
+        return (self.count - 1) / span if self.count > 1 and span > 0 else 0.0
+
+
+@dataclass(slots=True)
+class RecordingInfo:
+    """What :func:`recording_info` reports."""
+
+    path: str
+    topics: list[TopicSummary] = field(default_factory=list)
+    messages: int = 0
+    duration_s: float = 0.0
+    truncated: bool = False
+    note: str = ""
+
+
+class RecordingReader:
+    """Reads a recording message by message, in file order.
+
+    Iterate it to get :class:`RecordedMessage` items. A file cut short (no
+    footer, a torn chunk) yields everything up to its last complete chunk;
+    afterwards ``truncated`` is True and ``note`` says what was lost.
+
+    Args:
+        path: the MCAP file.
+        codec: message codec (default: every :mod:`visurf.messages` class).
+
+    Raises:
+        RecordingError: (when iterating) if the file is not an MCAP recording
+            at all, or a message does not decode.
+    """
+
+    def __init__(self, path: str | os.PathLike[str], codec: MessageCodec | None = None) -> None:
+        self.path = Path(path)
+        self.codec = codec or MessageCodec()
+        self.truncated = False
+        self.note = ""
+        self.complete_chunks = 0
+        if not self.path.is_file():
+            raise RecordingError(f"no recording at {self.path}")
+
+    def __iter__(self) -> Iterator[RecordedMessage]:
+        schemas: dict[int, Schema] = {}
+        channels: dict[int, Channel] = {}
+        count = 0
+        header_seen = False
+        with open(self.path, "rb") as fh:
+            reader = StreamReader(fh, emit_chunks=True, validate_crcs=True)
+            records = reader.records
+            while True:
+                try:
+                    record = next(records)
+                    inner = (
+                        breakup_chunk(record, validate_crc=True)
+                        if isinstance(record, Chunk)
+                        else [record]
+                    )
+                except StopIteration:
+                    break
+                except (McapError, struct.error, ValueError, EOFError, OSError) as err:
+                    if not header_seen:
+                        raise RecordingError(
+                            f"{self.path} is not a readable MCAP recording: {err or type(err).__name__}"
+                        ) from err
+                    self._truncated(count, err)
+                    return
+                except Exception as err:  # zstandard errors have no common base
+                    if not header_seen:
+                        raise RecordingError(
+                            f"{self.path} is not a readable MCAP recording: {err}"
+                        ) from err
+                    self._truncated(count, err)
+                    return
+                if isinstance(record, Header):
+                    header_seen = True
+                if isinstance(record, Chunk):
+                    self.complete_chunks += 1
+                for rec in inner:
+                    if isinstance(rec, Schema):
+                        schemas[rec.id] = rec
+                    elif isinstance(rec, Channel):
+                        channels[rec.id] = rec
+                    elif isinstance(rec, Message):
+                        yield self._decode(rec, schemas, channels)
+                        count += 1
+                if isinstance(record, Footer):
+                    return
+        self._truncated(count, EOFError("no footer"))
+
+    def _truncated(self, count: int, err: BaseException) -> None:
+        self.truncated = True
+        self.note = (
+            f"recording {self.path} is truncated (it was not closed, e.g. after a crash): "
+            f"read {count} messages in {self.complete_chunks} complete chunks; anything "
+            f"after the last complete chunk is lost ({type(err).__name__}: {err})"
+        )
+        logger.warning("%s", self.note)
+
+    def _decode(
+        self, rec: Message, schemas: dict[int, Schema], channels: dict[int, Channel]
+    ) -> RecordedMessage:
+        channel = channels.get(rec.channel_id)
+        if channel is None:
+            raise RecordingError(f"{self.path}: message on unknown channel {rec.channel_id}")
+        if channel.message_encoding != MESSAGE_ENCODING:
+            raise RecordingError(
+                f"{self.path}: topic {channel.topic!r} uses encoding "
+                f"{channel.message_encoding!r}; ViSurf reads only {MESSAGE_ENCODING!r}"
+            )
+        schema = schemas.get(channel.schema_id)
+        if schema is None:
+            raise RecordingError(f"{self.path}: topic {channel.topic!r} has no schema")
+        message = self.codec.decode(schema.name, rec.data)
+        return RecordedMessage(channel.topic, rec.log_time / _NS, message)
+
+
+def read_recording(
+    path: str | os.PathLike[str], codec: MessageCodec | None = None
+) -> tuple[list[RecordedMessage], RecordingReader]:
+    """Read a whole recording; returns the messages and the reader (for ``truncated``/``note``)."""
+    reader = RecordingReader(path, codec)
+    return list(reader), reader
+
+
+def recording_info(
+    path: str | os.PathLike[str], codec: MessageCodec | None = None
+) -> RecordingInfo:
+    """Summarise a recording: topics, types, counts, rates, duration, truncation."""
+    reader = RecordingReader(path, codec)
+    info = RecordingInfo(path=str(path))
+    by_topic: dict[str, TopicSummary] = {}
+    first = last = None
+    for item in reader:
+        s = by_topic.get(item.topic)
+        if s is None:
+            s = by_topic[item.topic] = TopicSummary(
+                item.topic, type(item.message).__name__, 0, item.log_time_s, item.log_time_s
+            )
+        s.count += 1
+        s.last_s = item.log_time_s
+        info.messages += 1
+        first = item.log_time_s if first is None else min(first, item.log_time_s)
+        last = item.log_time_s if last is None else max(last, item.log_time_s)
+    info.topics = [by_topic[k] for k in sorted(by_topic)]
+    info.duration_s = (last - first) if first is not None and last is not None else 0.0
+    info.truncated = reader.truncated
+    info.note = reader.note
+    return info
+
+
+def format_recording_info(info: RecordingInfo) -> str:
+    """Render :class:`RecordingInfo` as a table, like ``ros2 bag info``."""
+    lines = [
+        f"recording: {info.path}",
+        f"messages:  {info.messages}",
+        f"duration:  {info.duration_s:.6g} s",
+    ]
+    if info.truncated:
+        lines.append(f"WARNING:   {info.note}")
+    lines.append(f"{'topic':<36} {'type':<16} {'count':>8} {'rate_hz':>10}")
+    for t in info.topics:
+        lines.append(f"{t.topic:<36} {t.type_name:<16} {t.count:>8} {t.rate_hz:>10.4g}")
+    return "\n".join(lines)

@@ -1,0 +1,378 @@
+"""The recorder node, replay into a running system, and deformation-process export/import.
+
+Replaying a recording feeds every deform request, in the order the form
+actor applied it (``/forms/<id>/deform_requests``), to the form actors of
+the replay system, which reproduces the recorded final form bit for bit:
+forms are rebuilt from JSON exactly (shortest round-trip floats) and the
+deforming functions are deterministic. Other topics (pose, contact, ...)
+are published again for viewers; form states are not (the replaying form
+actors publish their own).
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from visurf.actors._actor import Actor, OverflowPolicy
+from visurf.actors._codec import MessageCodec
+from visurf.actors._form_actor import form_actor_name
+from visurf.actors._recording import RecordedMessage, RecordingReader, RecordingWriter
+from visurf.actors._system import ActorSystem
+from visurf.actors._topics import QoS, Subscription
+from visurf.errors import RecordingError
+from visurf.messages import DeformRejected, DeformRequest, FormState
+from visurf.tools._protocol import Locus
+
+logger = logging.getLogger(__name__)
+
+
+class RecorderActor(Actor):
+    """Records topics to an MCAP file (``visurf record`` and the launch ``[record]`` table).
+
+    Messages are taken from the bus synchronously (a tap: none is missed
+    however fast the publisher) into a bounded queue of ``depth`` messages
+    and written in this actor's task; an overflow is counted in ``dropped``
+    and logged, never silent. The file is closed in :meth:`on_stop`.
+
+    Args:
+        path: the MCAP file to write.
+        topics: topic names to record; empty records every topic.
+        name: node name.
+        depth: queue length between the bus and the file.
+        flush_interval_s: chunk flush interval (bounds what a crash loses).
+    """
+
+    def __init__(
+        self,
+        path: str | os.PathLike[str],
+        topics: tuple[str, ...] = (),
+        name: str = "recorder",
+        depth: int = 100_000,
+        flush_interval_s: float = 0.5,
+        codec: MessageCodec | None = None,
+    ) -> None:
+        super().__init__(name, mailbox_capacity=8, overflow=OverflowPolicy.REJECT)
+        self.path = Path(path)
+        self.topics = frozenset(topics)
+        self.flush_interval_s = flush_interval_s
+        self.codec = codec or MessageCodec()
+        self.writer: RecordingWriter | None = None
+        self._queue: Subscription[tuple[str, float, Any]] = Subscription(
+            "/*", QoS(depth), notify=self._on_sub_ready
+        )
+        self._queue.handler = self._write
+        self._queue.owner = name
+        self._remove_tap: Any = None
+
+    @property
+    def dropped_messages(self) -> int:
+        """Messages lost because the queue to the file overflowed."""
+        return self._queue.dropped
+
+    async def on_start(self) -> None:
+        """Open the file (once) and start tapping the bus.
+
+        Raises:
+            RecordingError: if the file cannot be created (supervision decides).
+        """
+        if self.writer is None:
+            self.writer = RecordingWriter(
+                self.path, self.codec, flush_interval_s=self.flush_interval_s
+            )
+        if self._remove_tap is None:
+            self._remove_tap = self.system.bus.add_tap(self._tap)
+
+    def _tap(self, topic: str, message: Any) -> None:
+        if self.topics and topic not in self.topics:
+            return
+        before = self._queue.dropped
+        self._queue._push((topic, self.system.clock.now_s(), message))
+        if self._queue.dropped != before and self._queue.dropped % 1000 == 1:
+            logger.error("%s: recording queue full, %d messages dropped", self.name, before + 1)
+
+    def _write(self, item: tuple[str, float, Any]) -> None:
+        if self.writer is not None:
+            topic, t_s, message = item
+            self.writer.write(topic, message, t_s)
+
+    async def on_stop(self) -> None:
+        """Write what is still queued and close the file (summary and footer)."""
+        if self._remove_tap is not None:
+            self._remove_tap()
+            self._remove_tap = None
+        for item in self._queue.drain():
+            self._write(item)
+        if self.writer is not None:
+            self.writer.close()
+            logger.info(
+                "%s: wrote %s (%d messages, %d dropped)",
+                self.name,
+                self.path,
+                self.writer.messages_written,
+                self._queue.dropped,
+            )
+
+
+@dataclass(slots=True)
+class ReplayReport:
+    """What a replay did.
+
+    Attributes:
+        messages: messages read.
+        republished: messages published again on the bus.
+        applied: deform requests the form actors applied (or found no-ops).
+        rejected: deform requests the form actors refused.
+        truncated: whether the recording was cut short.
+        note: the truncation note.
+        initial: first recorded state per form.
+        recorded_final: last recorded state per form.
+    """
+
+    messages: int = 0
+    republished: int = 0
+    applied: int = 0
+    rejected: int = 0
+    truncated: bool = False
+    note: str = ""
+    initial: dict[str, FormState] = field(default_factory=dict)
+    recorded_final: dict[str, FormState] = field(default_factory=dict)
+
+
+def recorded_form_states(
+    path: str | os.PathLike[str],
+) -> tuple[dict[str, FormState], dict[str, FormState], RecordingReader]:
+    """First and last recorded :class:`FormState` per form, and the reader used."""
+    reader = RecordingReader(path)
+    first: dict[str, FormState] = {}
+    last: dict[str, FormState] = {}
+    for item in reader:
+        if isinstance(item.message, FormState):
+            first.setdefault(item.message.form_id, item.message)
+            last[item.message.form_id] = item.message
+    return first, last, reader
+
+
+async def replay_recording(
+    system: ActorSystem,
+    path: str | os.PathLike[str],
+    speed: float | None = None,
+    republish: bool = True,
+    timeout_s: float = 30.0,
+) -> ReplayReport:
+    """Replay a recording into ``system`` (which must run the form actors).
+
+    Args:
+        system: the running system.
+        path: the MCAP recording.
+        speed: 1.0 for original speed, 2.0 twice as fast, ``None`` for as fast
+            as possible. Timing follows the system clock.
+        republish: publish the non-form topics (pose, contact, ...) again.
+        timeout_s: how long one deform request may take, seconds.
+
+    Raises:
+        RecordingError: if the file is unreadable, or a deform request names a
+            form with no form actor in ``system``.
+    """
+    if speed is not None and not speed > 0:
+        raise ValueError(f"speed must be > 0 or None (maximum), got {speed}")
+    report = ReplayReport()
+    reader = RecordingReader(path)
+    t0_log: float | None = None
+    t0_clock = system.clock.now_s()
+    for item in reader:
+        report.messages += 1
+        msg = item.message
+        if t0_log is None:
+            t0_log = item.log_time_s
+        if speed is not None:
+            delay = t0_clock + (item.log_time_s - t0_log) / speed - system.clock.now_s()
+            if delay > 0:
+                await system.clock.sleep(delay)
+        if isinstance(msg, FormState):
+            report.initial.setdefault(msg.form_id, msg)
+            report.recorded_final[msg.form_id] = msg
+            continue
+        if isinstance(msg, DeformRejected):
+            continue
+        if isinstance(msg, DeformRequest):
+            if not item.topic.endswith("/deform_requests"):
+                continue  # only the form actors' echo is in applied order
+            await _apply(system, msg, timeout_s, report)
+            continue
+        if republish:
+            system.bus.publish(item.topic, msg)
+            report.republished += 1
+    report.truncated, report.note = reader.truncated, reader.note
+    return report
+
+
+async def _apply(
+    system: ActorSystem, req: DeformRequest, timeout_s: float, report: ReplayReport
+) -> None:
+    try:
+        actor = system.actor(form_actor_name(req.form_id))
+    except KeyError as err:
+        raise RecordingError(
+            f"the recording deforms form {req.form_id!r} but the system has no such form actor"
+        ) from err
+    out = await actor.ask(req, timeout_s=timeout_s)
+    if isinstance(out, DeformRejected):
+        report.rejected += 1
+    else:
+        report.applied += 1
+
+
+def _applied_requests(items: list[RecordedMessage], form_id: str) -> list[DeformRequest]:
+    """Deform requests the form actor applied, in order (refused ones removed)."""
+    out: list[DeformRequest] = []
+    for item in items:
+        msg = item.message
+        if (
+            isinstance(msg, DeformRequest)
+            and msg.form_id == form_id
+            and item.topic.endswith("/deform_requests")
+        ):
+            out.append(msg)
+        elif (
+            isinstance(msg, DeformRejected)
+            and msg.form_id == form_id
+            and out
+            and out[-1].seq == msg.seq
+        ):
+            # the form actor publishes the refusal right after the request's echo
+            out.pop()
+    return out
+
+
+def export_process(path: str | os.PathLike[str], form_id: str | None = None) -> Any:
+    """Turn a recording's applied tool loci into a :class:`visurf.tools.DeformationProcess`.
+
+    Consecutive requests with the same tool spec become one ``ProcessStep``.
+
+    Args:
+        path: the recording.
+        form_id: which form; may be omitted when the recording has one form.
+
+    Raises:
+        RecordingError: if the recording has no state for the form, or several
+            forms and ``form_id`` is not given.
+    """
+    from visurf.tools import DeformationProcess, ProcessStep
+
+    reader = RecordingReader(path)
+    items = list(reader)
+    initial: dict[str, FormState] = {}
+    for item in items:
+        if isinstance(item.message, FormState):
+            initial.setdefault(item.message.form_id, item.message)
+    if form_id is None:
+        if len(initial) != 1:
+            raise RecordingError(
+                f"{path}: give the form to export; the recording has forms "
+                f"{sorted(initial) or 'none'}"
+            )
+        form_id = next(iter(initial))
+    if form_id not in initial:
+        raise RecordingError(
+            f"{path}: no state of form {form_id!r} recorded; forms: {sorted(initial) or 'none'}"
+        )
+    steps: list[Any] = []
+    current_spec: dict[str, Any] | None = None
+    loci: list[Locus] = []
+    for req in _applied_requests(items, form_id):
+        if current_spec is not None and req.tool != current_spec:
+            steps.append(ProcessStep(tool=current_spec, loci=tuple(loci)))
+            loci = []
+        current_spec = req.tool
+        loci.append(Locus(req.position_m, req.orientation_xyzw, req.stamp_s))
+    if current_spec is not None:
+        steps.append(ProcessStep(tool=current_spec, loci=tuple(loci)))
+    return DeformationProcess(initial[form_id].form, tuple(steps))
+
+
+def process_to_requests(process: Any, form_id: str) -> list[DeformRequest]:
+    """Flatten a deformation process into deform requests for form ``form_id``, in order."""
+    out: list[DeformRequest] = []
+    for step in process.steps:
+        for locus in step.loci:
+            out.append(
+                DeformRequest(
+                    stamp_s=float(locus.time_s),
+                    form_id=form_id,
+                    tool=dict(step.tool),
+                    position_m=tuple(locus.position_m),  # type: ignore[arg-type]
+                    orientation_xyzw=tuple(locus.orientation_xyzw),  # type: ignore[arg-type]
+                    seq=len(out) + 1,
+                )
+            )
+    return out
+
+
+async def replay_file(
+    path: str | os.PathLike[str],
+    speed: float | None = None,
+    clock: Any = None,
+    registry: Any = None,
+) -> tuple[ReplayReport, dict[str, FormState]]:
+    """Replay a recording into a fresh system of form actors built from its first states.
+
+    Args:
+        path: the recording.
+        speed: as :func:`replay_recording` (``None``: as fast as possible).
+        clock: the clock (default: simulated at maximum speed, wall otherwise).
+        registry: tool registry (default ``visurf.tools.default_registry()``).
+
+    Returns:
+        the report (with the recorded final states) and the replayed final states.
+
+    Raises:
+        RecordingError: if the recording is unreadable or has no form state.
+    """
+    from visurf.actors._clock import SimClock, WallClock
+    from visurf.actors._form_actor import FormActor
+
+    first, _last, _reader = recorded_form_states(path)
+    if not first:
+        raise RecordingError(f"{path}: no form state recorded; nothing to replay onto")
+    if clock is None:
+        clock = SimClock() if speed is None else WallClock()
+    async with ActorSystem(clock=clock, auto_advance=isinstance(clock, SimClock)) as system:
+        actors = [FormActor(fid, st.form, registry=registry) for fid, st in first.items()]
+        for actor in actors:
+            system.spawn(actor)
+        report = await replay_recording(system, path, speed=speed)
+        await system.wait_idle()
+        finals = {a.form_id: a.snapshot() for a in actors}
+    return report, finals
+
+
+async def replay_process_file(
+    path: str | os.PathLike[str], form_id: str = "form", registry: Any = None
+) -> FormState:
+    """Import a deformation process file and run it through a form actor.
+
+    Returns:
+        the form actor's final state.
+
+    Raises:
+        FormatError: if the file is not a valid process file (``load_process``).
+        RecordingError: if the form actor refused one of its steps.
+    """
+    from visurf.actors._clock import SimClock
+    from visurf.actors._form_actor import FormActor
+    from visurf.tools import load_process
+
+    process = load_process(path)
+    async with ActorSystem(clock=SimClock(), auto_advance=True) as system:
+        actor = FormActor(form_id, process.initial_form, registry=registry)
+        system.spawn(actor)
+        for req in process_to_requests(process, form_id):
+            out = await actor.ask(req, timeout_s=60.0)
+            if isinstance(out, DeformRejected):
+                raise RecordingError(f"{path}: step with seq {req.seq} was refused: {out.reason}")
+        final = actor.snapshot()
+    return final

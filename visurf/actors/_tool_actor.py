@@ -1,0 +1,194 @@
+"""The tool actor: collides the active tool with forms and tells them how to deform.
+
+On every device pose (latest value wins: a slow step never builds a backlog)
+it runs the active tool's ``collide`` against the latest
+:class:`~visurf.messages.FormState` snapshot of every form it may touch,
+and publishes a :class:`~visurf.messages.Contact` on ``/tool/contact`` for
+force feedback: the deepest contact, with
+
+    resisting_force_n = min(stiffness_n_per_m * penetration_m, hardness_n) * normal
+
+(``/<tool>/stiffness_n_per_m`` and ``/forms/<id>/hardness_n`` are parameters).
+When the push exceeds the form's hardness (``stiffness * penetration >
+hardness``) the form yields: the tool sends the form actor a
+:class:`~visurf.messages.DeformRequest` carrying its spec and the locus, and
+does not send another to that form until the form has answered (a new state
+or a rejection), so it never deforms twice against one stale snapshot.
+A :class:`~visurf.messages.SelectTool` in the mailbox switches the active tool.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Sequence
+from typing import Any
+
+from visurf.actors._actor import Actor, OverflowPolicy
+from visurf.actors._form_actor import (
+    DEFAULT_HARDNESS_N,
+    form_actor_name,
+    form_rejected_topic,
+    form_state_topic,
+    hardness_param,
+)
+from visurf.actors._topics import CONTACT_TOPIC, POSE_TOPIC, QoS
+from visurf.errors import ActorError, MailboxFullError
+from visurf.messages import Contact, DeformRejected, DeformRequest, FormState, Pose, SelectTool
+from visurf.tools._protocol import Locus
+
+logger = logging.getLogger(__name__)
+
+DEFAULT_STIFFNESS_N_PER_M = 1000.0
+
+
+def stiffness_param(tool_actor: str) -> str:
+    """Parameter name of a tool actor's contact stiffness, N/m."""
+    return f"/{tool_actor}/stiffness_n_per_m"
+
+
+class ToolActor(Actor):
+    """One tool in the user's hand.
+
+    Args:
+        name: node name (also the ``tool`` field of its contacts).
+        tool: the initial tool spec (``{"kind": "trowel", ...}``).
+        form_ids: the forms this tool may touch.
+        registry: a :class:`visurf.tools.ToolRegistry` (default ``default_registry()``).
+        stiffness_n_per_m: default of the stiffness parameter.
+        pose_topic: where device poses come from.
+        contact_topic: where contacts go.
+
+    Raises:
+        ValueError: if the spec is not accepted by the registry or no form is given.
+    """
+
+    def __init__(
+        self,
+        name: str,
+        tool: dict[str, Any],
+        form_ids: Sequence[str],
+        registry: Any = None,
+        stiffness_n_per_m: float = DEFAULT_STIFFNESS_N_PER_M,
+        pose_topic: str = POSE_TOPIC,
+        contact_topic: str = CONTACT_TOPIC,
+        mailbox_capacity: int = 64,
+    ) -> None:
+        super().__init__(name, mailbox_capacity=mailbox_capacity, overflow=OverflowPolicy.BLOCK)
+        if not form_ids:
+            raise ValueError(f"tool actor {name!r} needs at least one form to touch")
+        if registry is None:
+            from visurf.tools import default_registry
+
+            registry = default_registry()
+        self.registry = registry
+        self.tool = self.registry.make(dict(tool))
+        self.form_ids = tuple(form_ids)
+        self.stiffness_n_per_m = stiffness_n_per_m
+        self.pose_topic = pose_topic
+        self.contact_topic = contact_topic
+        self.snapshots: dict[str, FormState] = {}
+        self.awaiting: dict[str, int] = {}
+        self.deform_requests = 0
+        self.seq = 0
+        self.last_contact: Contact | None = None
+
+    async def on_start(self) -> None:
+        """Subscribe to the pose and the forms' states. Raises if a form is unknown."""
+        self.system.params.declare(
+            stiffness_param(self.name),
+            self.stiffness_n_per_m,
+            "contact stiffness of the tool, N/m",
+            minimum=0.0,
+        )
+        self.awaiting.clear()  # after a restart, do not wait for answers that may be lost
+        self.subscribe(self.pose_topic, Pose, self._on_pose, QoS.latest())
+        for fid in self.form_ids:
+            self.subscribe(form_state_topic(fid), FormState, self._on_state, QoS.latest())
+            self.subscribe(form_rejected_topic(fid), DeformRejected, self._on_rejected, QoS(64))
+
+    def _on_state(self, state: FormState) -> None:
+        self.snapshots[state.form_id] = state
+        sent = self.awaiting.get(state.form_id)
+        if sent is not None and state.version > sent:
+            del self.awaiting[state.form_id]
+
+    def _on_rejected(self, msg: DeformRejected) -> None:
+        self.awaiting.pop(msg.form_id, None)
+
+    def _hardness(self, form_id: str) -> float:
+        try:
+            return float(self.system.params.get(hardness_param(form_id)))
+        except KeyError:
+            return DEFAULT_HARDNESS_N
+
+    async def _on_pose(self, pose: Pose) -> None:
+        locus = Locus(pose.position_m, pose.orientation_xyzw, pose.stamp_s)
+        best: tuple[str, Any] | None = None
+        for fid in self.form_ids:
+            snap = self.snapshots.get(fid)
+            if snap is None:
+                continue
+            info = self.tool.collide(snap.form, locus)
+            if info.in_contact and (best is None or info.penetration_m > best[1].penetration_m):
+                best = (fid, info)
+        if best is None:
+            contact = Contact(pose.stamp_s, self.name)
+        else:
+            fid, info = best
+            k = float(self.system.params.get(stiffness_param(self.name)))
+            hardness = self._hardness(fid)
+            push_n = k * float(info.penetration_m)
+            mag = min(push_n, hardness)
+            normal = tuple(float(c) for c in info.normal)
+            deformed = push_n > hardness and fid not in self.awaiting
+            if deformed:
+                deformed = await self._send_deform(fid, pose)
+            contact = Contact(
+                stamp_s=pose.stamp_s,
+                tool=self.name,
+                form_id=fid,
+                in_contact=True,
+                penetration_m=float(info.penetration_m),
+                normal=normal,  # type: ignore[arg-type]
+                point_m=tuple(float(c) for c in info.point_m),  # type: ignore[arg-type]
+                resisting_force_n=tuple(mag * c for c in normal),  # type: ignore[arg-type]
+                deformed=deformed,
+            )
+        self.last_contact = contact
+        self.publish(self.contact_topic, contact)
+
+    async def _send_deform(self, fid: str, pose: Pose) -> bool:
+        self.seq += 1
+        req = DeformRequest(
+            stamp_s=pose.stamp_s,
+            form_id=fid,
+            tool=self.tool.spec(),
+            position_m=pose.position_m,
+            orientation_xyzw=pose.orientation_xyzw,
+            seq=self.seq,
+        )
+        # mark before sending: the form may answer before ``tell`` returns
+        self.awaiting[fid] = self.snapshots[fid].version
+        try:
+            target = self.system.actor(form_actor_name(fid))
+            await target.tell(req)
+        except (KeyError, ActorError, MailboxFullError) as err:
+            self.awaiting.pop(fid, None)
+            logger.warning("%s: could not send deform request to %s: %s", self.name, fid, err)
+            return False
+        self.deform_requests += 1
+        return True
+
+    async def receive(self, message: Any) -> Any:
+        """Handle :class:`SelectTool`: switch the active tool (reply: the new spec).
+
+        Raises:
+            ValueError: if the registry refuses the spec (the old tool stays).
+        """
+        if isinstance(message, SelectTool):
+            self.tool = self.registry.make(dict(message.tool))
+            logger.info("%s: tool is now %s", self.name, self.tool.spec().get("kind"))
+            return self.tool.spec()
+        raise TypeError(f"tool actor {self.name!r} does not handle {type(message).__name__}")
+
+    expected_errors = (ValueError,)

@@ -1,0 +1,84 @@
+"""``visurf replay REC.mcap``: replay a recording's deformations and check the final form.
+
+Form actors are built from the first recorded state of each form; the deform
+requests are fed to them in the order they were applied; the final forms are
+compared with the last recorded states (exit 1 if any differs). A
+deformation process file (``.json``) is accepted as input too, and
+``--export-process`` writes a recording's tool loci as one.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+from pathlib import Path
+
+from visurf.actors import export_process, replay_file, replay_process_file
+
+
+def _speed(text: str) -> float | None:
+    if text == "max":
+        return None
+    value = float(text)
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"speed must be > 0 or 'max', got {text}")
+    return value
+
+
+def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    parser = subparsers.add_parser(
+        "replay",
+        help="replay a recording (or a process file) into form actors",
+        description=__doc__,
+    )
+    parser.add_argument("input", type=Path, help="recording (.mcap) or deformation process (.json)")
+    parser.add_argument(
+        "--speed",
+        type=_speed,
+        default=None,
+        help="1 = original speed, 2 = twice as fast, max (default)",
+    )
+    parser.add_argument(
+        "--export-process",
+        type=Path,
+        metavar="OUT.json",
+        help="write the tool loci as a process file",
+    )
+    parser.add_argument("--form", help="the form to export (when the recording has several)")
+    parser.add_argument(
+        "--save-form", type=Path, metavar="OUT.json", help="save the replayed final form"
+    )
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from visurf.forms import save_form
+
+    if args.input.suffix == ".json":
+        final = asyncio.run(replay_process_file(args.input, form_id=args.form or "form"))
+        print(f"process {args.input}: replayed to version {final.version}")
+        if args.save_form:
+            save_form(args.save_form, final.form)
+        return 0
+    if args.export_process:
+        from visurf.tools import save_process
+
+        save_process(args.export_process, export_process(args.input, args.form))
+        print(f"wrote process {args.export_process}")
+    report, finals = asyncio.run(replay_file(args.input, speed=args.speed))
+    if report.truncated:
+        print(f"warning: {report.note}")
+    print(
+        f"replayed {report.messages} messages: {report.applied} deformations applied, {report.rejected} refused"
+    )
+    status = 0
+    for fid, state in sorted(finals.items()):
+        recorded = report.recorded_final.get(fid)
+        same = recorded is not None and recorded.form == state.form
+        print(
+            f"  form {fid}: version {state.version}; final form {'matches' if same else 'DIFFERS from'} the recording{' bit for bit' if same else ''}"
+        )
+        status = status if same else 1
+    if args.save_form and len(finals) == 1:
+        save_form(args.save_form, next(iter(finals.values())).form)
+    return status
