@@ -17,6 +17,7 @@ expects those keeps working::
     │   ├── ActorStoppedError                        message to a stopped actor
     │   └── MailboxFullError                         bounded mailbox rejected a message
     ├── RecordingError                (ValueError)  unreadable or truncated recording
+    ├── ExportError                   (ValueError)  unknown export format, unwritable path
     └── DeviceError
         ├── CanBusError                              python-can / canopen failures, wrapped
         ├── NodeTimeoutError          (TimeoutError) SDO / NMT / state machine waits
@@ -111,3 +112,9 @@ class BusLoadError(DeviceError, ValueError):
 
 class SafetyStopError(DeviceError):
     """The haptic loop stopped the drives (quick stop) for a safety reason."""
+
+
+class ExportError(VisurfError, ValueError):
+    """A form could not be exported: unknown format, a form that format cannot
+    hold, a missing optional package, or a path that cannot be written (the
+    ``OSError`` is the ``__cause__``). No file is left half-written."""
