@@ -48,7 +48,7 @@ nodes:
       kind: linear
       axis: x
       direction: 1
-      position_counts_per_unit: 1000000        # counts per metre (1 um)
+      position_counts_per_unit: 10000000       # counts per metre (0.1 um)
       velocity_counts_per_unit_per_s: 1000000  # counts per m/s
       position_min: -0.15                      # m
       position_max: 0.15

@@ -12,6 +12,7 @@ heartbeats add ``1 byte`` frames at the producer period.
 from __future__ import annotations
 
 import logging
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -131,7 +132,7 @@ def check_bus_load(
                 f"({load.frames_per_cycle} frames = {load.bits_per_cycle} bit per cycle at "
                 f"{rig.cycle_hz:g} Hz on {load.bitrate / 1000:g} kbit/s), above the ceiling of "
                 f"{100 * rig.bus_load_ceiling:.0f} %; lower rig.cycle_hz to at most "
-                f"{load.max_cycle_hz:.0f} Hz, map fewer or smaller objects, raise the bitrate, "
+                f"{math.floor(load.max_cycle_hz)} Hz, map fewer or smaller objects, raise the bitrate, "
                 "or split the nodes over two buses (see configs/rig_split.yaml)"
             )
     return loads

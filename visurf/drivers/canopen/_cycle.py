@@ -177,8 +177,15 @@ class CycleEngine:
 
     # -- the cycle ----------------------------------------------------------------------
 
-    def run_cycle(self, index: int, start_s: float) -> DeviceSample:
-        """Run cycle ``index`` whose SYNC goes out now; returns its sample."""
+    def run_cycle(self, index: int, start_s: float, wait_s: float | None = None) -> DeviceSample:
+        """Run cycle ``index`` whose SYNC goes out now; returns its sample.
+
+        Args:
+            index: the cycle index.
+            start_s: monotonic time of the cycle's start.
+            wait_s: how long to wait for the TPDOs; by default until
+                ``WAIT_FRACTION`` of the period has passed since ``start_s``.
+        """
         period = self.rig.cycle_s
         with self._lock:
             self._fresh.clear()
@@ -188,7 +195,9 @@ class CycleEngine:
                 network.send_message(_od.SYNC_ID, b"")
         except (can.CanError, OSError, RuntimeError) as err:
             self.trip(CanBusError(f"cannot send SYNC: {err}"))
-        complete = self._all_in.wait(max(0.0, start_s + WAIT_FRACTION * period - time.monotonic()))
+        if wait_s is None:
+            wait_s = start_s + WAIT_FRACTION * period - time.monotonic()
+        complete = self._all_in.wait(max(0.0, wait_s))
         with self._lock:
             frames = dict(self._frames)
             fresh = set(self._fresh)
@@ -203,7 +212,7 @@ class CycleEngine:
                     self.set_command(command)
         self._send_rpdos()
         self.cycles_total += 1
-        if complete and time.monotonic() < start_s + period:
+        if complete and (time.monotonic() < start_s + period or wait_s > period):
             self.cycles_complete += 1
         return sample
 
@@ -305,13 +314,12 @@ class CycleEngine:
         return (out[0], out[1], out[2], out[3], out[4], out[5])
 
     def _check_faults(self, now_s: float) -> None:
-        consumer_s = self.rig.heartbeat_consumer_ms / 1000.0
+        emcy = self._drain_emcy()
         for axis, link in enumerate(self.drives):
             state = self._states[axis]
             if state is State.FAULT or state is State.FAULT_REACTION_ACTIVE:
-                emcy = self.last_emcy.get(link.name)
-                cause = f"; last EMCY: {emcy}" if emcy else ""
-                self._drain_emcy()
+                last = self.last_emcy.get(link.name)
+                cause = f"; last EMCY: {last}" if last else ""
                 self.trip(DriveFaultError(f"drive {link.where()} is in {state.name}{cause}"))
             elif self.state == "enabled" and state is not State.OPERATION_ENABLED:
                 self.trip(
@@ -319,17 +327,15 @@ class CycleEngine:
                         f"drive {link.where()} left OPERATION_ENABLED (now {state.name})"
                     )
                 )
-        emcy = self._drain_emcy()
         if emcy is not None:
             self.trip(EmergencyError(str(emcy)))
         for link in self.links:
-            silent_s = time.monotonic() - link.heartbeat_at
-            if silent_s > consumer_s:
+            if self._heartbeat_silent_s(link) > self.rig.heartbeat_consumer_ms / 1000.0:
                 self.trip(
                     HeartbeatLostError(
-                        f"node {link.where()} sent no heartbeat for {1e3 * silent_s:.0f} ms "
-                        f"(consumer time {self.rig.heartbeat_consumer_ms} ms); check its power "
-                        "and cabling"
+                        f"node {link.where()} sent no heartbeat for "
+                        f"{1e3 * self._heartbeat_silent_s(link):.0f} ms (consumer time "
+                        f"{self.rig.heartbeat_consumer_ms} ms); check its power and cabling"
                     )
                 )
             elif link.nmt_state not in (None, _od.NMT_OPERATIONAL):
@@ -345,6 +351,19 @@ class CycleEngine:
                         f"(rig.pdo_miss_limit {self.rig.pdo_miss_limit})"
                     )
                 )
+
+    @staticmethod
+    def _heartbeat_silent_s(link: NodeLink) -> float:
+        return time.monotonic() - link.heartbeat_at
+
+    def silent_nodes(self) -> list[str]:
+        """Nodes whose heartbeat is overdue or whose TPDO was missing last cycle."""
+        consumer_s = self.rig.heartbeat_consumer_ms / 1000.0
+        return [
+            link.where()
+            for link in self.links
+            if self._heartbeat_silent_s(link) > consumer_s or self._misses[link.name] > 0
+        ]
 
     def _drain_emcy(self) -> EmcyRecord | None:
         first: EmcyRecord | None = None

@@ -174,15 +174,19 @@ class CanopenMaster:
             engine.state = "operational"
         engine.armed = True
 
-    def step(self) -> DeviceSample:
+    def step(self, wait_s: float = 1.0) -> DeviceSample:
         """Run one cycle now on this thread (tests and tools; not with the clock running).
+
+        Args:
+            wait_s: wait up to this long for the cycle's TPDOs, so stepping is
+                deterministic however loaded the machine is.
 
         Raises:
             DeviceError: the clock thread is running.
         """
         if self._clock.running:
             raise DeviceError("step() while the cycle clock runs; stop the clock first")
-        sample = self.engine.run_cycle(self._step_index, time.monotonic())
+        sample = self.engine.run_cycle(self._step_index, time.monotonic(), wait_s)
         self._step_index += 1
         self._publish(sample)
         return sample
@@ -393,13 +397,12 @@ class CanopenMaster:
             NodeTimeoutError: a drive did not leave FAULT in time.
         """
         engine = self.engine
+        silent = engine.silent_nodes()
+        if silent:
+            raise HeartbeatLostError(
+                f"node {', '.join(silent)} is still silent; the fault stays until it is back"
+            )
         await self._drive_to(State.SWITCH_ON_DISABLED, timeout_s, fault_reset=True)
-        consumer_s = self.rig.heartbeat_consumer_ms / 1000.0
-        for link in engine.links:
-            if time.monotonic() - link.heartbeat_at > consumer_s:
-                raise HeartbeatLostError(
-                    f"node {link.where()} is still silent; the fault stays until it is back"
-                )
         engine.clear_fault()
         await self._cycles(2)
 

@@ -1,0 +1,88 @@
+"""Crossing threads into asyncio (latest value wins) and the cycle clock's skipping."""
+
+from __future__ import annotations
+
+import asyncio
+import itertools
+import threading
+import time
+
+from visurf.drivers.canopen import CycleClock, LatestValue, NodeLocks
+
+
+async def test_latest_value_wins_across_threads() -> None:
+    channel: LatestValue[int] = LatestValue(asyncio.get_running_loop())
+
+    def produce() -> None:
+        for i in range(1000):
+            channel.publish(i)
+
+    thread = threading.Thread(target=produce)
+    thread.start()
+    thread.join()
+    assert await channel.get() == 999  # everything older was replaced, never queued
+    assert channel.dropped == 999
+    channel.publish(1000)
+    channel.close()
+    assert [v async for v in channel] == [1000]  # the last value survives close
+
+
+async def test_a_waiting_reader_wakes_on_publish_from_a_thread() -> None:
+    channel: LatestValue[str] = LatestValue(asyncio.get_running_loop())
+    loop = asyncio.get_running_loop()
+    loop.call_later(0.01, lambda: threading.Thread(target=channel.publish, args=("hi",)).start())
+    assert await asyncio.wait_for(channel.get(), 5.0) == "hi"
+
+
+async def test_node_locks_serialise_calls_per_node() -> None:
+    locks = NodeLocks()
+    inside = []
+
+    def work(tag: int) -> int:
+        inside.append(tag)
+        assert len(inside) == 1, "two SDO calls to one node overlapped"
+        time.sleep(0.005)
+        inside.pop()
+        return tag
+
+    results = await asyncio.gather(*(locks.run(5, lambda t=t: work(t)) for t in range(4)))
+    assert results == [0, 1, 2, 3]
+
+
+def test_clock_skips_cycles_after_a_stall_instead_of_bursting() -> None:
+    seen: list[int] = []
+    done = threading.Event()
+
+    def cycle(index: int, start_s: float) -> None:
+        seen.append(index)
+        if len(seen) == 3:
+            time.sleep(0.1)  # a 100 ms stall of a 10 ms clock
+        if len(seen) == 8:
+            done.set()
+
+    clock = CycleClock(0.01, cycle)
+    clock.start()
+    assert done.wait(5.0)
+    clock.stop()
+    assert clock.skipped >= 5
+    jumps = [b - a for a, b in itertools.pairwise(seen)]
+    assert all(j >= 1 for j in jumps)
+    assert sum(j - 1 for j in jumps) == clock.skipped  # every missed index is counted
+
+
+def test_clock_reports_a_failing_cycle_and_stops() -> None:
+    errors: list[BaseException] = []
+    stopped = threading.Event()
+
+    def cycle(index: int, start_s: float) -> None:
+        raise RuntimeError("boom")
+
+    def on_error(err: BaseException) -> None:
+        errors.append(err)
+        stopped.set()
+
+    clock = CycleClock(0.005, cycle, on_error=on_error)
+    clock.start()
+    assert stopped.wait(5.0)
+    clock.stop()
+    assert isinstance(errors[0], RuntimeError) and clock.cycles_run == 0

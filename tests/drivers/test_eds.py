@@ -1,0 +1,102 @@
+"""EDS files: the shipped ones import through canopen; broken ones are refused clearly."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from visurf.drivers.canopen import CanopenMaster, load_eds, load_rig, pdo_layouts
+from visurf.drivers.canopen._rigmodel import NodeConfig, PdoConfig
+from visurf.errors import ConfigError
+
+CONFIGS = Path(__file__).resolve().parents[2] / "configs"
+DRIVE_EDS = str(CONFIGS / "eds" / "drive.eds")
+
+
+def test_shipped_eds_files_import_with_canopen() -> None:
+    drive = load_eds(DRIVE_EDS, 3)
+    assert drive[0x6041].name == "Statusword" and drive[0x6041].pdo_mappable
+    assert drive[0x1400][1].default == 0x203  # $NODEID resolved
+    assert drive[0x1401][1].default == 0x80000303  # RPDO2 shipped disabled
+    sensor = load_eds(str(CONFIGS / "eds" / "ft_sensor.eds"), 7)
+    assert [sensor[0x6130][i].name for i in (1, 2, 3)] == ["Fx", "Fy", "Fz"]
+    assert 0x1400 not in sensor  # a sensor has no RPDO
+
+
+def test_pdo_layouts_follow_the_eds_data_types() -> None:
+    rig = load_rig(CONFIGS / "rig.yaml")
+    od = load_eds(DRIVE_EDS, 1)
+    (rx,) = pdo_layouts(od, rig.drives[0], True)
+    (tx,) = pdo_layouts(od, rig.drives[0], False)
+    assert rx.codec.format == "<Hi" and rx.size_bytes == 6
+    assert tx.mapping_entries() == (0x60410010, 0x60640020)
+
+
+def _drive(tmp: str, tpdo: tuple[tuple[int, int], ...]) -> NodeConfig:
+    rig = load_rig(CONFIGS / "rig.yaml")
+    return NodeConfig(
+        name="axis_x",
+        role="drive",
+        bus="can0",
+        node_id=1,
+        eds_path=tmp,
+        rpdos=rig.drives[0].rpdos,
+        tpdos=(PdoConfig(1, 0x181, tpdo),),
+        joint=rig.drives[0].joint,
+    )
+
+
+@pytest.mark.parametrize(
+    ("tpdo", "message"),
+    [
+        (
+            ((0x6041, 0), (0x6064, 0), (0x606C, 0)),
+            "need 10 bytes but a classic CAN frame carries 8",
+        ),
+        (((0x6041, 0), (0x605A, 0)), "is not PDO-mappable"),
+        (((0x6041, 0), (0x2222, 0)), "0x2222:00 is not in the EDS"),
+    ],
+)
+def test_a_mapping_the_eds_cannot_carry_is_refused(
+    tpdo: tuple[tuple[int, int], ...], message: str
+) -> None:
+    node = _drive(DRIVE_EDS, tpdo)
+    with pytest.raises(ConfigError, match=message):
+        pdo_layouts(load_eds(DRIVE_EDS, 1), node, False)
+
+
+def test_read_only_objects_cannot_go_into_an_rpdo() -> None:
+    node = _drive(DRIVE_EDS, ((0x6041, 0),))
+    node = NodeConfig(
+        **{
+            **{f: getattr(node, f) for f in node.__slots__},
+            "rpdos": (PdoConfig(1, 0x201, ((0x6041, 0),)),),
+        }
+    )
+    with pytest.raises(ConfigError, match="read-only and cannot be in an RPDO"):
+        pdo_layouts(load_eds(DRIVE_EDS, 1), node, True)
+
+
+def test_missing_and_garbage_eds_files_are_config_errors(tmp_path: Path) -> None:
+    with pytest.raises(ConfigError, match="does not exist"):
+        load_eds(str(tmp_path / "none.eds"), 1)
+    garbage = tmp_path / "garbage.eds"
+    garbage.write_text("this is [not an EDS\n=== at all\n")
+    with pytest.raises(ConfigError, match="not a valid EDS file"):
+        load_eds(str(garbage), 1)
+
+
+def test_an_eds_without_a_drive_object_stops_the_master_before_any_bus_opens(
+    tmp_path: Path,
+) -> None:
+    text = Path(DRIVE_EDS).read_text()
+    cut = text.index("[6060]")
+    end = text.index("[6061]")
+    (tmp_path / "eds").mkdir()
+    (tmp_path / "eds" / "drive.eds").write_text(text[:cut] + text[end:])
+    (tmp_path / "eds" / "ft_sensor.eds").write_text((CONFIGS / "eds" / "ft_sensor.eds").read_text())
+    (tmp_path / "rig.yaml").write_text((CONFIGS / "rig.yaml").read_text())
+    rig = load_rig(tmp_path / "rig.yaml")
+    with pytest.raises(ConfigError, match="needs object 0x6060:00"):
+        CanopenMaster(rig)

@@ -1,0 +1,125 @@
+"""Rig files: the shipped ones load; bad ones are refused with a precise message."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import pytest
+import yaml
+
+from visurf.drivers.canopen import load_rig, parse_rig
+from visurf.errors import ConfigError
+
+CONFIGS = Path(__file__).resolve().parents[2] / "configs"
+
+
+def _data() -> dict[str, Any]:
+    return yaml.safe_load((CONFIGS / "rig.yaml").read_text())
+
+
+def _parse(data: dict[str, Any]) -> Any:
+    return parse_rig(data, source="test.yaml", base_dir=str(CONFIGS))
+
+
+def test_default_rig_is_six_csv_drives_and_a_sensor_at_500_hz() -> None:
+    rig = load_rig(CONFIGS / "rig.yaml")
+    assert rig.cycle_hz == 500 and rig.cycle_s == pytest.approx(0.002)
+    assert rig.mode == "csv" and rig.backend == "sim"
+    assert [(d.joint.kind, d.joint.axis) for d in rig.drives if d.joint] == [
+        ("linear", "x"),
+        ("linear", "y"),
+        ("linear", "z"),
+        ("rotary", "x"),
+        ("rotary", "y"),
+        ("rotary", "z"),
+    ]
+    assert rig.sensor.node_id == 7 and rig.sensor.sensor_frame == "tool"
+    assert rig.drives[2].joint is not None and rig.drives[2].joint.direction == -1
+    assert Path(rig.sensor.eds_path).is_file()
+    # default cob ids follow CiA 301: TPDO1 0x180+id, RPDO1 0x200+id, TPDO2 0x280+id
+    assert rig.drives[0].tpdos[0].cob_id == 0x181 and rig.drives[0].rpdos[0].cob_id == 0x201
+    assert rig.sensor.tpdos[1].cob_id == 0x287
+
+
+def test_split_rig_puts_the_axes_on_two_buses_at_a_faster_cycle() -> None:
+    rig = load_rig(CONFIGS / "rig_split.yaml")
+    assert rig.cycle_hz > 500
+    assert {n.bus for n in rig.nodes} == {"can0", "can1"}
+    assert {n.bus for n in rig.drives[:3]} == {"can0"}
+
+
+def test_the_drives_come_out_in_kinematic_order_whatever_the_file_order() -> None:
+    data = _data()
+    data["nodes"] = dict(reversed(list(data["nodes"].items())))
+    rig = _parse(data)
+    assert [d.name for d in rig.drives] == [
+        "axis_x",
+        "axis_y",
+        "axis_z",
+        "axis_rx",
+        "axis_ry",
+        "axis_rz",
+    ]
+
+
+@pytest.mark.parametrize(
+    ("edit", "message"),
+    [
+        (lambda d: d["nodes"]["axis_x"].update(node_id=0), "nodes.axis_x.node_id: must be 1..127"),
+        (lambda d: d["nodes"]["axis_y"].update(node_id=1), "already used by axis_x"),
+        (lambda d: d["nodes"].pop("axis_rz"), "missing: rotary z"),
+        (lambda d: d["nodes"]["axis_x"].update(bus="can9"), "no bus named 'can9'"),
+        (lambda d: d["rig"].update(cycle_hz="fast"), "rig.cycle_hz: must be float"),
+        (lambda d: d["rig"].update(mode="torque"), "rig.mode: must be one of csv, csp"),
+        (lambda d: d["rig"].update(cylce_hz=500), "unknown key(s) cylce_hz"),
+        (lambda d: d["rig"].update(mode="csp"), "mode csp needs target_position mapped"),
+        (
+            lambda d: d["nodes"]["ft_sensor"].update(rpdo=[["controlword"]]),
+            "a sensor has no write path",
+        ),
+        (
+            lambda d: d["nodes"]["axis_x"].update(tpdo=[["statusword", "spin_rate"]]),
+            "unknown object 'spin_rate'",
+        ),
+        (
+            lambda d: d["nodes"]["axis_x"].update(role="gripper"),
+            "role: must be one of drive, ft_sensor",
+        ),
+        (lambda d: d["nodes"]["axis_ry"]["joint"].update(position_max=1.6), "gimbal singularity"),
+        (
+            lambda d: d["nodes"]["axis_x"]["joint"].update(position_min=0.5),
+            "must be below position_max",
+        ),
+        (
+            lambda d: d["rig"].update(heartbeat_consumer_ms=50),
+            "must exceed rig.heartbeat_producer_ms",
+        ),
+        (lambda d: d.pop("buses"), "<top>.buses: is required"),
+    ],
+)
+def test_bad_rig_files_name_the_key_and_the_fix(edit: Any, message: str) -> None:
+    data = _data()
+    edit(data)
+    with pytest.raises(ConfigError) as info:
+        _parse(data)
+    assert message in str(info.value)
+    assert "test.yaml" in str(info.value)
+
+
+def test_unreadable_and_non_yaml_files_are_config_errors(tmp_path: Path) -> None:
+    with pytest.raises(ConfigError, match="cannot read rig file"):
+        load_rig(tmp_path / "nope.yaml")
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("rig: [unclosed\n")
+    with pytest.raises(ConfigError, match="not valid YAML"):
+        load_rig(bad)
+
+
+def test_with_bus_moves_one_bus_and_refuses_unknown_names() -> None:
+    rig = load_rig(CONFIGS / "rig.yaml")
+    moved = rig.with_bus("can0", interface="socketcan", channel="vcan0")
+    assert moved.bus("can0").interface == "socketcan" and moved.bus("can0").channel == "vcan0"
+    assert rig.bus("can0").interface == "virtual"  # the original is unchanged
+    with pytest.raises(ConfigError, match="no bus named 'can7'"):
+        rig.with_bus("can7", channel="x")
