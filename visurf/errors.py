@@ -12,6 +12,7 @@ expects those keeps working::
     │   └── FormatError               (ValueError)  a malformed or future-version file
     ├── DeformationError              (ValueError)  a deformation that cannot be applied
     ├── ConfigError                   (ValueError)  launch / rig / EDS file rejected
+    │   └── ToolSpecError             (also DeformationError) unknown tool kind / bad tool param
     ├── ActorError
     │   ├── AskTimeoutError           (TimeoutError) an ask got no reply in time
     │   ├── ActorStoppedError                        message to a stopped actor
@@ -118,3 +119,11 @@ class ExportError(VisurfError, ValueError):
     """A form could not be exported: unknown format, a form that format cannot
     hold, a missing optional package, or a path that cannot be written (the
     ``OSError`` is the ``__cause__``). No file is left half-written."""
+
+
+class ToolSpecError(ConfigError, DeformationError):
+    """A tool spec names an unknown tool kind or a bad parameter (key named).
+
+    Both a :class:`ConfigError` (it comes from a config or process file) and a
+    :class:`DeformationError` (the deformation it asks for cannot be applied).
+    """
