@@ -19,6 +19,7 @@ expects those keeps working::
     │   └── MailboxFullError                         bounded mailbox rejected a message
     ├── RecordingError                (ValueError)  unreadable or truncated recording
     ├── ExportError                   (ValueError)  unknown export format, unwritable path
+    ├── DisplayError                                   no usable vispy / OpenGL backend (viz)
     └── DeviceError
         ├── CanBusError                              python-can / canopen failures, wrapped
         ├── NodeTimeoutError          (TimeoutError) SDO / NMT / state machine waits
@@ -127,3 +128,7 @@ class ToolSpecError(ConfigError, DeformationError):
     Both a :class:`ConfigError` (it comes from a config or process file) and a
     :class:`DeformationError` (the deformation it asks for cannot be applied).
     """
+
+
+class DisplayError(VisurfError):
+    """No usable vispy / OpenGL backend (headless EGL or a desktop window)."""

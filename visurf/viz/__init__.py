@@ -1,0 +1,69 @@
+"""Visualization with vispy: a scene that draws forms, tools and forces from messages.
+
+viz consumes :mod:`visurf.messages` only (live or from a recording) through a
+:class:`ViewModel`; :class:`FormView` draws the model on a vispy SceneCanvas;
+:class:`OffscreenRenderer` renders PNGs and GIFs headless (EGL, no display);
+:class:`DeviceStandIn` lets a desktop user drive the tool with the mouse, and
+:func:`run_window` opens the desktop window.
+
+Choose the backend first with :func:`use_backend` (``headless=True`` for
+offscreen rendering; :class:`OffscreenRenderer` and :func:`run_window` do it).
+The names that need vispy are imported lazily, so ``import visurf.viz`` stays
+cheap for command-line tools that never draw.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+from visurf.viz._backend import BackendInfo, display_available, use_backend
+from visurf.viz._glyphs import Glyph, arrow_glyph, place, rotation_matrix, tool_glyph, tool_mesh
+from visurf.viz._model import Changes, HudInfo, ViewModel
+
+if TYPE_CHECKING:
+    from visurf.viz._interactive import DeviceStandIn, Viewer, run_window
+    from visurf.viz._render import OffscreenRenderer, render_png, save_gif, save_png
+    from visurf.viz._scene import FormView
+
+_LAZY = {
+    "FormView": "visurf.viz._scene",
+    "OffscreenRenderer": "visurf.viz._render",
+    "render_png": "visurf.viz._render",
+    "save_gif": "visurf.viz._render",
+    "save_png": "visurf.viz._render",
+    "DeviceStandIn": "visurf.viz._interactive",
+    "Viewer": "visurf.viz._interactive",
+    "run_window": "visurf.viz._interactive",
+}
+
+
+def __getattr__(name: str) -> Any:
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'visurf.viz' has no attribute {name!r}")
+    return getattr(importlib.import_module(module), name)
+
+
+__all__ = [
+    "BackendInfo",
+    "Changes",
+    "DeviceStandIn",
+    "FormView",
+    "Glyph",
+    "HudInfo",
+    "OffscreenRenderer",
+    "ViewModel",
+    "Viewer",
+    "arrow_glyph",
+    "display_available",
+    "place",
+    "render_png",
+    "rotation_matrix",
+    "run_window",
+    "save_gif",
+    "save_png",
+    "tool_glyph",
+    "tool_mesh",
+    "use_backend",
+]

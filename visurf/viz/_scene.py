@@ -1,0 +1,416 @@
+"""FormView: a vispy SceneCanvas that draws a :class:`ViewModel`.
+
+Each surface is shaded with the normals of its B-spline (from
+``surface.tessellate``), never re-derived from the triangle mesh, so shading
+shows the true surface and not its tessellation. The deformation region is
+tinted and outlined; the control net can be toggled; curves are drawn as lines
+with their region in the highlight colour; the tool is drawn at its pose with
+its real shape and size; the force is an arrow; a HUD shows loop rate, force,
+tool and hardness.
+
+The backend must be chosen (:func:`visurf.viz.use_backend`) before a FormView
+makes its canvas.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from vispy import scene
+from vispy.geometry import MeshData
+
+from visurf.messages import FormState
+from visurf.viz._glyphs import TOOL_COLOR, FloatArray, IntArray, arrow_glyph, place, tool_mesh
+from visurf.viz._model import Changes, ViewModel
+
+logger = logging.getLogger(__name__)
+
+BACKGROUND = (0.08, 0.09, 0.11, 1.0)
+SURFACE_COLOR = (0.55, 0.66, 0.82, 1.0)
+REGION_COLOR = (0.96, 0.78, 0.32, 1.0)
+NET_COLOR = (0.35, 0.85, 0.45, 1.0)
+CURVE_COLOR = (0.55, 0.80, 1.00, 1.0)
+
+#: Fraction of the scene size an infinitely strong force's arrow would reach.
+ARROW_MAX_REL = 0.35
+#: Force at which the arrow reaches half its maximum length, when no hardness is set.
+ARROW_HALF_FORCE_N = 5.0
+#: HUD line spacing, pixels.
+HUD_LINE_PX = 16.0
+
+
+class _SplineMeshData(MeshData):  # type: ignore[misc]
+    """MeshData whose vertex normals are given (the B-spline's), not computed from faces."""
+
+    def __init__(
+        self,
+        vertices: np.ndarray[Any, Any],
+        faces: IntArray,
+        normals: np.ndarray[Any, Any],
+        colors: np.ndarray[Any, Any],
+    ) -> None:
+        super().__init__(vertices=vertices, faces=faces, vertex_colors=colors)
+        self._spline_normals = np.ascontiguousarray(normals, dtype=np.float32)
+        self._spline_normals_by_face: np.ndarray[Any, Any] | None = None
+
+    def get_vertex_normals(self, indexed: str | None = None) -> np.ndarray[Any, Any]:
+        if indexed is None:
+            return self._spline_normals
+        if indexed == "faces":
+            # vispy's shading filter re-uploads when the array object changes: cache it.
+            if self._spline_normals_by_face is None:
+                self._spline_normals_by_face = self._spline_normals[self.get_faces()]
+            return self._spline_normals_by_face
+        raise ValueError(f"indexed must be None or 'faces', got {indexed!r}")
+
+
+def grid_faces(n_u: int, n_v: int) -> IntArray:
+    """Triangles of an (n_u, n_v) vertex grid laid out row-major, shape (2 (n_u-1)(n_v-1), 3)."""
+    i, j = np.meshgrid(np.arange(n_u - 1), np.arange(n_v - 1), indexing="ij")
+    a = (i * n_v + j).reshape(-1)
+    b, c = a + 1, a + n_v
+    d = c + 1
+    return np.concatenate((np.stack((a, c, b), 1), np.stack((b, c, d), 1))).astype(np.int32)
+
+
+def _samples(lo: float, hi: float, n: int, extra: tuple[float, ...]) -> FloatArray:
+    """n uniform samples of [lo, hi] merged with the in-range ``extra`` values."""
+    pts = np.linspace(lo, hi, n)
+    inside = [x for x in extra if lo <= x <= hi]
+    return np.unique(np.concatenate((pts, inside))) if inside else pts
+
+
+def _net_segments(ctrl: FloatArray) -> FloatArray:
+    """Line-segment endpoints (2K, 3) of a control net (n_u, n_v, 3)."""
+    along_u = np.stack((ctrl[:-1, :], ctrl[1:, :]), axis=2).reshape(-1, 3)
+    along_v = np.stack((ctrl[:, :-1], ctrl[:, 1:]), axis=2).reshape(-1, 3)
+    return np.concatenate((along_u, along_v))
+
+
+def _as_3d(points: FloatArray) -> FloatArray:
+    if points.shape[1] == 3:
+        return points
+    out = np.zeros((points.shape[0], 3))
+    out[:, : min(3, points.shape[1])] = points[:, :3]
+    return out
+
+
+@dataclass(slots=True)
+class _FormVisuals:
+    """The visuals of one form and the points it spans (for framing)."""
+
+    body: Any
+    net: Any
+    region: Any
+    bounds: tuple[FloatArray, FloatArray]
+    is_curve: bool
+
+    def remove(self) -> None:
+        for vis in (self.body, self.net, self.region):
+            vis.parent = None
+
+
+class FormView:
+    """A SceneCanvas showing forms, the tool, the force and a HUD from a ViewModel.
+
+    Args:
+        size: canvas size in pixels (width, height).
+        show: whether to show a window (False for offscreen rendering).
+        samples: tessellation samples per parametric direction (surfaces) or
+            one tenth of the samples along a curve.
+        control_net: whether the control net starts visible.
+        auto_frame: fit the camera to the forms when the first form arrives.
+
+    Raises:
+        ValueError: for a size or sample count that is not a positive int.
+    """
+
+    def __init__(
+        self,
+        size: tuple[int, int] = (800, 600),
+        *,
+        show: bool = False,
+        samples: int = 48,
+        control_net: bool = False,
+        auto_frame: bool = True,
+    ) -> None:
+        if len(size) != 2 or any(
+            isinstance(s, bool) or not isinstance(s, int) or s < 16 for s in size
+        ):
+            raise ValueError(
+                f"size must be (width, height) in pixels, each an int >= 16, got {size!r}"
+            )
+        if isinstance(samples, bool) or not isinstance(samples, int) or samples < 2:
+            raise ValueError(f"samples must be an int >= 2, got {samples!r}")
+        self.samples = samples
+        self.auto_frame = auto_frame
+        self._show_net = control_net
+        self.canvas = scene.SceneCanvas(
+            size=size, show=show, bgcolor=BACKGROUND, keys=None, title="ViSurf"
+        )
+        self.view = self.canvas.central_widget.add_view()
+        self.view.camera = scene.TurntableCamera(fov=30.0, elevation=35.0, azimuth=-50.0)
+        self._forms: dict[str, _FormVisuals] = {}
+        self._framed = False
+        self._extent_m = 0.1
+        self._hardness_n: float | None = None
+        self._tool_mesh: tuple[str, FloatArray, IntArray] | None = None
+        self.tool = scene.visuals.Mesh(shading="smooth", parent=self.view.scene)
+        self.tool.visible = False
+        self.arrow = scene.visuals.Mesh(shading="smooth", parent=self.view.scene)
+        self.arrow.visible = False
+        self.hud = scene.visuals.Text(
+            "",
+            color="white",
+            font_size=9.0,
+            anchor_x="left",
+            anchor_y="center",
+            pos=(8, 12),
+            parent=self.canvas.scene,
+        )
+
+    # --- control net ------------------------------------------------------------------
+    @property
+    def control_net(self) -> bool:
+        """Whether the control nets (control polygons for curves) are shown."""
+        return self._show_net
+
+    @control_net.setter
+    def control_net(self, visible: bool) -> None:
+        self._show_net = bool(visible)
+        for fv in self._forms.values():
+            fv.net.visible = self._show_net
+        self.canvas.update()
+
+    # --- syncing from the model ---------------------------------------------------------
+    def update(self, model: ViewModel, *, full: bool = False) -> bool:
+        """Bring the visuals up to date with ``model``; returns whether anything changed.
+
+        Args:
+            model: the view model.
+            full: rebuild everything; otherwise only what changed since the
+                previous call (see :meth:`ViewModel.take_changes`).
+
+        Raises:
+            ValueError: for a surface whose control points are not 3-D.
+        """
+        changes = model.take_changes()
+        current = model.forms
+        if full:
+            changes = Changes(changes.forms | frozenset(current), True, True, True)
+        for form_id in sorted(changes.forms):
+            old = self._forms.pop(form_id, None)
+            if old is not None:
+                old.remove()
+            if form_id in current:
+                self._forms[form_id] = self._build_form(current[form_id])
+        if changes.forms and self.auto_frame and not self._framed and self._forms:
+            self.frame()
+        self._hardness_n = model.hardness_n
+        if changes.tool:
+            self._update_tool(model)
+        if changes.force or changes.forms:
+            self._update_arrow(model)
+        if changes.hud:
+            self._set_hud(model.hud().text())
+        if changes.any:
+            self.canvas.update()
+        return changes.any
+
+    def _set_hud(self, text: str) -> None:
+        # One string per line: vispy's Text anchors a multi-line string by its last line.
+        lines = text.split("\n") if text else [""]
+        self.hud.text = lines
+        self.hud.pos = np.array([[8.0, 12.0 + HUD_LINE_PX * k] for k in range(len(lines))])
+
+    def _build_form(self, state: FormState) -> _FormVisuals:
+        form = state.form
+        if hasattr(form, "tessellate"):
+            return self._build_surface(state)
+        return self._build_curve(state)
+
+    def _build_surface(self, state: FormState) -> _FormVisuals:
+        form = state.form
+        if form.dim != 3:
+            raise ValueError(
+                f"form {state.form_id!r}: a surface needs 3-D control points to be drawn, got dim {form.dim}"
+            )
+        (u0, u1), (v0, v1) = form.domain
+        region = state.region if len(state.region) == 2 else ()
+        ru: tuple[float, ...] = tuple(region[0]) if region else ()
+        rv: tuple[float, ...] = tuple(region[1]) if region else ()
+        us = _samples(u0, u1, self.samples, ru)
+        vs = _samples(v0, v1, self.samples, rv)
+        pts, nrm = form.tessellate(us, vs)
+        colors = np.empty((us.size, vs.size, 4), dtype=np.float32)
+        colors[:] = SURFACE_COLOR
+        if region:
+            inside_u = (us >= ru[0]) & (us <= ru[1])
+            inside_v = (vs >= rv[0]) & (vs <= rv[1])
+            colors[np.ix_(inside_u, inside_v)] = REGION_COLOR
+        md = _SplineMeshData(
+            pts.reshape(-1, 3).astype(np.float32),
+            grid_faces(us.size, vs.size),
+            nrm.reshape(-1, 3),
+            colors.reshape(-1, 4),
+        )
+        body = scene.visuals.Mesh(meshdata=md, shading="smooth", parent=self.view.scene)
+        body.shading_filter.shininess = 40.0
+        ctrl = np.asarray(form.control_points, dtype=np.float64)
+        net = scene.visuals.Line(
+            pos=_net_segments(ctrl), connect="segments", color=NET_COLOR, width=1.0,
+            parent=self.view.scene,
+        )  # fmt: skip
+        net.visible = self._show_net
+        lo = np.minimum(pts.reshape(-1, 3).min(0), ctrl.reshape(-1, 3).min(0))
+        hi = np.maximum(pts.reshape(-1, 3).max(0), ctrl.reshape(-1, 3).max(0))
+        outline = scene.visuals.Line(
+            pos=self._region_outline(form, ru, rv, float(np.linalg.norm(hi - lo))),
+            connect="strip", color=REGION_COLOR, width=2.0, parent=self.view.scene,
+        )  # fmt: skip
+        outline.visible = bool(region)
+        return _FormVisuals(body, net, outline, (lo, hi), is_curve=False)
+
+    @staticmethod
+    def _region_outline(
+        form: Any, ru: tuple[float, ...], rv: tuple[float, ...], diag_m: float
+    ) -> FloatArray:
+        """The region's border on the surface, lifted a little along the normal."""
+        if not ru:
+            return np.zeros((2, 3))
+        n = 24
+        tu, tv = np.linspace(ru[0], ru[1], n), np.linspace(rv[0], rv[1], n)
+        sides = []
+        for us, vs in (
+            (tu, np.array([rv[0]])),
+            (np.array([ru[1]]), tv),
+            (tu[::-1], np.array([rv[1]])),
+            (np.array([ru[0]]), tv[::-1]),
+        ):
+            p, nrm = form.tessellate(us, vs)
+            sides.append(p.reshape(-1, 3) + 2e-3 * diag_m * nrm.reshape(-1, 3))
+        return np.concatenate(sides)
+
+    def _build_curve(self, state: FormState) -> _FormVisuals:
+        form = state.form
+        t0, t1 = form.domain
+        ts = np.linspace(t0, t1, 10 * self.samples)
+        pts = _as_3d(np.asarray(form.evaluate_many(ts), dtype=np.float64))
+        body = scene.visuals.Line(pos=pts, color=CURVE_COLOR, width=3.0, parent=self.view.scene)
+        ctrl = _as_3d(np.asarray(form.control_points, dtype=np.float64))
+        net = scene.visuals.Line(pos=ctrl, color=NET_COLOR, width=1.0, parent=self.view.scene)
+        net.visible = self._show_net
+        region = state.region[0] if len(state.region) == 1 else None
+        if region is not None and region[1] > region[0]:
+            seg_t = np.linspace(max(t0, region[0]), min(t1, region[1]), 2 * self.samples)
+            seg = _as_3d(np.asarray(form.evaluate_many(seg_t), dtype=np.float64))
+        else:
+            seg = pts[:2]
+        highlight = scene.visuals.Line(
+            pos=seg, color=REGION_COLOR, width=5.0, parent=self.view.scene
+        )
+        highlight.visible = region is not None
+        lo = np.minimum(pts.min(0), ctrl.min(0))
+        hi = np.maximum(pts.max(0), ctrl.max(0))
+        return _FormVisuals(body, net, highlight, (lo, hi), is_curve=True)
+
+    def _update_tool(self, model: ViewModel) -> None:
+        spec, pose = model.tool_spec, model.pose
+        if spec is None or pose is None:
+            self.tool.visible = False
+            return
+        key = json.dumps(spec, sort_keys=True, default=str)
+        if self._tool_mesh is None or self._tool_mesh[0] != key:
+            # The shape changes only with the tool; a new pose just moves it.
+            self._tool_mesh = (key, *tool_mesh(spec))
+        _, verts, faces = self._tool_mesh
+        world = place(verts, pose.position_m, pose.orientation_xyzw)
+        self.tool.set_data(vertices=world.astype(np.float32), faces=faces, color=TOOL_COLOR)
+        self.tool.visible = True
+
+    def _update_arrow(self, model: ViewModel) -> None:
+        force = model.force()
+        if force is None:
+            self.arrow.visible = False
+            return
+        origin, vec = force
+        magnitude = math.sqrt(sum(c * c for c in vec))
+        half = self._hardness_n or ARROW_HALF_FORCE_N
+        length = ARROW_MAX_REL * self._extent_m * magnitude / (magnitude + half)
+        direction = np.asarray(vec, dtype=np.float64) / magnitude
+        glyph = arrow_glyph(origin, direction * length, radius_m=0.008 * self._extent_m)
+        self.arrow.set_data(
+            vertices=glyph.vertices_m.astype(np.float32), faces=glyph.faces, color=glyph.color
+        )
+        self.arrow.visible = True
+
+    # --- camera and projection ----------------------------------------------------------
+    def frame(self) -> None:
+        """Fit the camera to all forms (a top view when every form is a planar curve)."""
+        if not self._forms:
+            return
+        lo = np.min([fv.bounds[0] for fv in self._forms.values()], axis=0)
+        hi = np.max([fv.bounds[1] for fv in self._forms.values()], axis=0)
+        self._extent_m = max(float(np.linalg.norm(hi - lo)), 1e-6)
+        cam = self.view.camera
+        flat_curves = all(fv.is_curve for fv in self._forms.values()) and hi[2] - lo[2] < 1e-9
+        if flat_curves:
+            cam.elevation, cam.azimuth = 90.0, 0.0
+        pad = 1e-3 * self._extent_m
+        cam.set_range(
+            x=(lo[0] - pad, hi[0] + pad), y=(lo[1] - pad, hi[1] + pad),
+            z=(lo[2] - pad, hi[2] + pad), margin=0.08,
+        )  # fmt: skip
+        self._framed = True
+        self.canvas.update()
+
+    @property
+    def scene_size_m(self) -> float:
+        """Diagonal of the framed forms' bounding box, metres (0.1 before any framing)."""
+        return self._extent_m
+
+    def set_view(self, *, elevation: float, azimuth: float) -> None:
+        """Turn the camera to the given angles, degrees (keeps centre and zoom)."""
+        self.view.camera.elevation, self.view.camera.azimuth = float(elevation), float(azimuth)
+        self.canvas.update()
+
+    def world_to_canvas(self, points_m: Any) -> FloatArray:
+        """Canvas pixel coordinates (x right, y down) of world points.
+
+        Args:
+            points_m: shape (3,) or (N, 3), metres.
+
+        Returns:
+            Shape (2,) or (N, 2), pixels; row ``y``, column ``x`` of a render.
+        """
+        pts = np.atleast_2d(np.asarray(points_m, dtype=np.float64))
+        tr = self.view.scene.node_transform(self.canvas.scene)
+        mapped = np.asarray(tr.map(pts))
+        xy = mapped[:, :2] / mapped[:, 3:4]
+        return xy[0] if np.ndim(points_m) == 1 else xy
+
+    # --- rendering and lifetime -------------------------------------------------------------
+    def render(self) -> np.ndarray[Any, np.dtype[np.uint8]]:
+        """Draw offscreen and return the image, shape (height, width, 3) uint8 RGB."""
+        return np.asarray(self.canvas.render(alpha=False))
+
+    def clear(self) -> None:
+        """Drop every form, hide tool and arrow, and re-arm auto framing (re-use a canvas)."""
+        for fv in self._forms.values():
+            fv.remove()
+        self._forms.clear()
+        self.tool.visible = self.arrow.visible = False
+        self._set_hud("")
+        self._framed = False
+        self._extent_m = 0.1
+        self.view.camera.elevation, self.view.camera.azimuth = 35.0, -50.0
+        self.canvas.update()
+
+    def close(self) -> None:
+        """Close the canvas (its window, when shown)."""
+        self.canvas.close()
