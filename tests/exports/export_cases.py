@@ -146,3 +146,9 @@ def empty_end_span_forms() -> tuple[BSplineCurve, BSplineSurface]:
         (3, 2), (ku, knots), rng.normal(size=(4, 6, 3)), rng.uniform(0.5, 2, (4, 6))
     )
     return curve, surface
+
+
+def in_3d(points: np.ndarray) -> np.ndarray:
+    """Points padded with zero coordinates to 3D (a plane curve lands in z = 0)."""
+    pad = np.zeros((*points.shape[:-1], 3 - points.shape[-1]))
+    return np.concatenate((points, pad), axis=-1)

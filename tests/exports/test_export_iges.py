@@ -23,6 +23,7 @@ from export_cases import (
     TOL,
     curve_params,
     empty_end_span_forms,
+    in_3d,
     scipy_nurbs_curve,
     scipy_nurbs_surface,
     surface_params,
@@ -164,10 +165,7 @@ def test_curve_is_entity_126_read_back_exactly(tmp_path: Path, curve: BSplineCur
     w = np.ones(curve.n_control) if curve.weights is None else curve.weights
     np.testing.assert_array_equal(crv.W, w)
     pts = np.asarray(crv.control_points)
-    want_pts = curve.control_points
-    if curve.dim == 2:
-        want_pts = np.column_stack((want_pts, np.zeros(curve.n_control)))
-    np.testing.assert_array_equal(pts, want_pts)
+    np.testing.assert_array_equal(pts, in_3d(curve.control_points))
     assert curve.domain == (crv.V0, crv.V1)
 
     (entity,) = read_iges(path).entities
@@ -180,10 +178,7 @@ def test_curve_is_entity_126_read_back_exactly(tmp_path: Path, curve: BSplineCur
 
     t = curve_params(curve)
     got = scipy_nurbs_curve(crv.M, np.asarray(crv.T), pts, np.asarray(crv.W), t)
-    want = curve.evaluate(t)
-    if curve.dim == 2:
-        want = np.column_stack((want, np.zeros(len(t))))
-    np.testing.assert_allclose(got, want, rtol=0, atol=TOL)
+    np.testing.assert_allclose(got, in_3d(curve.evaluate(t)), rtol=0, atol=TOL)
 
 
 def test_empty_end_spans_are_written_as_they_are(tmp_path: Path):

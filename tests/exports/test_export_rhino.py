@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import rhino3dm
-from export_cases import TOL, curve_params, empty_end_span_forms, surface_params
+from export_cases import TOL, curve_params, empty_end_span_forms, in_3d, surface_params
 
 from visurf.exports import export_form
 from visurf.forms import BSplineCurve, BSplineSurface
@@ -62,10 +62,7 @@ def test_curve_read_back_evaluates_like_the_form(tmp_path: Path, curve: BSplineC
     assert np.array_equal(list(crv.Knots), curve.knots[1:-1])
     t = curve_params(curve)
     got = np.array([[p.X, p.Y, p.Z] for p in (crv.PointAt(x) for x in t)])
-    want = curve.evaluate(t)
-    if curve.dim == 2:  # a plane curve lands in z = 0
-        want = np.column_stack((want, np.zeros(len(t))))
-    np.testing.assert_allclose(got, want, rtol=0, atol=TOL)
+    np.testing.assert_allclose(got, in_3d(curve.evaluate(t)), rtol=0, atol=TOL)
 
 
 def test_rational_quarter_circle_stays_on_the_circle(tmp_path: Path):
