@@ -41,7 +41,9 @@ def test_push_nearest_surface(name, request):
     assert idx.size == 1 and idx[0] == nearest_control_point(surf, uv)
 
 
-@pytest.mark.parametrize("name", ["plane_curve", "rational_curve", "wavy_surface", "rational_surface"])
+@pytest.mark.parametrize(
+    "name", ["plane_curve", "rational_curve", "wavy_surface", "rational_surface"]
+)
 def test_push_weighted_is_least_norm_and_proportional(name, request):
     form = request.getfixturevalue(name)
     params = (0.43,) if isinstance(form, BSplineCurve) else (0.43, 0.58)
@@ -67,8 +69,12 @@ def test_push_weighted_deforms_wider_area_than_nearest(plane_curve):
     t = 0.5
     target = plane_curve.evaluate(t) + np.array([0.0, 0.1])
     ts = np.linspace(0, 1, 401)
-    one = np.linalg.norm(push_nearest(plane_curve, t, target).evaluate(ts) - plane_curve.evaluate(ts), axis=1)
-    many = np.linalg.norm(push_weighted(plane_curve, t, target).evaluate(ts) - plane_curve.evaluate(ts), axis=1)
+    one = np.linalg.norm(
+        push_nearest(plane_curve, t, target).evaluate(ts) - plane_curve.evaluate(ts), axis=1
+    )
+    many = np.linalg.norm(
+        push_weighted(plane_curve, t, target).evaluate(ts) - plane_curve.evaluate(ts), axis=1
+    )
     assert np.count_nonzero(many > 1e-3) > np.count_nonzero(one > 1e-3)
 
 

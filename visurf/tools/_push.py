@@ -11,10 +11,10 @@ Deformation: the contact point is pushed out of the tip, onto the sphere
 (target ``point - penetration * normal``), over a region of the form around
 it. ``size_m`` is the region's radius in metres: the region is the parameter
 box ``[u - size_m / |S_u|, u + size_m / |S_u|] x [v - size_m / |S_v|, ...]``
-at the contact (``t +- size_m / |C'|`` on a curve), clipped to the domain and
-snapped outward to an existing knot when one lies within a quarter of the
-region's half-width of a bound, so a stroke of pushes at nearby places does
-not keep inserting knots. Push uses RDDM's least-norm regional push,
+at the contact (``t +- size_m / |C'|`` on a curve), clipped to the domain,
+each bound snapped to an existing knot when one lies within a quarter of the
+region's half-width of it, so a stroke of pushes at nearby places reuses
+knots instead of inserting new ones each time. Push uses RDDM's least-norm regional push,
 swell the swelling variation (figure 4-b). Outside the region the form is
 unchanged; the border continuity is C^(p-1) or ``continuity``.
 
@@ -64,15 +64,11 @@ def _vec3(vec: FloatArray) -> tuple[float, float, float]:
     return (out[0], out[1], out[2])
 
 
-def _snap_out(bound: float, knots: FloatArray, reach: float, down: bool) -> float:
-    """``bound`` moved outward (down or up) to the nearest existing knot within ``reach``."""
-    gap = (bound - knots) if down else (knots - bound)
-    near = gap[(gap >= 0.0) & (gap <= reach)]
-    return (
-        bound - float(near.min())
-        if down and near.size
-        else (bound + float(near.min()) if near.size else bound)
-    )
+def _snap(bound: float, knots: FloatArray, reach: float) -> float:
+    """``bound`` moved to the nearest existing knot within ``reach`` (either way), if any."""
+    gap = np.abs(knots - bound)
+    i = int(np.argmin(gap))
+    return float(knots[i]) if gap[i] <= reach else bound
 
 
 class PushTool:
@@ -178,8 +174,8 @@ class PushTool:
                 )
             half = min(self.size_m / speed, d1 - d0)
             reach = KNOT_SNAP_FRACTION * half
-            lo = _snap_out(max(d0, s - half), k, reach, down=True)
-            hi = _snap_out(min(d1, s + half), k, reach, down=False)
+            lo = _snap(max(d0, s - half), k, reach)
+            hi = _snap(min(d1, s + half), k, reach)
             out.append((lo, hi))
         return tuple(out)
 

@@ -1,0 +1,119 @@
+"""Tool registry: built-ins, user tools by code, config and entry point, clear errors."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from visurf.errors import ConfigError, DeformationError, ToolSpecError
+from visurf.tools import Locus, PushTool, SwellTool, Tool, ToolRegistry, default_registry
+
+EXAMPLE_SRC = Path(__file__).resolve().parents[2] / "examples" / "dimple_tool" / "src"
+
+
+def test_default_registry_has_the_built_ins_and_is_new_each_time():
+    reg = default_registry(entry_points=False)
+    assert {"push", "swell", "trowel", "curving", "twist"} <= set(reg.kinds())
+    reg.register("mine", PushTool)
+    assert "mine" not in default_registry(entry_points=False)  # no shared state
+
+
+def test_make_push_and_spec_round_trip():
+    reg = default_registry(entry_points=False)
+    tool = reg.make({"kind": "push", "size_m": 0.08, "tip_radius_m": 0.01, "continuity": 1})
+    assert isinstance(tool, PushTool) and isinstance(tool, Tool)
+    assert reg.make(tool.spec()) == tool
+    swell = reg.make({"kind": "swell"})
+    assert isinstance(swell, SwellTool) and swell.spec()["kind"] == "swell"
+
+
+@pytest.mark.parametrize(
+    ("spec", "words"),
+    [
+        ({"kind": "trowl"}, "unknown tool kind 'trowl'"),
+        ({"size_m": 1.0}, "no field 'kind'"),
+        ({"kind": "push", "radius": 1.0}, "no parameter 'radius'"),
+        ({"kind": "push", "size_m": -1.0}, "size_m"),
+        ({"kind": "push", "min_movable": 0}, "min_movable"),
+        ({"kind": "Push"}, "lower-case"),
+        ("push", "mapping"),
+    ],
+)
+def test_bad_specs_name_the_key(spec, words):
+    reg = default_registry(entry_points=False)
+    with pytest.raises(ToolSpecError, match=words) as info:
+        reg.make(spec)
+    assert isinstance(info.value, DeformationError) and isinstance(info.value, ConfigError)
+
+
+def test_missing_required_parameter_is_named():
+    class Needs:
+        kind = "needs"
+
+        def __init__(self, width_m: float) -> None:
+            self.width_m = width_m
+
+    reg = ToolRegistry()
+    reg.register("needs", Needs)
+    with pytest.raises(ToolSpecError, match="needs parameter 'width_m'"):
+        reg.make({"kind": "needs"})
+
+
+def test_factory_must_return_a_tool():
+    reg = ToolRegistry()
+    reg.register("bad", dict)
+    with pytest.raises(ToolSpecError, match="lacks the Tool protocol"):
+        reg.make({"kind": "bad"})
+
+
+def test_register_rules():
+    reg = ToolRegistry()
+    reg.register("push", PushTool)
+    with pytest.raises(ToolSpecError, match="already registered"):
+        reg.register("push", PushTool)
+    reg.register("push", SwellTool, replace=True)
+    assert isinstance(reg.make({"kind": "push"}), SwellTool)
+    with pytest.raises(ToolSpecError, match="import path"):
+        reg.register("x", "not a path")
+    reg.register("ghost", "no_such_module_here:Tool")
+    with pytest.raises(ToolSpecError, match="cannot import"):
+        reg.make({"kind": "ghost"})
+
+
+def _dimple_deforms(reg: ToolRegistry, flat_surface) -> None:
+    tool = reg.make({"kind": "dimple", "depth_m": 0.004, "size_m": 0.1})
+    assert reg.make(tool.spec()).spec() == tool.spec()
+    result = tool.deform(flat_surface, Locus((0.0, 0.0, 0.002)))
+    assert result.changed
+    # the contact point sank by depth_m, away from the probe
+    np.testing.assert_allclose(result.form.evaluate(0.5, 0.5), [0.0, 0.0, -0.004], atol=1e-9)
+
+
+def test_user_tool_from_a_config_mapping(monkeypatch, flat_surface):
+    monkeypatch.syspath_prepend(str(EXAMPLE_SRC))
+    reg = default_registry(entry_points=False)
+    reg.register_paths({"dimple": "dimple_tool:DimpleTool"})
+    _dimple_deforms(reg, flat_surface)
+    with pytest.raises(ToolSpecError, match=r"tools\['oops'\]"):
+        reg.register_paths({"fine": "dimple_tool:DimpleTool", "oops": 3})
+    assert "fine" not in reg  # all or nothing
+
+
+def test_user_tool_from_an_entry_point(tmp_path, monkeypatch, flat_surface):
+    """An installed package's ``visurf.tools`` entry point (a dist-info on sys.path)."""
+    dist = tmp_path / "visurf_dimple_tool-0.1.0.dist-info"
+    dist.mkdir()
+    (dist / "METADATA").write_text(
+        "Metadata-Version: 2.1\nName: visurf-dimple-tool\nVersion: 0.1.0\n"
+    )
+    (dist / "entry_points.txt").write_text(
+        "[visurf.tools]\ndimple = dimple_tool:DimpleTool\npush = dimple_tool:DimpleTool\n"
+    )
+    monkeypatch.syspath_prepend(str(EXAMPLE_SRC))
+    monkeypatch.syspath_prepend(str(tmp_path))
+    reg = default_registry()
+    assert "dimple" in reg.kinds()
+    assert isinstance(reg.make({"kind": "push"}), PushTool)  # a built-in is not shadowed
+    _dimple_deforms(reg, flat_surface)
