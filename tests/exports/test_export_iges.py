@@ -28,6 +28,7 @@ from export_cases import (
     scipy_nurbs_surface,
     surface_params,
 )
+from occ_read import read_curve, read_surface, xyz
 
 from visurf.errors import ExportError
 from visurf.exports import export_form, iges_text
@@ -248,3 +249,19 @@ def test_long_parameter_records_never_split_a_number(tmp_path: Path):
     pts, _ = _pyiges_net(srf, n, n)
     np.testing.assert_array_equal(pts, surface.control_points)
     assert len(entity.params) == 9 + 2 * (n + 4) + 4 * n * n + 4
+
+
+def test_opencascade_reads_the_same_surface(tmp_path: Path, surface: BSplineSurface):
+    # A third reader (OpenCASCADE's IGES translator), where the optional extra is installed.
+    geom = read_surface(export_form(surface, tmp_path / "occ.igs"))
+    assert (geom.UDegree(), geom.VDegree()) == surface.degree
+    u, v = surface_params(surface)
+    got = np.array([xyz(geom.Value(a, b)) for a, b in zip(u, v, strict=True)])
+    np.testing.assert_allclose(got, surface.evaluate(u, v), rtol=0, atol=TOL)
+
+
+def test_opencascade_reads_the_same_curve(tmp_path: Path, curve: BSplineCurve):
+    geom = read_curve(export_form(curve, tmp_path / "occ.igs"))
+    t = curve_params(curve)
+    got = np.array([xyz(geom.Value(x)) for x in t])
+    np.testing.assert_allclose(got, in_3d(curve.evaluate(t)), rtol=0, atol=TOL)

@@ -12,80 +12,22 @@ from pathlib import Path
 import numpy as np
 import pytest
 from export_cases import SURFACES, TOL, curve_params, empty_end_span_forms, in_3d, surface_params
+from occ_read import SKIP_REASON, read_curve, read_surface, xyz
 
 from visurf.errors import ExportError
 from visurf.exports import export_form
 from visurf.forms import BSplineCurve, BSplineSurface
 
 
-def _read_shape(path: Path):  # type: ignore[no-untyped-def]
-    pytest.importorskip("OCP", reason="STEP needs the optional extra: pip install 'visurf[step]'")
-    from OCP.IFSelect import IFSelect_ReturnStatus
-    from OCP.Interface import Interface_Static
-    from OCP.STEPControl import STEPControl_Reader
-
-    reader = STEPControl_Reader()
-    saved = Interface_Static.CVal_s("xstep.cascade.unit")
-    Interface_Static.SetCVal_s("xstep.cascade.unit", "M")  # read in metres, unscaled
-    try:
-        assert reader.ReadFile(str(path)) == IFSelect_ReturnStatus.IFSelect_RetDone
-        assert reader.TransferRoots() == 1
-        return reader.OneShape()
-    finally:
-        Interface_Static.SetCVal_s("xstep.cascade.unit", saved)
-
-
-def _only(shape, kind):  # type: ignore[no-untyped-def]
-    from OCP.TopExp import TopExp_Explorer
-
-    found = []
-    explorer = TopExp_Explorer(shape, kind)
-    while explorer.More():
-        found.append(explorer.Current())
-        explorer.Next()
-    assert len(found) == 1
-    return found[0]
-
-
-def _read_surface(path: Path):  # type: ignore[no-untyped-def]
-    shape = _read_shape(path)
-    from OCP.BRep import BRep_Tool
-    from OCP.Geom import Geom_BSplineSurface
-    from OCP.TopAbs import TopAbs_ShapeEnum
-    from OCP.TopoDS import TopoDS
-
-    face = TopoDS.Face(_only(shape, TopAbs_ShapeEnum.TopAbs_FACE))
-    geom = BRep_Tool.Surface_s(face)
-    assert isinstance(geom, Geom_BSplineSurface)
-    return geom
-
-
-def _read_curve(path: Path):  # type: ignore[no-untyped-def]
-    shape = _read_shape(path)
-    from OCP.BRep import BRep_Tool
-    from OCP.Geom import Geom_BSplineCurve
-    from OCP.TopAbs import TopAbs_ShapeEnum
-    from OCP.TopoDS import TopoDS
-
-    edge = TopoDS.Edge(_only(shape, TopAbs_ShapeEnum.TopAbs_EDGE))
-    geom = BRep_Tool.Curve_s(edge, 0.0, 0.0)
-    assert isinstance(geom, Geom_BSplineCurve)
-    return geom
-
-
-def _xyz(p) -> list[float]:  # type: ignore[no-untyped-def]
-    return [p.X(), p.Y(), p.Z()]
-
-
 def test_surface_read_back_evaluates_like_the_form(tmp_path: Path, surface: BSplineSurface):
-    geom = _read_surface(export_form(surface, tmp_path / "form.step"))
+    geom = read_surface(export_form(surface, tmp_path / "form.step"))
     assert (geom.UDegree(), geom.VDegree()) == surface.degree
     assert (geom.NbUPoles(), geom.NbVPoles()) == surface.shape
     assert geom.IsURational() or geom.IsVRational() or not surface.is_rational
     (u0, u1), (v0, v1) = surface.domain
     np.testing.assert_allclose(geom.Bounds(), (u0, u1, v0, v1), rtol=1e-12, atol=0)
     u, v = surface_params(surface)
-    got = np.array([_xyz(geom.Value(a, b)) for a, b in zip(u, v, strict=True)])
+    got = np.array([xyz(geom.Value(a, b)) for a, b in zip(u, v, strict=True)])
     np.testing.assert_allclose(got, surface.evaluate(u, v), rtol=0, atol=TOL)
     if surface.weights is not None:
         n_u, n_v = surface.shape
@@ -94,28 +36,28 @@ def test_surface_read_back_evaluates_like_the_form(tmp_path: Path, surface: BSpl
 
 
 def test_curve_read_back_evaluates_like_the_form(tmp_path: Path, curve: BSplineCurve):
-    geom = _read_curve(export_form(curve, tmp_path / "curve.stp"))
+    geom = read_curve(export_form(curve, tmp_path / "curve.stp"))
     assert geom.Degree() == curve.degree and geom.NbPoles() == curve.n_control
     t = curve_params(curve)
-    got = np.array([_xyz(geom.Value(x)) for x in t])
+    got = np.array([xyz(geom.Value(x)) for x in t])
     np.testing.assert_allclose(got, in_3d(curve.evaluate(t)), rtol=0, atol=TOL)
 
 
 def test_empty_end_spans_keep_the_shape(tmp_path: Path):
     curve, surface = empty_end_span_forms()
-    geom = _read_surface(export_form(surface, tmp_path / "s.step"))
+    geom = read_surface(export_form(surface, tmp_path / "s.step"))
     assert (geom.NbUPoles(), geom.NbVPoles()) == (4, 4)
     u, v = surface_params(surface)
-    got = np.array([_xyz(geom.Value(a, b)) for a, b in zip(u, v, strict=True)])
+    got = np.array([xyz(geom.Value(a, b)) for a, b in zip(u, v, strict=True)])
     np.testing.assert_allclose(got, surface.evaluate(u, v), rtol=0, atol=TOL)
-    crv = _read_curve(export_form(curve, tmp_path / "c.step"))
+    crv = read_curve(export_form(curve, tmp_path / "c.step"))
     t = curve_params(curve)
-    got = np.array([_xyz(crv.Value(x)) for x in t])
+    got = np.array([xyz(crv.Value(x)) for x in t])
     np.testing.assert_allclose(got, curve.evaluate(t), rtol=0, atol=TOL)
 
 
 def test_file_is_in_metres(tmp_path: Path):
-    pytest.importorskip("OCP", reason="STEP needs the optional extra: pip install 'visurf[step]'")
+    pytest.importorskip("OCP", reason=SKIP_REASON)
     text = export_form(SURFACES["flat-clamped"], tmp_path / "m.step").read_text()
     assert "SI_UNIT($,.METRE.)" in text and "B_SPLINE_SURFACE_WITH_KNOTS" in text
 
