@@ -20,8 +20,13 @@ Two families of tests live here, both pure and allocation-light:
   ========  ================================  ==================================
   flat      ``|x| <= a``, ``|y| <= b``         ``0``
   sphere    ``x^2 + y^2 <= r^2``               ``r - sqrt(r^2 - x^2 - y^2)``
-  cylinder  ``|x| <= a``, ``|y| <= r``         ``r - sqrt(r^2 - y^2)``
+  cylinder  ``rho <= r``, rho as below           ``r - sqrt(r^2 - rho^2)``
   ========  ================================  ==================================
+
+  The cylinder is a capsule: a straight part ``|x| <= a - r`` with
+  ``rho = |y|`` and hemispherical ends with ``rho^2 = (|x| - (a - r))^2 + y^2``,
+  so a pushed groove ends in rounded walls instead of vertical steps (which a
+  smooth surface cannot take).
 
   The tool frame is the locus: origin at ``Locus.position_m`` (the face's
   lowest point), axes the columns of ``Locus.rotation()``; the tool pushes
@@ -81,7 +86,8 @@ class FaceShape:
 
     Attributes:
         face: the height-field family.
-        half_x_m: footprint half extent along local x (sphere: its radius).
+        half_x_m: footprint half extent along local x (sphere: its radius;
+            cylinder: half its straight length plus the radius).
         half_y_m: footprint half extent along local y (sphere, cylinder: the radius).
         radius_m: radius of a sphere or cylinder face (0 for a flat face).
     """
@@ -103,17 +109,14 @@ def _face_heights(
     y = np.asarray(y, dtype=np.float64)
     out = np.full(np.broadcast(x, y).shape, np.inf)
     if face == Face.FLAT:
-        inside = (np.abs(x) <= hx) & (np.abs(y) <= hy)
+        inside = np.broadcast_to((np.abs(x) <= hx) & (np.abs(y) <= hy), out.shape)
         out[inside] = 0.0
-    elif face == Face.SPHERE:
-        rho2 = x * x + y * y
-        inside = np.broadcast_to(rho2 <= r * r, out.shape)
-        out[inside] = np.broadcast_to(r - np.sqrt(np.maximum(r * r - rho2, 0.0)), out.shape)[inside]
-    else:
-        inside = np.broadcast_to((np.abs(x) <= hx) & (np.abs(y) <= r), out.shape)
-        out[inside] = np.broadcast_to(r - np.sqrt(np.maximum(r * r - y * y, 0.0)), out.shape)[
-            inside
-        ]
+        return out
+    # sphere: straight part 0; cylinder (a capsule): straight part hx - r along x
+    straight = 0.0 if face == Face.SPHERE else hx - r
+    rho2 = np.maximum(np.abs(x) - straight, 0.0) ** 2 + y * y
+    inside = np.broadcast_to(rho2 <= r * r, out.shape)
+    out[inside] = np.broadcast_to(r - np.sqrt(np.maximum(r * r - rho2, 0.0)), out.shape)[inside]
     return out
 
 

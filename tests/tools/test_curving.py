@@ -1,0 +1,177 @@
+"""Curving tools: the pressed region takes the face's radius; bigger tool, bigger region."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from visurf.forms import BSplineSurface, flat_patch
+from visurf.tools._curving import CurvingTool
+from visurf.tools._protocol import Locus
+
+#: Relative tolerance on the fitted radius of the pressed region's centre part.
+RADIUS_REL_TOL = 0.02
+
+
+@pytest.fixture(scope="module")
+def plate() -> BSplineSurface:
+    """A flat 1 m bicubic plate in z = 0, parameters (u, v) = (x + 0.5, y + 0.5)."""
+    return flat_patch(16, 16)
+
+
+def fit_sphere(points: np.ndarray) -> tuple[np.ndarray, float]:
+    """Algebraic least-squares sphere |p|^2 = 2 c.p + (r^2 - |c|^2)."""
+    a = np.c_[2 * points, np.ones(len(points))]
+    sol = np.linalg.lstsq(a, (points**2).sum(axis=1), rcond=None)[0]
+    centre = sol[:3]
+    return centre, float(np.sqrt(sol[3] + centre @ centre))
+
+
+def fit_circle(points: np.ndarray) -> float:
+    """Radius of the least-squares circle through 2D points."""
+    a = np.c_[2 * points, np.ones(len(points))]
+    sol = np.linalg.lstsq(a, (points**2).sum(axis=1), rcond=None)[0]
+    return float(np.sqrt(sol[2] + sol[:2] @ sol[:2]))
+
+
+def footprint_radius(r: float, depth: float) -> float:
+    """Radius of the circle where a sphere of radius r pressed to ``depth`` meets the plane."""
+    return math.sqrt(2 * r * depth - depth * depth)
+
+
+def changed_outside(
+    old: BSplineSurface, new: BSplineSurface, region: tuple[tuple[float, float], ...]
+) -> float:
+    g = np.linspace(0.0, 1.0, 151)
+    uu, vv = np.meshgrid(g, g, indexing="ij")
+    (u0, u1), (v0, v1) = region
+    out = (uu < u0) | (uu > u1) | (vv < v0) | (vv > v1)
+    return float(np.abs(new.evaluate(uu[out], vv[out]) - old.evaluate(uu[out], vv[out])).max())
+
+
+def changed_area(old: BSplineSurface, new: BSplineSurface) -> float:
+    """Area (m^2, the plate maps params 1:1 to metres) where the surface moved > 1e-6 m."""
+    g = np.linspace(0.0, 1.0, 201)
+    moved = np.linalg.norm(new.evaluate_grid(g, g) - old.evaluate_grid(g, g), axis=-1) > 1e-6
+    return float(moved.mean())
+
+
+@pytest.mark.parametrize("radius", [0.05, 0.1])
+def test_sphere_region_takes_the_radius(plate: BSplineSurface, radius: float) -> None:
+    depth = 0.3 * radius
+    tool = CurvingTool(radius_m=radius, face="sphere")
+    result = tool.deform(plate, Locus((0.0, 0.0, -depth)))
+    assert result.changed
+    a = footprint_radius(radius, depth)
+    g = np.linspace(-0.6 * a, 0.6 * a, 15)
+    uu, vv = np.meshgrid(g + 0.5, g + 0.5, indexing="ij")
+    uu, vv = uu.ravel(), vv.ravel()
+    inside = (uu - 0.5) ** 2 + (vv - 0.5) ** 2 <= (0.6 * a) ** 2
+    centre, fitted = fit_sphere(result.form.evaluate(uu[inside], vv[inside]))
+    assert fitted == pytest.approx(radius, rel=RADIUS_REL_TOL)
+    # the ball's centre sits at (0, 0, r - depth): the dent is where the tool is
+    assert centre == pytest.approx([0.0, 0.0, radius - depth], abs=0.03 * radius)
+    # the bottom of the dent lands on the tool tip
+    assert result.form.evaluate(0.5, 0.5)[2] == pytest.approx(-depth, rel=0.03)
+    assert changed_outside(plate, result.form, result.region) <= 1e-12
+
+
+@pytest.mark.parametrize("radius", [0.05, 0.1])
+def test_cylinder_region_takes_the_radius_across_and_stays_straight_along(
+    plate: BSplineSurface, radius: float
+) -> None:
+    depth = 0.3 * radius
+    tool = CurvingTool(radius_m=radius, face="cylinder", length_m=0.3)
+    result = tool.deform(plate, Locus((0.0, 0.0, -depth)))
+    a = footprint_radius(radius, depth)
+    ys = 0.5 + np.linspace(-0.6 * a, 0.6 * a, 15)
+    for x in (-0.05, 0.0, 0.05):
+        pts = result.form.evaluate(np.full(ys.size, 0.5 + x), ys)
+        assert fit_circle(pts[:, 1:]) == pytest.approx(radius, rel=RADIUS_REL_TOL)
+    # along the axis the groove bottom is straight (curvature ~ 0)
+    xs = 0.5 + np.linspace(-0.06, 0.06, 13)
+    bottom = result.form.evaluate(xs, np.full(xs.size, 0.5))[:, 2]
+    assert np.ptp(bottom) <= 0.01 * depth
+    assert changed_outside(plate, result.form, result.region) <= 1e-12
+
+
+@pytest.mark.parametrize("face", ["sphere", "cylinder"])
+def test_bigger_tool_makes_bigger_region(plate: BSplineSurface, face: str) -> None:
+    depth = 0.01
+    small = CurvingTool(radius_m=0.04, face=face, length_m=0.2).deform(
+        plate, Locus((0.0, 0.0, -depth))
+    )
+    big = CurvingTool(radius_m=0.1, face=face, length_m=0.2).deform(
+        plate, Locus((0.0, 0.0, -depth))
+    )
+
+    def area(region: tuple[tuple[float, float], ...]) -> float:
+        return (region[0][1] - region[0][0]) * (region[1][1] - region[1][0])
+
+    assert area(big.region) > 1.5 * area(small.region)
+    assert changed_area(plate, big.form) > 1.5 * changed_area(plate, small.form)
+
+
+def test_tilted_tool_presses_along_its_axis(plate: BSplineSurface) -> None:
+    # tool tilted by 0.3 rad about x: the dent's deepest point moves along the tool axis
+    a = 0.3
+    tool = CurvingTool(radius_m=0.08, face="sphere")
+    locus = Locus((0.0, 0.0, -0.01), (math.sin(a / 2), 0.0, 0.0, math.cos(a / 2)))
+    contact = tool.collide(plate, locus)
+    result = tool.deform(plate, locus)
+    assert contact.in_contact and result.changed
+    after = tool.collide(result.form, locus)
+    assert after.penetration_m < 0.1 * contact.penetration_m
+
+
+def test_no_contact_leaves_form(plate: BSplineSurface) -> None:
+    tool = CurvingTool(radius_m=0.05)
+    result = tool.deform(plate, Locus((0.0, 0.0, 0.02)))
+    assert not result.changed and result.form is plate
+    assert not tool.collide(plate, Locus((0.0, 0.0, 0.02))).in_contact
+
+
+def test_collide_reports_depth_and_normal(plate: BSplineSurface) -> None:
+    c = CurvingTool(radius_m=0.05).collide(plate, Locus((0.1, 0.1, -0.004)))
+    assert c.in_contact
+    assert c.penetration_m == pytest.approx(0.004, abs=1e-12)
+    assert c.normal == pytest.approx((0.0, 0.0, 1.0), abs=1e-12)
+    assert c.params == pytest.approx((0.6, 0.6), abs=1e-9)
+
+
+def test_spec_round_trips_through_json() -> None:
+    tool = CurvingTool(
+        radius_m=0.07, face="cylinder", length_m=0.25, blend=0.4, resolution=0.3, min_movable=6
+    )
+    spec = json.loads(json.dumps(tool.spec()))
+    assert spec["kind"] == "curving"
+    rebuilt = CurvingTool(**{k: v for k, v in spec.items() if k != "kind"})
+    assert rebuilt == tool and rebuilt.spec() == tool.spec()
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {"radius_m": 0.0},
+        {"radius_m": -1.0},
+        {"radius_m": math.inf},
+        {"face": "cube"},
+        {"blend": -0.1},
+        {"min_movable": 1},
+        {"length_m": 0.0},
+    ],
+)
+def test_bad_parameters_are_rejected(kwargs: dict[str, object]) -> None:
+    with pytest.raises(ValueError):
+        CurvingTool(**kwargs)  # type: ignore[arg-type]
+
+
+def test_curve_is_rejected_with_type_error() -> None:
+    from visurf.forms import BSplineCurve
+
+    curve = BSplineCurve(1, [0, 0, 1, 1], [[0.0, 0.0], [1.0, 0.0]])
+    with pytest.raises(TypeError, match="BSplineSurface"):
+        CurvingTool().deform(curve, Locus((0.0, 0.0, 0.0)))
