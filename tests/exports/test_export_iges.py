@@ -265,3 +265,12 @@ def test_opencascade_reads_the_same_curve(tmp_path: Path, curve: BSplineCurve):
     t = curve_params(curve)
     got = np.array([xyz(geom.Value(x)) for x in t])
     np.testing.assert_allclose(got, in_3d(curve.evaluate(t)), rtol=0, atol=TOL)
+
+
+def test_a_long_file_name_is_shortened_in_the_global_section(tmp_path: Path):
+    from export_cases import SURFACES
+
+    name = "a-very-long-descriptive-name-" * 4 + ".igs"
+    path = export_form(SURFACES["flat-clamped"], tmp_path / name)
+    assert path.name == name
+    assert read_iges(path).glob[3] == name[-60:]

@@ -136,5 +136,7 @@ def export_form(
     writer = getattr(importlib.import_module(fmt.module), fmt.function)
     logger.debug("exporting %r as %s to %s", form, fmt.name, path)
     if fmt.tessellated:
-        return writer(form, path, fmt.name, resolution=resolution)  # type: ignore[no-any-return]
-    return writer(form, path)  # type: ignore[no-any-return]
+        written: Path = writer(form, path, fmt.name, resolution=resolution)
+    else:
+        written = writer(form, path)
+    return written

@@ -51,6 +51,8 @@ UNITS_FLAG_METRES = 6
 UNITS_NAME_METRES = "M"
 ENTITY_CURVE = 126
 ENTITY_SURFACE = 128
+#: Characters of the file name kept in the global section (a value never spans records).
+FILE_NAME_CHARS = 60
 #: Relative tolerance for the closed / planar property flags (informative only).
 PROPERTY_TOL_REL = 1e-12
 
@@ -176,7 +178,7 @@ def _global_section(file_name: str, max_coord: float, stamp: str) -> list[str]:
         hollerith(PARAMETER_DELIMITER),
         hollerith(RECORD_DELIMITER),
         hollerith("visurf-form"),  # product id (sender)
-        hollerith(file_name),
+        hollerith(file_name[-FILE_NAME_CHARS:]),
         hollerith(f"ViSurf {__version__}"),  # native system
         hollerith("visurf.exports IGES 5.3"),  # preprocessor
         "32",  # bits in an integer

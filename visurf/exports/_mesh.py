@@ -38,7 +38,7 @@ MESH_FORMATS = ("obj", "stl", "ply")
 def _resolution(resolution: int | tuple[int, int]) -> tuple[int, int]:
     pair = (resolution, resolution) if isinstance(resolution, int | np.integer) else resolution
     try:
-        n_u, n_v = pair  # type: ignore[misc]
+        n_u, n_v = pair
     except (TypeError, ValueError):
         raise ExportError(
             f"mesh resolution must be an int or a pair (n_u, n_v), got {resolution!r}"

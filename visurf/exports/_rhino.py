@@ -14,6 +14,7 @@ from __future__ import annotations
 import logging
 import os
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -27,7 +28,7 @@ logger = logging.getLogger(__name__)
 RHINO_FILE_VERSION = 0
 
 
-def _rhino3dm():  # type: ignore[no-untyped-def]
+def _rhino3dm() -> Any:
     try:
         import rhino3dm
     except ImportError as err:  # pragma: no cover - a core dependency
@@ -37,7 +38,7 @@ def _rhino3dm():  # type: ignore[no-untyped-def]
     return rhino3dm
 
 
-def to_rhino(form: BSplineCurve | BSplineSurface):  # type: ignore[no-untyped-def]
+def to_rhino(form: BSplineCurve | BSplineSurface) -> Any:
     """The form as a ``rhino3dm.NurbsCurve`` or ``rhino3dm.NurbsSurface`` (exact).
 
     Raises:
@@ -50,7 +51,7 @@ def to_rhino(form: BSplineCurve | BSplineSurface):  # type: ignore[no-untyped-de
     return _surface(r3, form)
 
 
-def _curve(r3, curve: BSplineCurve):  # type: ignore[no-untyped-def]
+def _curve(r3: Any, curve: BSplineCurve) -> Any:
     p, knots = curve.degree, curve.knots
     a, b = active_range(p, knots, curve.n_control)
     pts = points_3d(curve.control_points, what="Rhino .3dm")[a:b]
@@ -66,7 +67,7 @@ def _curve(r3, curve: BSplineCurve):  # type: ignore[no-untyped-def]
     return out
 
 
-def _surface(r3, surface: BSplineSurface):  # type: ignore[no-untyped-def]
+def _surface(r3: Any, surface: BSplineSurface) -> Any:
     (p, q), (ku, kv) = surface.degree, surface.knots
     a_u, b_u = active_range(p, ku, surface.shape[0])
     a_v, b_v = active_range(q, kv, surface.shape[1])
@@ -88,7 +89,7 @@ def _surface(r3, surface: BSplineSurface):  # type: ignore[no-untyped-def]
     return out
 
 
-def _check_valid(obj, kind: str) -> None:  # type: ignore[no-untyped-def]
+def _check_valid(obj: Any, kind: str) -> None:
     if not obj.IsValid:
         # A form that passed ViSurf's validation should always be valid in openNURBS.
         raise ExportError(f"openNURBS rejected the exported {kind}; this is a ViSurf bug")
