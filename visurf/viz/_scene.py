@@ -40,6 +40,8 @@ CURVE_COLOR = (0.55, 0.80, 1.00, 1.0)
 ARROW_MAX_REL = 0.35
 #: Force at which the arrow reaches half its maximum length, when no hardness is set.
 ARROW_HALF_FORCE_N = 5.0
+#: Specular exponent of the surface shading (vispy's default 100 is glossier).
+SHININESS = 40.0
 #: HUD line spacing, pixels.
 HUD_LINE_PX = 16.0
 
@@ -160,6 +162,7 @@ class FormView:
         self._extent_m = 0.1
         self._hardness_n: float | None = None
         self._tool_mesh: tuple[str, FloatArray, IntArray] | None = None
+        self._faces: tuple[tuple[int, int], IntArray] | None = None
         self.tool = scene.visuals.Mesh(shading="smooth", parent=self.view.scene)
         self.tool.visible = False
         self.arrow = scene.visuals.Mesh(shading="smooth", parent=self.view.scene)
@@ -204,11 +207,10 @@ class FormView:
         if full:
             changes = Changes(changes.forms | frozenset(current), True, True, True)
         for form_id in sorted(changes.forms):
-            old = self._forms.pop(form_id, None)
-            if old is not None:
-                old.remove()
             if form_id in current:
-                self._forms[form_id] = self._build_form(current[form_id])
+                self._sync_form(current[form_id])
+            elif form_id in self._forms:
+                self._forms.pop(form_id).remove()
         if changes.forms and self.auto_frame and not self._framed and self._forms:
             self.frame()
         self._hardness_n = model.hardness_n
@@ -228,18 +230,46 @@ class FormView:
         self.hud.text = lines
         self.hud.pos = np.array([[8.0, 12.0 + HUD_LINE_PX * k] for k in range(len(lines))])
 
-    def _build_form(self, state: FormState) -> _FormVisuals:
-        form = state.form
-        if hasattr(form, "tessellate"):
-            return self._build_surface(state)
-        return self._build_curve(state)
-
-    def _build_surface(self, state: FormState) -> _FormVisuals:
-        form = state.form
-        if form.dim != 3:
+    def _sync_form(self, state: FormState) -> None:
+        """Show ``state``, re-using the form's visuals (making visuals compiles shaders)."""
+        is_curve = not hasattr(state.form, "tessellate")
+        if not is_curve and state.form.dim != 3:
             raise ValueError(
-                f"form {state.form_id!r}: a surface needs 3-D control points to be drawn, got dim {form.dim}"
+                f"form {state.form_id!r}: a surface needs 3-D control points to be drawn, "
+                f"got dim {state.form.dim}"
             )
+        fv = self._forms.get(state.form_id)
+        if fv is not None and fv.is_curve != is_curve:
+            fv.remove()
+            fv = None
+        if fv is None:
+            fv = self._new_visuals(is_curve)
+            self._forms[state.form_id] = fv
+        if is_curve:
+            self._fill_curve(fv, state)
+        else:
+            self._fill_surface(fv, state)
+        fv.net.visible = self._show_net
+
+    def _new_visuals(self, is_curve: bool) -> _FormVisuals:
+        parent = self.view.scene
+        empty = np.zeros((2, 3))
+        net = scene.visuals.Line(
+            pos=empty, connect="strip" if is_curve else "segments", color=NET_COLOR, width=1.0,
+            parent=parent,
+        )  # fmt: skip
+        region = scene.visuals.Line(
+            pos=empty, connect="strip", color=REGION_COLOR, width=5.0 if is_curve else 2.0,
+            parent=parent,
+        )  # fmt: skip
+        if is_curve:
+            body = scene.visuals.Line(pos=empty, color=CURVE_COLOR, width=3.0, parent=parent)
+        else:
+            body = scene.visuals.Mesh(shading="smooth", parent=parent)
+        return _FormVisuals(body, net, region, (empty[0], empty[1]), is_curve)
+
+    def _fill_surface(self, fv: _FormVisuals, state: FormState) -> None:
+        form = state.form
         (u0, u1), (v0, v1) = form.domain
         region = state.region if len(state.region) == 2 else ()
         ru: tuple[float, ...] = tuple(region[0]) if region else ()
@@ -253,36 +283,34 @@ class FormView:
             inside_u = (us >= ru[0]) & (us <= ru[1])
             inside_v = (vs >= rv[0]) & (vs <= rv[1])
             colors[np.ix_(inside_u, inside_v)] = REGION_COLOR
+        key = (us.size, vs.size)
+        if self._faces is None or self._faces[0] != key:
+            self._faces = (key, grid_faces(*key))
         md = _SplineMeshData(
             pts.reshape(-1, 3).astype(np.float32),
-            grid_faces(us.size, vs.size),
+            self._faces[1],
             nrm.reshape(-1, 3),
             colors.reshape(-1, 4),
         )
-        body = scene.visuals.Mesh(meshdata=md, shading="smooth", parent=self.view.scene)
-        body.shading_filter.shininess = 40.0
+        fv.body.set_data(meshdata=md)
+        if fv.body.shading_filter.shininess != SHININESS:
+            fv.body.shading_filter.shininess = SHININESS  # needs mesh data to be set
         ctrl = np.asarray(form.control_points, dtype=np.float64)
-        net = scene.visuals.Line(
-            pos=_net_segments(ctrl), connect="segments", color=NET_COLOR, width=1.0,
-            parent=self.view.scene,
-        )  # fmt: skip
-        net.visible = self._show_net
+        fv.net.set_data(pos=_net_segments(ctrl))
         lo = np.minimum(pts.reshape(-1, 3).min(0), ctrl.reshape(-1, 3).min(0))
         hi = np.maximum(pts.reshape(-1, 3).max(0), ctrl.reshape(-1, 3).max(0))
-        outline = scene.visuals.Line(
-            pos=self._region_outline(form, ru, rv, float(np.linalg.norm(hi - lo))),
-            connect="strip", color=REGION_COLOR, width=2.0, parent=self.view.scene,
-        )  # fmt: skip
-        outline.visible = bool(region)
-        return _FormVisuals(body, net, outline, (lo, hi), is_curve=False)
+        fv.bounds = (lo, hi)
+        if region:
+            fv.region.set_data(
+                pos=self._region_outline(form, ru, rv, float(np.linalg.norm(hi - lo)))
+            )
+        fv.region.visible = bool(region)
 
     @staticmethod
     def _region_outline(
         form: Any, ru: tuple[float, ...], rv: tuple[float, ...], diag_m: float
     ) -> FloatArray:
         """The region's border on the surface, lifted a little along the normal."""
-        if not ru:
-            return np.zeros((2, 3))
         n = 24
         tu, tv = np.linspace(ru[0], ru[1], n), np.linspace(rv[0], rv[1], n)
         sides = []
@@ -296,28 +324,21 @@ class FormView:
             sides.append(p.reshape(-1, 3) + 2e-3 * diag_m * nrm.reshape(-1, 3))
         return np.concatenate(sides)
 
-    def _build_curve(self, state: FormState) -> _FormVisuals:
+    def _fill_curve(self, fv: _FormVisuals, state: FormState) -> None:
         form = state.form
         t0, t1 = form.domain
         ts = np.linspace(t0, t1, 10 * self.samples)
         pts = _as_3d(np.asarray(form.evaluate_many(ts), dtype=np.float64))
-        body = scene.visuals.Line(pos=pts, color=CURVE_COLOR, width=3.0, parent=self.view.scene)
+        fv.body.set_data(pos=pts)
         ctrl = _as_3d(np.asarray(form.control_points, dtype=np.float64))
-        net = scene.visuals.Line(pos=ctrl, color=NET_COLOR, width=1.0, parent=self.view.scene)
-        net.visible = self._show_net
+        fv.net.set_data(pos=ctrl)
         region = state.region[0] if len(state.region) == 1 else None
-        if region is not None and region[1] > region[0]:
+        shown = region is not None and region[1] > region[0]
+        if region is not None and shown:
             seg_t = np.linspace(max(t0, region[0]), min(t1, region[1]), 2 * self.samples)
-            seg = _as_3d(np.asarray(form.evaluate_many(seg_t), dtype=np.float64))
-        else:
-            seg = pts[:2]
-        highlight = scene.visuals.Line(
-            pos=seg, color=REGION_COLOR, width=5.0, parent=self.view.scene
-        )
-        highlight.visible = region is not None
-        lo = np.minimum(pts.min(0), ctrl.min(0))
-        hi = np.maximum(pts.max(0), ctrl.max(0))
-        return _FormVisuals(body, net, highlight, (lo, hi), is_curve=True)
+            fv.region.set_data(pos=_as_3d(np.asarray(form.evaluate_many(seg_t), dtype=np.float64)))
+        fv.region.visible = shown
+        fv.bounds = (np.minimum(pts.min(0), ctrl.min(0)), np.maximum(pts.max(0), ctrl.max(0)))
 
     def _update_tool(self, model: ViewModel) -> None:
         spec, pose = model.tool_spec, model.pose
