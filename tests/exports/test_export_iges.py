@@ -274,3 +274,29 @@ def test_a_long_file_name_is_shortened_in_the_global_section(tmp_path: Path):
     path = export_form(SURFACES["flat-clamped"], tmp_path / name)
     assert path.name == name
     assert read_iges(path).glob[3] == name[-60:]
+
+
+def test_closed_and_planar_flags_follow_the_geometry(tmp_path: Path):
+    # A closed planar loop: clamped, first control point == last.
+    loop = BSplineCurve(
+        2,
+        [0, 0, 0, 0.25, 0.5, 0.75, 1, 1, 1],
+        [[1, 0, 5], [1, 1, 5], [-1, 1, 5], [-1, -1, 5], [1, -1, 5], [1, 0, 5]],
+    )
+    (entity,) = read_iges(export_form(loop, tmp_path / "loop.igs")).entities
+    planar, closed = int(entity.params[2]), int(entity.params[3])
+    assert (planar, closed) == (1, 1)
+    assert [float(x) for x in entity.params[-3:]] == [0.0, 0.0, 1.0]
+    twisted = BSplineCurve(2, [0, 0, 0, 0.5, 1, 1, 1], [[0, 0, 0], [1, 0, 0], [1, 1, 0], [1, 1, 1]])
+    (entity,) = read_iges(export_form(twisted, tmp_path / "twisted.igs")).entities
+    assert (int(entity.params[2]), int(entity.params[3])) == (0, 0)
+
+    # A tube closed in u: the first and last rows of the net coincide.
+    angles = np.linspace(0, 2 * np.pi, 7)[:-1]
+    ring = np.column_stack((np.cos(angles), np.sin(angles)))
+    ring = np.vstack((ring, ring[:1]))  # 7 points, closed
+    net = np.stack([np.column_stack((ring, np.full(7, z))) for z in (0.0, 0.5, 1.0)], axis=1)
+    knots_u = np.concatenate(([0.0] * 3, np.linspace(0, 1, 6)[1:-1], [1.0] * 3))
+    tube = BSplineSurface((2, 1), (knots_u, [0, 0, 0.5, 1, 1]), net)
+    (entity,) = read_iges(export_form(tube, tmp_path / "tube.igs")).entities
+    assert [int(x) for x in entity.params[4:6]] == [1, 0]  # PROP1 closed in u, PROP2 not in v
