@@ -1,0 +1,34 @@
+"""viz consumes messages only, so a recording draws exactly like the live stream."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from tests.viz.conftest import bumped, changed
+from visurf.actors import RecordingWriter, read_recording
+from visurf.messages import Contact, ForceCommand, FormState, Pose, SelectTool
+from visurf.viz import ViewModel
+
+
+def test_a_recorded_session_renders_like_the_live_one(renderer, view, tmp_path: Path) -> None:
+    live = [
+        ("/form/s/state", FormState(0.0, "s", 1, bumped(), ((0.3, 0.7), (0.3, 0.7)))),
+        ("/tool/select", SelectTool(0.1, {"kind": "curving", "radius_m": 0.02, "face": "sphere"})),
+        ("/device/pose", Pose(0.2, (0.02, 0.0, 0.04))),
+        ("/tool/contact", Contact(0.2, "t", "s", True, 0.001, point_m=(0.0, 0.0, 0.03))),
+        ("/device/force", ForceCommand(0.2, force_n=(0.0, 0.0, 3.0))),
+    ]
+    path = tmp_path / "session.mcap"
+    with RecordingWriter(path) as rec:
+        for k, (topic, msg) in enumerate(live):
+            rec.write(topic, msg, 0.1 * k)
+    recorded, _reader = read_recording(path)
+    assert len(recorded) == len(live)
+
+    from_live, from_file = ViewModel(hardness_n=4.0), ViewModel(hardness_n=4.0)
+    from_live.consume_all(msg for _, msg in live)
+    from_file.consume_all(r.message for r in recorded)
+    a = renderer.render(from_live)
+    b = renderer.render(from_file)
+    assert changed(a, b, tol=2).sum() == 0
+    assert view.tool.visible and view.arrow.visible  # tool and force came through the file
