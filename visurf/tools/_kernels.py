@@ -7,6 +7,7 @@ import math
 import numpy as np
 from numba import njit
 
+from visurf.forms._kernels import ders_basis, find_span
 from visurf.forms._types import FloatArray
 
 
@@ -78,3 +79,75 @@ def add_block(
             nrm[a, b, 1] = cy / length
             nrm[a, b, 2] = cz / length
     return ok
+
+
+@njit(cache=True, nogil=True)
+def changed_box(new: FloatArray, old: FloatArray) -> tuple[int, int, int, int]:
+    """Bounding box ``(i0, i1, j0, j1)`` of the entries where two nets differ.
+
+    Returns ``(0, 0, 0, 0)`` when they are equal.
+    """
+    n_u, n_v, dim = new.shape
+    i0, i1, j0, j1 = n_u, -1, n_v, -1
+    for i in range(n_u):
+        for j in range(n_v):
+            for d in range(dim):
+                if new[i, j, d] != old[i, j, d]:
+                    i0 = min(i0, i)
+                    i1 = max(i1, i)
+                    j0 = min(j0, j)
+                    j1 = max(j1, j)
+                    break
+    if i1 < 0:
+        return 0, 0, 0, 0
+    return i0, i1 + 1, j0, j1 + 1
+
+
+@njit(cache=True, nogil=True)
+def push_surface_net(
+    net: FloatArray,
+    ku: FloatArray,
+    kv: FloatArray,
+    degree: tuple[int, int],
+    uv: tuple[float, float],
+    movable: tuple[int, int, int, int],
+    target: FloatArray,
+) -> bool:
+    """Least-norm push of a non-rational net in place: S(u, v) lands on ``target``.
+
+    Only control points ``[i0:i1, j0:j1]`` (``movable``) move, each by
+    ``N_i(u) N_j(v) (target - S) / sum (N_i N_j)^2`` over the movable ones.
+
+    Returns:
+        False (net untouched) if no movable control point influences (u, v).
+    """
+    p, q = degree
+    u, v = uv
+    i0, i1, j0, j1 = movable
+    n_u, n_v = net.shape[0], net.shape[1]
+    su = find_span(u, ku, p, n_u)
+    sv = find_span(v, kv, q, n_v)
+    bu = np.empty((1, p + 1))
+    bv = np.empty((1, q + 1))
+    ders_basis(su, u, p, 0, ku, bu)
+    ders_basis(sv, v, q, 0, kv, bv)
+    point = np.zeros(3)
+    g = 0.0
+    for a in range(p + 1):
+        for b in range(q + 1):
+            w = bu[0, a] * bv[0, b]
+            i, j = su - p + a, sv - q + b
+            for d in range(3):
+                point[d] += w * net[i, j, d]
+            if i0 <= i < i1 and j0 <= j < j1:
+                g += w * w
+    if not g > 1e-28:
+        return False
+    for a in range(p + 1):
+        for b in range(q + 1):
+            i, j = su - p + a, sv - q + b
+            if i0 <= i < i1 and j0 <= j < j1:
+                w = bu[0, a] * bv[0, b] / g
+                for d in range(3):
+                    net[i, j, d] += w * (target[d] - point[d])
+    return True

@@ -30,8 +30,9 @@ from typing import Any
 import numpy as np
 
 from visurf.errors import DeformationError
-from visurf.forms import BSplineCurve, BSplineSurface, _kernels
+from visurf.forms import BSplineCurve, BSplineSurface
 from visurf.forms._types import ArrayLike, FloatArray
+from visurf.tools import _kernels as _tool_kernels
 from visurf.tools._formops import (
     BoolArray,
     Form,
@@ -119,6 +120,20 @@ def check_inside(region: Region, s: tuple[float, ...], domain: Region | None = N
             )
 
 
+def _strictly_inside(region: Region, params: Any) -> tuple[float, ...] | None:
+    """``params`` as floats if strictly inside ``region`` (hence in the domain), else None."""
+    try:
+        values = (float(params),) if np.ndim(params) == 0 else tuple(float(x) for x in params)
+    except (TypeError, ValueError):
+        return None
+    if len(values) != len(region):
+        return None
+    for value, (lo, hi) in zip(values, region, strict=True):
+        if not lo < value < hi:
+            return None
+    return values
+
+
 @dataclass(frozen=True, slots=True, eq=False)
 class RegionPush:
     """A region prepared once for many pushes (the haptic loop's fast path).
@@ -202,11 +217,19 @@ class RegionPush:
                 "form does not have the knots this region was prepared for; "
                 "call RegionPush.prepare on it first"
             )
-        s = param_tuple(form, params)
-        check_inside(self.region, s, form_domain(form))
-        x = target_point(form, target)
+        s = _strictly_inside(self.region, params)
+        if s is None:  # the checked path: edge pushes and clear error messages
+            s = param_tuple(form, params)
+            check_inside(self.region, s, form_domain(form))
+        x = np.asarray(target, dtype=np.float64)
+        if x.shape != (form.dim,) or not np.all(np.isfinite(x)):
+            x = target_point(form, target)
         if isinstance(form, BSplineSurface) and not form.is_rational:
             return self._push_surface(form, s, x)
+        return self._push_general(form, s, x)
+
+    def _push_general(self, form: Form, s: tuple[float, ...], x: FloatArray) -> Form:
+        """Any form: dense rational basis row, least norm over the movable ones."""
         row = basis_row(form, s)
         mask = movable_mask(form, self.movable)
         idx = np.flatnonzero(mask & (row > 0.0))
@@ -216,37 +239,26 @@ class RegionPush:
         return with_flat_control(form, flat)
 
     def _push_surface(self, form: BSplineSurface, s: tuple[float, ...], x: FloatArray) -> Form:
-        """Non-rational surface push from the few local basis values (no dense rows)."""
-        local = []
-        for axis in (0, 1):
-            p, knots, n = form.degree[axis], form.knots[axis], form.shape[axis]
-            span = int(_kernels.find_span(s[axis], knots, p, n))
-            vals = np.empty((1, p + 1))
-            _kernels.ders_basis(span, s[axis], p, 0, knots, vals)
-            rng = self.movable[axis]
-            lo, hi = max(span - p, rng.start), min(span + 1, rng.stop)
-            if lo >= hi:
-                raise DeformationError(
-                    "the pushed point is not influenced by any movable control point; "
-                    "push inside the region"
-                )
-            local.append((lo, hi, vals[0], span - p))
-        (ilo, ihi, bu, off_u), (jlo, jhi, bv, off_v) = local
-        ctrl = form.control_points
-        # S(s) from the full local patch, the displacement from the movable part.
-        patch = ctrl[off_u : off_u + len(bu), off_v : off_v + len(bv)]
-        point = bv @ (bu @ patch.reshape(len(bu), -1)).reshape(len(bv), -1)
-        wu, wv = bu[ilo - off_u : ihi - off_u], bv[jlo - off_v : jhi - off_v]
-        outer = np.outer(wu, wv)
-        g = float(np.sum(outer * outer))
-        if not g > 1e-28:
+        """Non-rational surface push from the few local basis values (compiled)."""
+        if form.dim != 3:
+            return self._push_general(form, s, x)
+        net = np.array(form.control_points)
+        (iu, iv) = self.movable
+        ok = _tool_kernels.push_surface_net(
+            net,
+            form.knots[0],
+            form.knots[1],
+            form.degree,
+            (s[0], s[1]),
+            (iu.start, iu.stop, iv.start, iv.stop),
+            x,
+        )
+        if not ok:
             raise DeformationError(
                 "the pushed point is not influenced by any movable control point; "
                 "push inside the region"
             )
-        net = np.array(ctrl)
-        net[ilo:ihi, jlo:jhi] += outer[:, :, None] * ((x - point) / g)[None, None, :]
-        if not np.all(np.isfinite(net[ilo:ihi, jlo:jhi])):
+        if not np.all(np.isfinite(net[iu.start : iu.stop, iv.start : iv.stop])):
             raise DeformationError("the deformation produced a non-finite control point")
         return BSplineSurface.construct_fast(
             form.degree,

@@ -62,8 +62,7 @@ class GridTessellator:
             or form.is_rational
             or form.degree != last.degree
             or form.shape != last.shape
-            or not np.array_equal(form.knots[0], last.knots[0])
-            or not np.array_equal(form.knots[1], last.knots[1])
+            or not _same_knots(form, last)
         ):
             return self._full(form)
         out = self._incremental(form, last)
@@ -96,17 +95,18 @@ class GridTessellator:
     ) -> tuple[FloatArray, FloatArray] | None:
         if self._pts is None or self._su is None or self._sv is None or self._nrm is None:
             return None
-        diff = form.control_points - last.control_points
-        moved = np.any(diff != 0.0, axis=2)
-        rows, cols = np.flatnonzero(moved.any(axis=1)), np.flatnonzero(moved.any(axis=0))
-        if rows.size == 0:
+        i0, i1, j0, j1 = _kernels.changed_box(form.control_points, last.control_points)
+        if i1 == 0:
             self._last = form
             return self._pts, self._nrm
-        i0, i1, j0, j1 = int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1
+        diff = form.control_points - last.control_points
         first_u, stop_u, first_v, stop_v = self._reach
         a0, a1 = int(first_u[i0:i1].min()), int(stop_u[i0:i1].max())
         b0, b1 = int(first_v[j0:j1].min()), int(stop_v[j0:j1].max())
-        pts, su, sv, nrm = self._pts.copy(), self._su.copy(), self._sv.copy(), self._nrm.copy()
+        # points and normals are handed out (read-only), so they are new arrays;
+        # S_u and S_v are private and updated in place (a failed block update
+        # falls back to the full path, which recomputes them).
+        pts, nrm, su, sv = self._pts.copy(), self._nrm.copy(), self._su, self._sv
         if a1 > a0 and b1 > b0:
             bu, bv = self._basis
             if not _kernels.add_block(
@@ -126,6 +126,13 @@ def _reach(mats: FloatArray) -> tuple[FloatArray, FloatArray]:
     first = np.where(any_, np.argmax(touched, axis=0), count)
     stop = np.where(any_, count - np.argmax(touched[::-1], axis=0), 0)
     return first, stop
+
+
+def _same_knots(a: BSplineSurface, b: BSplineSurface) -> bool:
+    ka, kb = a.knots, b.knots
+    if ka[0] is kb[0] and ka[1] is kb[1]:  # forms derived by with_control_points share them
+        return True
+    return np.array_equal(ka[0], kb[0]) and np.array_equal(ka[1], kb[1])
 
 
 def _frozen(arr: FloatArray) -> FloatArray:
