@@ -77,19 +77,37 @@ async def test_an_emcy_is_decoded_and_stops_the_rig(stepped: CanopenMaster, step
     assert sample.state == "fault"
 
 
-async def test_a_silent_node_is_a_lost_heartbeat(clocked: CanopenMaster) -> None:
+async def test_a_silent_node_is_a_lost_heartbeat(rig: Any) -> None:
+    # a PDO-miss limit longer than the heartbeat consumer time: the heartbeat trips first
+    rig = rig.replace(pdo_miss_limit=100_000)
+    async with open_device(rig, notifier_cycle_s=0.02) as master:
+        await master.enable()
+        master.set_velocity_command(VelocityCommand(0.0, (0.05, 0.0, 0.0)))
+        sim_of(master).silence("axis_rz")
+        stream = master.subscribe()
+        async with asyncio.timeout(5.0):
+            async for sample in stream:
+                if sample.state == "fault":
+                    break
+        assert isinstance(master.fault, HeartbeatLostError)
+        assert "node axis_rz (id 6 on bus can0) sent no heartbeat for" in sample.reason
+        assert "consumer time 350 ms" in sample.reason
+        assert sample.status().state == "fault"
+        with pytest.raises(HeartbeatLostError, match="still silent"):
+            await master.reset_faults(timeout_s=0.5)
+
+
+async def test_a_silent_node_also_stops_its_pdos(clocked: CanopenMaster) -> None:
     await clocked.enable()
-    clocked.set_velocity_command(VelocityCommand(0.0, (0.05, 0.0, 0.0)))
-    sim_of(clocked).silence("axis_rz")
+    sim_of(clocked).silence("ft_sensor")
     stream = clocked.subscribe()
     async with asyncio.timeout(5.0):
         async for sample in stream:
             if sample.state == "fault":
                 break
-    assert isinstance(clocked.fault, HeartbeatLostError | NodeTimeoutError)
-    assert "axis_rz (id 6 on bus can0)" in sample.reason
-    with pytest.raises(HeartbeatLostError, match="still silent"):
-        await clocked.reset_faults(timeout_s=0.5)
+    assert isinstance(clocked.fault, NodeTimeoutError | HeartbeatLostError)
+    assert "ft_sensor (id 7 on bus can0)" in sample.reason
+    assert not sample.complete
 
 
 async def test_dropped_frames_make_incomplete_cycles_then_a_timeout(

@@ -118,6 +118,8 @@ async def test_the_rig_follows_velocity_commands(stepped: CanopenMaster, steppin
     assert moved[5] == pytest.approx(0.5 * (0.5 - 1 / 150), rel=0.02)
     # the pose the master reports is the simulator's true pose, to the count
     assert sample.position_m == pytest.approx(sim.joint_positions()[:3], abs=1e-7)
+    twist = sample.twist()
+    assert twist.linear_m_per_s == sample.linear_m_per_s and twist.stamp_s == sample.stamp_s
     pose = sample.pose()
     assert isinstance(pose, Pose) and pose.stamp_s == sample.stamp_s
     assert math.isclose(

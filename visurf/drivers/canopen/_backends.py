@@ -93,6 +93,7 @@ async def open_device(
     on_cycle: CycleHook | None = None,
     clock: bool = True,
     notifier_cycle_s: float = 0.05,
+    realtime_priority: int | None = None,
     **backend_options: Any,
 ) -> AsyncIterator[CanopenMaster]:
     """Start the rig's backend and a booted master; stop both on exit.
@@ -102,6 +103,8 @@ async def open_device(
         on_cycle: the in-cycle hook (see :class:`CanopenMaster`).
         clock: start the cycle clock thread (False: drive cycles with ``step()``).
         notifier_cycle_s: receive timeout of every Notifier thread, s.
+        realtime_priority: SCHED_FIFO priority for the driver's threads (and the
+            simulator's), when permitted; None: normal scheduling.
         **backend_options: passed to the backend (``sim``: ``hand``).
 
     Yields:
@@ -112,10 +115,16 @@ async def open_device(
         ConfigError, BusLoadError: the rig is refused before anything opens.
         CanBusError, NodeTimeoutError: the bus or a node failed at start-up.
     """
-    master = CanopenMaster(rig, on_cycle=on_cycle, notifier_cycle_s=notifier_cycle_s)
+    master = CanopenMaster(
+        rig,
+        on_cycle=on_cycle,
+        notifier_cycle_s=notifier_cycle_s,
+        realtime_priority=realtime_priority,
+    )
     cls = backend_class(rig.backend)
     if cls.__name__ == "SimBackend":
         backend_options.setdefault("notifier_cycle_s", notifier_cycle_s)
+        backend_options.setdefault("realtime_priority", realtime_priority)
     backend = cls(rig, **backend_options)
     await asyncio.to_thread(backend.start)
     master.backend = backend

@@ -14,6 +14,8 @@ import time
 from array import array
 from collections.abc import Callable
 
+from ._realtime import make_process_realtime
+
 logger = logging.getLogger(__name__)
 
 
@@ -30,6 +32,9 @@ class CycleClock:
         record_starts: keep every cycle's start time in :attr:`starts_s` (bench).
         spin_s: busy-wait this long before each deadline for a tighter start
             (costs CPU; 0 sleeps all the way).
+        realtime_priority: on start, raise the process's threads (this one
+            included) to SCHED_FIFO at this priority (1..99) when permitted; None
+            leaves normal scheduling. See ``_realtime`` for why the whole process.
     """
 
     def __init__(
@@ -41,6 +46,7 @@ class CycleClock:
         name: str = "visurf-cycle",
         record_starts: bool = False,
         spin_s: float = 0.0,
+        realtime_priority: int | None = None,
     ) -> None:
         if period_s <= 0:
             raise ValueError(f"period_s must be > 0 (got {period_s})")
@@ -51,6 +57,7 @@ class CycleClock:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self.spin_s = spin_s
+        self.realtime_priority = realtime_priority
         self.cycles_run = 0
         self.skipped = 0
         self.starts_s: array[float] | None = array("d") if record_starts else None
@@ -83,6 +90,8 @@ class CycleClock:
         self._thread = None
 
     def _run(self) -> None:
+        if self.realtime_priority is not None:
+            make_process_realtime(self.realtime_priority)
         period = self.period_s
         t0 = time.perf_counter() + period
         k = 0

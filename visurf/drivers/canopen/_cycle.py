@@ -12,6 +12,7 @@ import collections
 import logging
 import threading
 import time
+from array import array
 from collections.abc import Callable, Sequence
 
 import can
@@ -42,7 +43,7 @@ CycleHook = Callable[[DeviceSample], DeviceCommand | None]
 
 _I32_MIN, _I32_MAX = -(1 << 31), (1 << 31) - 1
 #: Fraction of the period the cycle waits for TPDOs before it goes on without them.
-WAIT_FRACTION = 0.8
+WAIT_FRACTION = 0.85
 
 
 class CycleEngine:
@@ -90,6 +91,8 @@ class CycleEngine:
         self.cycles_complete = 0
         self.cycles_total = 0
         self.skipped_cycles = 0
+        #: When set (bench), every cycle's SYNC-to-RPDO duration is appended, s.
+        self.durations_s: array[float] | None = None
         self._previous_q: Joints | None = None
         self._previous_cycle = 0
         self._q: list[float] = [0.0] * 6
@@ -212,6 +215,8 @@ class CycleEngine:
                     self.set_command(command)
         self._send_rpdos()
         self.cycles_total += 1
+        if self.durations_s is not None:
+            self.durations_s.append(time.monotonic() - start_s)
         if complete and (time.monotonic() < start_s + period or wait_s > period):
             self.cycles_complete += 1
         return sample

@@ -80,6 +80,9 @@ class CanopenMaster:
             must be quick; if it raises, the device faults and quick-stops.
         notifier_cycle_s: receive timeout of the Notifier threads, s.
         record_starts: record every cycle's start time (for the bench).
+        realtime_priority: raise the process's threads (the clock and Notifier
+            threads among them) to SCHED_FIFO at this priority (1..99) when
+            permitted (see ``_realtime`` for why the whole process); None: off.
 
     Raises:
         ConfigError: an EDS is missing or cannot carry the rig's PDO mapping.
@@ -93,8 +96,10 @@ class CanopenMaster:
         on_cycle: CycleHook | None = None,
         notifier_cycle_s: float = 0.05,
         record_starts: bool = False,
+        realtime_priority: int | None = None,
     ) -> None:
         self.rig = rig
+        self.realtime_priority = realtime_priority
         self._hook = on_cycle
         self.notifier_cycle_s = notifier_cycle_s
         self._ods = {}
@@ -110,7 +115,11 @@ class CanopenMaster:
         self._links: list[_boot.NodeLink] = []
         self._engine: CycleEngine | None = None
         self._clock = CycleClock(
-            rig.cycle_s, self._clock_cycle, on_error=self._clock_failed, record_starts=record_starts
+            rig.cycle_s,
+            self._clock_cycle,
+            on_error=self._clock_failed,
+            record_starts=record_starts,
+            realtime_priority=realtime_priority,
         )
         self._streams: tuple[LatestValue[DeviceSample], ...] = ()
         self._streams_lock = threading.Lock()

@@ -18,14 +18,25 @@ class SimBackend:
         rig: the validated rig.
         hand: the scripted hand (see :mod:`._hand`).
         notifier_cycle_s: receive timeout of the rig's Notifier threads, s.
+        realtime_priority: SCHED_FIFO priority of the rig's threads, or None.
     """
 
     name = "sim"
 
     def __init__(
-        self, rig: RigConfig, *, hand: Hand | None = None, notifier_cycle_s: float = 0.05
+        self,
+        rig: RigConfig,
+        *,
+        hand: Hand | None = None,
+        notifier_cycle_s: float = 0.05,
+        realtime_priority: int | None = None,
     ) -> None:
-        self.sim = SimRig(rig, hand=hand, notifier_cycle_s=notifier_cycle_s)
+        self.sim = SimRig(
+            rig,
+            hand=hand,
+            notifier_cycle_s=notifier_cycle_s,
+            realtime_priority=realtime_priority,
+        )
 
     def start(self) -> None:
         """Open the rig's buses and power its nodes on.

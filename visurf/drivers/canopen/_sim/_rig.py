@@ -15,6 +15,7 @@ from .. import _od
 from .._eds import load_eds
 from .._kinematics import rotation_matrix
 from .._network import close_network, open_network
+from .._realtime import make_process_realtime
 from .._rigfile import RigConfig
 from ._drive import SimDrive
 from ._hand import ForceScript, Hand
@@ -57,12 +58,20 @@ class SimRig:
         rig: the validated rig.
         hand: the scripted hand; no force when None. Settable later via :attr:`hand`.
         notifier_cycle_s: receive timeout of the sim side's Notifier threads, s.
+        realtime_priority: raise the sim's Notifier threads to SCHED_FIFO when
+            permitted (as a device's firmware would run); None: off.
     """
 
     def __init__(
-        self, rig: RigConfig, *, hand: Hand | None = None, notifier_cycle_s: float = 0.05
+        self,
+        rig: RigConfig,
+        *,
+        hand: Hand | None = None,
+        notifier_cycle_s: float = 0.05,
+        realtime_priority: int | None = None,
     ) -> None:
         self.rig = rig
+        self.realtime_priority = realtime_priority
         self.hand: Hand = hand or ForceScript()
         self.notifier_cycle_s = notifier_cycle_s
         self.networks: dict[str, canopen.Network] = {}
@@ -94,6 +103,8 @@ class SimRig:
             for bus in self.rig.buses:
                 network = open_network(bus, notifier_cycle_s=self.notifier_cycle_s)
                 self.networks[bus.name] = network
+                if self.realtime_priority is not None:
+                    make_process_realtime(self.realtime_priority)
                 self._sync_counts[bus.name] = 0
                 network.subscribe(_od.SYNC_ID, self._sync_handler(bus.name))
             for name, node in self.nodes.items():
