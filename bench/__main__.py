@@ -18,7 +18,7 @@ import sys
 import tempfile
 from typing import Any
 
-SUITES: tuple[str, ...] = ("geometry", "actors", "drivers", "deform")
+SUITES: tuple[str, ...] = ("geometry", "actors", "drivers", "deform", "viz")
 
 
 def _print_table(result: dict[str, Any]) -> None:
