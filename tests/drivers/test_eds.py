@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -100,3 +101,23 @@ def test_an_eds_without_a_drive_object_stops_the_master_before_any_bus_opens(
     rig = load_rig(tmp_path / "rig.yaml")
     with pytest.raises(ConfigError, match="needs object 0x6060:00"):
         CanopenMaster(rig)
+
+
+async def test_a_node_that_is_not_the_device_its_eds_describes_is_refused_at_boot(
+    tmp_path: Path, rig_on_bus: Any
+) -> None:
+    from visurf.drivers.canopen._sim import SimRig
+
+    device_rig = rig_on_bus(load_rig(CONFIGS / "rig.yaml"))
+    (tmp_path / "eds").mkdir()
+    text = Path(DRIVE_EDS).read_text().replace("DefaultValue=0x00020192", "DefaultValue=0x00040192")
+    (tmp_path / "eds" / "drive.eds").write_text(text)
+    (tmp_path / "eds" / "ft_sensor.eds").write_text((CONFIGS / "eds" / "ft_sensor.eds").read_text())
+    (tmp_path / "rig.yaml").write_text((CONFIGS / "rig.yaml").read_text())
+    master_rig = load_rig(tmp_path / "rig.yaml").replace(buses=device_rig.buses)
+    with SimRig(device_rig, notifier_cycle_s=0.02):
+        master = CanopenMaster(master_rig, notifier_cycle_s=0.02)
+        with pytest.raises(ConfigError) as info:
+            await master.start()
+    assert "node axis_x (id 1 on bus can0) reports device type 0x00020192" in str(info.value)
+    assert "says 0x00040192; wrong node id or wrong EDS" in str(info.value)

@@ -143,6 +143,19 @@ class CycleEngine:
         with self._lock:
             self.controlwords[axis] = controlword
 
+    def set_state(self, state: str) -> bool:
+        """Set the device state (not while faulted); clears the reason.
+
+        Returns:
+            False when a fault holds the state at ``"fault"``.
+        """
+        with self._lock:
+            if self.fault is not None:
+                return False
+            self.state = state
+            self.reason = ""
+            return True
+
     def states(self) -> list[State]:
         """The latest decoded drive states."""
         return list(self._states)

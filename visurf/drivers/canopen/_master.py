@@ -48,7 +48,7 @@ class _Port:
     def __init__(self, master: CanopenMaster, engine: CycleEngine) -> None:
         self._engine = engine
         self._names = [d.where() for d in engine.drives]
-        self._stream = master.subscribe()
+        self.stream = master.subscribe()
 
     def axis_names(self) -> Sequence[str]:
         return self._names
@@ -63,10 +63,7 @@ class _Port:
         self._engine.set_controlword(axis, controlword)
 
     async def next_cycle(self) -> None:
-        await self._stream.get()
-
-    def close(self) -> None:
-        self._stream.close()
+        await self.stream.get()
 
 
 class CanopenMaster:
@@ -179,8 +176,7 @@ class CanopenMaster:
         """
         engine = self.engine
         _boot.boot(self.rig, self._links, self._locks)
-        with engine._lock:
-            engine.state = "operational"
+        engine.set_state("operational")
         engine.armed = True
 
     def step(self, wait_s: float = 1.0) -> DeviceSample:
@@ -377,23 +373,17 @@ class CanopenMaster:
                 "after removing the cause"
             )
         engine.set_command(None)
-        with engine._lock:
-            engine.state = "operational"
-            engine.reason = ""
+        engine.set_state("operational")
         await self._drive_to(State.OPERATION_ENABLED, timeout_s, fault_reset=False)
-        with engine._lock:
-            if engine.fault is None:
-                engine.state = "enabled"
-        if engine.fault is not None:
+        if not engine.set_state("enabled"):
             raise SafetyStopError(f"the device faulted while enabling: {engine.reason}")
 
     async def disable(self, *, timeout_s: float | None = None) -> None:
         """Bring every drive to SWITCH_ON_DISABLED (motors off, no motion)."""
         engine = self.engine
         engine.set_command(None)
-        with engine._lock:
-            if engine.state == "enabled":
-                engine.state = "operational"
+        if engine.state == "enabled":
+            engine.set_state("operational")
         await self._drive_to(State.SWITCH_ON_DISABLED, timeout_s, fault_reset=False)
 
     async def reset_faults(self, *, timeout_s: float | None = None) -> None:
@@ -425,7 +415,7 @@ class CanopenMaster:
                 fault_reset=fault_reset,
             )
         finally:
-            self.unsubscribe(port._stream)
+            self.unsubscribe(port.stream)
 
     # -- SDO ------------------------------------------------------------------------------
 
