@@ -176,3 +176,20 @@ def test_grid_tessellator_matches_full_tessellation():
         assert not pts.flags.writeable
     np.testing.assert_array_equal(first_pts, keep)  # earlier results never change
     assert math.isclose(float(np.linalg.norm(first_nrm[0, 0])), 1.0)
+
+
+def test_grid_tessellator_full_paths_rational_and_new_knots(rational_surface, wavy_surface):
+    us = np.linspace(0, 1, 33)
+    tess = GridTessellator(us, us)
+    form = regional_push(rational_surface, ((U0, U1), (V0, V1)), (0.4, 0.5), [0.0, 0.0, 0.2])
+    for f in (rational_surface, form):
+        pts, nrm = tess.tessellate(f)
+        ref_pts, ref_nrm = f.tessellate(us, us)
+        np.testing.assert_allclose(pts, ref_pts, atol=1e-12)
+        np.testing.assert_allclose(nrm, ref_nrm, atol=1e-12)
+    # a form with other knots (a new region) is tessellated in full, correctly
+    tess = GridTessellator(us, us)
+    tess.tessellate(wavy_surface)
+    other = regional_push(wavy_surface, ((0.1, 0.3), (0.6, 0.9)), (0.2, 0.7), [0.0, 0.3, 0.1])
+    pts, _ = tess.tessellate(other)
+    np.testing.assert_allclose(pts, other.tessellate(us, us)[0], atol=1e-12)
