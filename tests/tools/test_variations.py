@@ -156,3 +156,12 @@ def test_angle_bad_values_are_named(plane_curve, kwargs, words):
 def test_angle_parameters_out_of_order(plane_curve):
     with pytest.raises(DeformationError, match="t_start < t_corner < t_end"):
         make_angle(plane_curve, 0.5, 0.2, 0.8)
+
+
+def test_swell_at_an_open_edge(flat_surface):
+    """A region on the domain edge, pushed at the edge: the edge row swells too."""
+    new = swell(flat_surface, ((0.0, 0.3), (0.3, 0.7)), (0.0, 0.5), (-0.5, 0.0, 0.1))
+    np.testing.assert_allclose(new.evaluate(0.0, 0.5), (-0.5, 0.0, 0.1), atol=1e-12)
+    # halfway into the region: bump(0.5) = 0.42 of the push
+    assert abs(float(new.evaluate(0.15, 0.5)[2]) - 0.1 * _bump(0.5)) < 0.01
+    assert np.abs(new.evaluate(0.4, 0.5) - flat_surface.evaluate(0.4, 0.5)).max() <= 1e-12

@@ -64,9 +64,10 @@ def bump(values: FloatArray, lo: float, centre: float, hi: float) -> FloatArray:
     ``(1 - r^2)^3`` with ``r = (t - centre) / (centre - lo)`` below the centre
     and ``(t - centre) / (hi - centre)`` above it; 0 outside ``[lo, hi]``.
     """
-    r = np.where(
-        values < centre, (values - centre) / (centre - lo), (values - centre) / (hi - centre)
-    )
+    with np.errstate(divide="ignore", invalid="ignore"):  # centre on a domain edge
+        below = (values - centre) / (centre - lo)
+        above = (values - centre) / (hi - centre)
+    r = np.where(values < centre, below, above)
     return np.where(np.abs(r) < 1.0, (1.0 - r * r) ** 3, 0.0)
 
 
