@@ -6,13 +6,13 @@ resolved on first use. ``registry.make({"kind": "push", "size_m": 0.05})``
 calls the factory with the remaining keys as keyword arguments, checking
 them against its signature first so a typo names the key.
 
-Three ways to add a tool (see ``examples/ripple_tool``):
+Three ways to add a tool (see ``examples/dimple_tool``):
 
-1. In code: ``registry.register("ripple", RippleTool)``.
-2. From a config mapping: ``registry.register_paths({"ripple": "ripple_tool:RippleTool"})``
-   (the ``tools:`` section of a launch file has this shape).
+1. In code: ``registry.register("dimple", DimpleTool)``.
+2. From a config mapping: ``registry.register_paths({"dimple": "dimple_tool:DimpleTool"})``
+   (for a config file that maps tool kinds to import paths).
 3. As an installed package declaring an entry point in the ``visurf.tools``
-   group (``[project.entry-points."visurf.tools"] ripple = "ripple_tool:RippleTool"``);
+   group (``[project.entry-points."visurf.tools"] dimple = "dimple_tool:DimpleTool"``);
    :func:`default_registry` picks those up. A built-in kind wins over an
    entry point of the same name (a warning is logged).
 
