@@ -12,7 +12,7 @@ from vispy.util import keys
 
 from tests.viz.conftest import patch
 from visurf.messages import FormState, Pose, SelectTool
-from visurf.viz import DeviceStandIn, Viewer, ViewModel
+from visurf.viz import DeviceStandIn, Viewer, ViewModel, WindowSession
 
 TOOLS = [
     {"kind": "trowel", "width_m": 0.04, "length_m": 0.01},
@@ -141,3 +141,26 @@ def test_stand_in_refuses_bad_tool_lists(view) -> None:
         DeviceStandIn(view, print, tools=[{"kind": "push"}] * 10)
     with pytest.raises(ValueError, match=r"tools\[0\]"):
         DeviceStandIn(view, print, tools=[{"radius_m": 1.0}])
+
+
+def test_window_session_selects_the_first_tool_and_streams_poses_from_the_event_loop(
+    renderer, view
+) -> None:
+    from vispy import app
+
+    sent: list[object] = []
+    session = WindowSession(view, sent.append, tools=TOOLS, pose_hz=1e6, clock=FakeClock())
+    try:
+        session.start()
+        assert isinstance(sent[0], SelectTool) and sent[0].tool == TOOLS[0]
+        n_before = len(poses(sent))
+        app.process_events()  # the 1 us pose timer is due by now
+        assert len(poses(sent)) > n_before
+        # The stand-in's own messages are shown locally too.
+        session.viewer.drain()
+        assert session.viewer.model.tool_spec == TOOLS[0] and view.tool.visible
+    finally:
+        session.close()
+    n_after = len(sent)
+    app.process_events()
+    assert len(sent) == n_after  # stopped timers publish nothing

@@ -92,6 +92,15 @@ def test_region_is_highlighted_over_its_parameter_rectangle(renderer, view) -> N
     assert diff[~inside_convex(rect, -3.0)].sum() == 0
 
 
+def test_a_region_reaching_outside_the_domain_is_clipped_to_it(renderer, view) -> None:
+    clipped = renderer.render(surface_model(patch(), ((0.0, 0.5), (0.5, 1.0))))
+    wide = renderer.render(surface_model(patch(), ((-0.5, 0.5), (0.5, 1.5))), fresh=False)
+    assert changed(clipped, wide, tol=2).sum() == 0
+    plain = renderer.render(surface_model(patch()), fresh=False)
+    outside = renderer.render(surface_model(patch(), ((1.5, 2.0), (0.0, 1.0))), fresh=False)
+    assert changed(plain, outside, tol=2).sum() == 0
+
+
 def test_tool_glyph_is_drawn_at_the_pose_with_its_size(renderer, view) -> None:
     m = surface_model(patch())
     without = renderer.render(m, angles_deg=TOP)

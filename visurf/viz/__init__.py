@@ -22,7 +22,7 @@ from visurf.viz._glyphs import Glyph, arrow_glyph, place, rotation_matrix, tool_
 from visurf.viz._model import Changes, HudInfo, ViewModel
 
 if TYPE_CHECKING:
-    from visurf.viz._interactive import DeviceStandIn, Viewer, run_window
+    from visurf.viz._interactive import DeviceStandIn, Viewer, WindowSession, run_window
     from visurf.viz._render import OffscreenRenderer, render_png, save_gif, save_png
     from visurf.viz._scene import FormView
 
@@ -34,6 +34,7 @@ _LAZY = {
     "save_png": "visurf.viz._render",
     "DeviceStandIn": "visurf.viz._interactive",
     "Viewer": "visurf.viz._interactive",
+    "WindowSession": "visurf.viz._interactive",
     "run_window": "visurf.viz._interactive",
 }
 
@@ -55,6 +56,7 @@ __all__ = [
     "OffscreenRenderer",
     "ViewModel",
     "Viewer",
+    "WindowSession",
     "arrow_glyph",
     "display_available",
     "place",

@@ -294,6 +294,64 @@ class Viewer:
         self.timer.stop()
 
 
+class WindowSession:
+    """Everything a desktop window runs: viewer, device stand-in and their timers.
+
+    The stand-in's messages go to ``publish`` and are also shown locally, so
+    the tool moves even before a tool actor echoes its pose. Both vispy Timers
+    are attributes of the session: keep the session referenced while the
+    event loop runs.
+
+    Args:
+        view: the FormView (a shown window, or any canvas).
+        publish: receives the stand-in's Pose and SelectTool messages.
+        tools: tool specs for keys 1..9; the first is selected on :meth:`start`.
+        model: the view model (a new one when None).
+        pose_hz: how often the stand-in re-publishes its pose (a device streams).
+        clock: time source for message stamps, seconds.
+    """
+
+    def __init__(
+        self,
+        view: FormView,
+        publish: Callable[[object], None],
+        *,
+        tools: Sequence[Mapping[str, Any]] = (),
+        model: ViewModel | None = None,
+        pose_hz: float = 60.0,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
+        if not pose_hz > 0:
+            raise ValueError(f"pose_hz must be > 0, got {pose_hz!r}")
+        self.view = view
+        self.viewer = Viewer(view, model)
+        self._publish = publish
+        self.stand_in = DeviceStandIn(view, self._both, tools=tools, clock=clock)
+        self._has_tools = bool(tools)
+        self.pose_timer = app.Timer(1.0 / pose_hz, connect=self._on_pose_tick, start=False)
+
+    def _both(self, msg: object) -> None:
+        self.viewer.post(msg)
+        self._publish(msg)
+
+    def _on_pose_tick(self, event: Any) -> None:
+        self.stand_in.publish_pose()
+
+    def start(self) -> None:
+        """Select the first tool, publish the pose, and start both timers."""
+        if self._has_tools:
+            self.stand_in.select(0)
+        self.stand_in.publish_pose()
+        self.viewer.start()
+        self.pose_timer.start()
+
+    def close(self) -> None:
+        """Stop the timers and release the canvas events."""
+        self.pose_timer.stop()
+        self.viewer.stop()
+        self.stand_in.close()
+
+
 def run_window(
     publish: Callable[[object], None],
     *,
@@ -307,40 +365,27 @@ def run_window(
     """Open the desktop window and run vispy's event loop until it closes.
 
     Args:
-        publish: receives the stand-in's Pose and SelectTool messages; they are
-            also shown locally, so the tool moves even before a tool actor echoes it.
+        publish: receives the stand-in's Pose and SelectTool messages.
         tools: tool specs for keys 1..9 (the first is selected at start).
         model: the view model (a new one when None).
         size: window size, pixels.
         app_name: vispy GUI backend to insist on (``"glfw"``, ``"pyqt6"``...).
-        pose_hz: how often the stand-in re-publishes its pose (a device streams).
+        pose_hz: how often the stand-in re-publishes its pose.
         on_viewer: called with the Viewer before the loop starts, so the caller
-            can hand ``viewer.post`` to its subscriptions.
+            can hand ``viewer.post`` to its subscriptions (thread-safe).
 
     Raises:
         DisplayError: without a display or a GUI toolkit.
     """
     use_backend(headless=False, app=app_name)
     view = FormView(size, show=True)
-    viewer = Viewer(view, model)
-
-    def both(msg: object) -> None:
-        viewer.post(msg)
-        publish(msg)
-
-    stand_in = DeviceStandIn(view, both, tools=tools)
-    # Kept referenced until the loop ends (see the module docstring).
-    pose_timer = app.Timer(1.0 / pose_hz, connect=lambda _e: stand_in.publish_pose(), start=True)
-    if tools:
-        stand_in.select(0)
-    if on_viewer is not None:
-        on_viewer(viewer)
     view.canvas.title = f"ViSurf — {HELP}"
-    viewer.start()
+    session = WindowSession(view, publish, tools=tools, model=model, pose_hz=pose_hz)
+    if on_viewer is not None:
+        on_viewer(session.viewer)
+    session.start()
     logger.info("viz window open: %s", HELP)
     try:
         app.run()
     finally:
-        pose_timer.stop()
-        viewer.stop()
-        stand_in.close()
+        session.close()

@@ -142,10 +142,16 @@ class OffscreenRenderer:
             self.view.set_view(elevation=angles_deg[0], azimuth=angles_deg[1])
         return self.view.render()
 
-    def render_png(self, model: ViewModel, path: str | os.PathLike[str]) -> Path:
-        """Render ``model`` to a PNG file (see :func:`save_png` for errors)."""
+    def render_png(
+        self,
+        model: ViewModel,
+        path: str | os.PathLike[str],
+        *,
+        angles_deg: tuple[float, float] | None = None,
+    ) -> Path:
+        """Render ``model`` to a PNG file (see :meth:`render`, and :func:`save_png` for errors)."""
         target = _check_target(path, ".png")
-        return save_png(self.render(model), target)
+        return save_png(self.render(model, angles_deg=angles_deg), target)
 
     def render_states(
         self, states: Iterable[FormState], model: ViewModel | None = None
@@ -193,6 +199,7 @@ def render_png(
     renderer: OffscreenRenderer | None = None,
     hardness_n: float | None = None,
     size: tuple[int, int] = (800, 600),
+    angles_deg: tuple[float, float] | None = None,
 ) -> Path:
     """Render the latest state of a message stream (e.g. a recording) to a PNG.
 
@@ -202,6 +209,7 @@ def render_png(
         renderer: a renderer to re-use; a one-off one of ``size`` when None.
         hardness_n: hardness shown in the HUD.
         size: image size for a one-off renderer.
+        angles_deg: camera ``(elevation, azimuth)``, degrees; None for the default view.
 
     Raises:
         ValueError: if the messages hold no form, or for a bad path.
@@ -214,7 +222,7 @@ def render_png(
     own = renderer is None
     rnd = OffscreenRenderer(size) if renderer is None else renderer
     try:
-        return rnd.render_png(model, target)
+        return rnd.render_png(model, target, angles_deg=angles_deg)
     finally:
         if own:
             rnd.close()

@@ -87,6 +87,17 @@ def _samples(lo: float, hi: float, n: int, extra: tuple[float, ...]) -> FloatArr
     return np.unique(np.concatenate((pts, inside))) if inside else pts
 
 
+def _clip(interval: Any, lo: float, hi: float) -> tuple[float, ...]:
+    """``interval`` clipped to [lo, hi]; () when it is malformed or empty there."""
+    try:
+        a, b = (float(x) for x in interval)
+    except (TypeError, ValueError):
+        logger.warning("ignoring a malformed region interval %r", interval)
+        return ()
+    a, b = max(a, lo), min(b, hi)
+    return (a, b) if a < b else ()
+
+
 def _net_segments(ctrl: FloatArray) -> FloatArray:
     """Line-segment endpoints (2K, 3) of a control net (n_u, n_v, 3)."""
     along_u = np.stack((ctrl[:-1, :], ctrl[1:, :]), axis=2).reshape(-1, 3)
@@ -271,9 +282,13 @@ class FormView:
     def _fill_surface(self, fv: _FormVisuals, state: FormState) -> None:
         form = state.form
         (u0, u1), (v0, v1) = form.domain
-        region = state.region if len(state.region) == 2 else ()
-        ru: tuple[float, ...] = tuple(region[0]) if region else ()
-        rv: tuple[float, ...] = tuple(region[1]) if region else ()
+        ru: tuple[float, ...] = ()
+        rv: tuple[float, ...] = ()
+        if len(state.region) == 2:
+            ru, rv = _clip(state.region[0], u0, u1), _clip(state.region[1], v0, v1)
+            if not (ru and rv):
+                ru = rv = ()
+        region = bool(ru)
         us = _samples(u0, u1, self.samples, ru)
         vs = _samples(v0, v1, self.samples, rv)
         pts, nrm = form.tessellate(us, vs)
@@ -332,10 +347,10 @@ class FormView:
         fv.body.set_data(pos=pts)
         ctrl = _as_3d(np.asarray(form.control_points, dtype=np.float64))
         fv.net.set_data(pos=ctrl)
-        region = state.region[0] if len(state.region) == 1 else None
-        shown = region is not None and region[1] > region[0]
-        if region is not None and shown:
-            seg_t = np.linspace(max(t0, region[0]), min(t1, region[1]), 2 * self.samples)
+        region = _clip(state.region[0], t0, t1) if len(state.region) == 1 else ()
+        shown = bool(region)
+        if shown:
+            seg_t = np.linspace(region[0], region[1], 2 * self.samples)
             fv.region.set_data(pos=_as_3d(np.asarray(form.evaluate_many(seg_t), dtype=np.float64)))
         fv.region.visible = shown
         fv.bounds = (np.minimum(pts.min(0), ctrl.min(0)), np.maximum(pts.max(0), ctrl.max(0)))
