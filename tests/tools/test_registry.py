@@ -117,3 +117,16 @@ def test_user_tool_from_an_entry_point(tmp_path, monkeypatch, flat_surface):
     assert "dimple" in reg.kinds()
     assert isinstance(reg.make({"kind": "push"}), PushTool)  # a built-in is not shadowed
     _dimple_deforms(reg, flat_surface)
+
+
+def test_every_built_in_is_a_tool_whose_spec_rebuilds_it():
+    import visurf.tools as tools
+
+    reg = default_registry(entry_points=False)
+    exported = {"push": tools.PushTool, "swell": tools.SwellTool, "trowel": tools.TrowelTool}
+    exported |= {"curving": tools.CurvingTool, "twist": tools.TwistTool}
+    for kind in ("push", "swell", "trowel", "curving", "twist"):
+        tool = reg.make({"kind": kind})
+        assert isinstance(tool, Tool) and type(tool) is exported[kind]
+        assert tool.spec()["kind"] == kind
+        assert reg.make(tool.spec()).spec() == tool.spec()

@@ -9,13 +9,14 @@ CAN or vispy here; the actors wrap these functions.
   :class:`GridTessellator` for incremental re-tessellation.
 * Variations: :func:`swell` (figure 4-b), :func:`make_angle` (figure 2-c).
 * Tools: the :class:`Tool` protocol, :class:`PushTool`, :class:`SwellTool`,
-  trowel, curving and twisting tools, and a :class:`ToolRegistry`
+  :class:`TrowelTool`, :class:`CurvingTool`, :class:`TwistTool`, and a :class:`ToolRegistry`
   (:func:`default_registry`) for user-defined tools.
 * :class:`History` (undo/redo) and deformation processes
   (:class:`DeformationProcess`, :func:`save_process`, :func:`load_process`,
   :func:`replay_process`; format in :mod:`visurf.tools._process`).
 """
 
+from visurf.tools._curving import CurvingTool
 from visurf.tools._ddm import nearest_control_point, push_nearest, push_weighted
 from visurf.tools._history import History
 from visurf.tools._process import (
@@ -36,6 +37,8 @@ from visurf.tools._rddm import RegionPush, regional_push
 from visurf.tools._region import DEFAULT_MIN_MOVABLE
 from visurf.tools._registry import ENTRY_POINT_GROUP, ToolRegistry, default_registry
 from visurf.tools._tessellate import GridTessellator
+from visurf.tools._trowel import TrowelTool
+from visurf.tools._twist import TwistTool
 from visurf.tools._variations import make_angle, swell
 
 __all__ = [
@@ -44,6 +47,7 @@ __all__ = [
     "PROCESS_FORMAT",
     "PROCESS_VERSION",
     "ContactInfo",
+    "CurvingTool",
     "DeformResult",
     "DeformationProcess",
     "GridTessellator",
@@ -55,6 +59,8 @@ __all__ = [
     "SwellTool",
     "Tool",
     "ToolRegistry",
+    "TrowelTool",
+    "TwistTool",
     "apply_step",
     "default_registry",
     "load_process",
