@@ -9,7 +9,8 @@ expects those keeps working::
     ├── GeometryError
     │   ├── InvalidFormError          (ValueError)  bad knots, degree, weights, points
     │   ├── ParameterDomainError      (ValueError)  a parameter outside the domain
-    │   └── FormatError               (ValueError)  a malformed or future-version file
+    │   ├── FormatError               (ValueError)  a malformed or future-version file
+    │   └── InvalidQueryError         (ValueError)  a bad query point, segment or ray
     ├── DeformationError              (ValueError)  a deformation that cannot be applied
     ├── ConfigError                   (ValueError)  launch / rig / EDS file rejected
     │   └── ToolSpecError             (also DeformationError) unknown tool kind / bad tool param
@@ -114,6 +115,10 @@ class BusLoadError(DeviceError, ValueError):
 
 class SafetyStopError(DeviceError):
     """The haptic loop stopped the drives (quick stop) for a safety reason."""
+
+
+class InvalidQueryError(GeometryError, ValueError):
+    """A geometric query (projection point, segment, ray) is malformed."""
 
 
 class ExportError(VisurfError, ValueError):

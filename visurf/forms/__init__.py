@@ -12,6 +12,14 @@ from visurf.forms._factories import (
     surface_from_grid,
     uniform_clamped_knots,
 )
+from visurf.forms._intersect import (
+    Crossing,
+    intersect_curve_ray,
+    intersect_curve_segment,
+    intersect_surface_ray,
+    intersect_surface_segment,
+)
+from visurf.forms._projection import Projection, project_curve, project_surface
 from visurf.forms._serialize import FORM_FORMAT, FORM_VERSION, form_from_dict, load_form, save_form
 from visurf.forms._surface import BSplineSurface
 
@@ -22,12 +30,20 @@ __all__ = [
     "FORM_VERSION",
     "BSplineCurve",
     "BSplineSurface",
+    "Crossing",
     "Form",
+    "Projection",
     "curve_through_points",
     "curve_through_polyline",
     "flat_patch",
     "form_from_dict",
+    "intersect_curve_ray",
+    "intersect_curve_segment",
+    "intersect_surface_ray",
+    "intersect_surface_segment",
     "load_form",
+    "project_curve",
+    "project_surface",
     "save_form",
     "surface_from_grid",
     "uniform_clamped_knots",

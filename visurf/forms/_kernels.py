@@ -52,11 +52,34 @@ def ders_basis(
     ``out`` has shape (order + 1, p + 1); orders above p are set to zero.
     """
     p = degree
+    work = np.empty(work_size(p))
+    ders_basis_into(span, t, p, order, knots, out, work)
+
+
+@njit(cache=True, nogil=True)
+def work_size(degree: int) -> int:
+    """Length of the scratch array :func:`ders_basis_into` needs for ``degree``."""
+    return (degree + 1) * (degree + 5)
+
+
+@njit(cache=True, nogil=True)
+def ders_basis_into(
+    span: int,
+    t: float,
+    degree: int,
+    order: int,
+    knots: FloatArray,
+    out: FloatArray,
+    work: FloatArray,
+) -> None:
+    """:func:`ders_basis` without allocation: ``work`` has :func:`work_size` entries."""
+    p = degree
     n = min(order, p)
-    ndu = np.empty((p + 1, p + 1))
-    left = np.empty(p + 1)
-    right = np.empty(p + 1)
-    a = np.empty((2, p + 1))
+    m = p + 1
+    ndu = work[: m * m].reshape((m, m))
+    left = work[m * m : m * m + m]
+    right = work[m * m + m : m * m + 2 * m]
+    a = work[m * m + 2 * m : m * m + 4 * m].reshape((2, m))
     ndu[0, 0] = 1.0
     for j in range(1, p + 1):
         left[j] = t - knots[span + 1 - j]
@@ -171,24 +194,52 @@ def curve_ders(
         cpw: homogeneous control points, shape (n, dim + 1).
         out: filled with C^(k)(t) as rows, shape (order + 1, dim).
     """
+    work = np.empty(curve_work_size(degree, order, cpw.shape[1]))
+    curve_ders_into(t, degree, knots, cpw, order, rational, out, work)
+
+
+@njit(cache=True, nogil=True)
+def curve_work_size(degree: int, order: int, dh: int) -> int:
+    """Scratch length :func:`curve_ders_into` needs (dh = dim + 1)."""
+    return (order + 1) * (degree + 1) + (order + 1) * dh + work_size(degree)
+
+
+@njit(cache=True, nogil=True)
+def curve_ders_into(
+    t: float,
+    degree: int,
+    knots: FloatArray,
+    cpw: FloatArray,
+    order: int,
+    rational: bool,
+    out: FloatArray,
+    work: FloatArray,
+) -> None:
+    """:func:`curve_ders` without allocation (``work``: :func:`curve_work_size` entries)."""
     n = cpw.shape[0]
-    dim = cpw.shape[1] - 1
+    dh = cpw.shape[1]
+    dim = dh - 1
     span = find_span(t, knots, degree, n)
-    nb = np.empty((order + 1, degree + 1))
-    ders_basis(span, t, degree, order, knots, nb)
-    a = np.zeros((order + 1, dim + 1))
-    for k in range(order + 1):
-        for j in range(degree + 1):
+    k1 = order + 1
+    m = degree + 1
+    nb = work[: k1 * m].reshape((k1, m))
+    a = work[k1 * m : k1 * m + k1 * dh].reshape((k1, dh))
+    ders_basis_into(span, t, degree, order, knots, nb, work[k1 * m + k1 * dh :])
+    for k in range(k1):
+        for c in range(dh):
+            a[k, c] = 0.0
+    for k in range(k1):
+        for j in range(m):
             b = nb[k, j]
-            for c in range(dim + 1):
+            for c in range(dh):
                 a[k, c] += b * cpw[span - degree + j, c]
     if not rational:
-        for k in range(order + 1):
+        for k in range(k1):
             for c in range(dim):
                 out[k, c] = a[k, c]
         return
     # A4.2: C^(k) = (A^(k) - sum_{i=1..k} binom(k,i) w^(i) C^(k-i)) / w
-    for k in range(order + 1):
+    for k in range(k1):
         for c in range(dim):
             val = a[k, c]
             binom = 1.0
@@ -198,8 +249,194 @@ def curve_ders(
             out[k, c] = val / a[0, dim]
 
 
+@njit(cache=True, nogil=True)
+def surface_ders2(
+    u: float,
+    v: float,
+    degree_u: int,
+    degree_v: int,
+    knots_u: FloatArray,
+    knots_v: FloatArray,
+    cpw: FloatArray,
+    rational: bool,
+    out: FloatArray,
+) -> None:
+    """Point, first and second partials of a surface at (u, v) (A3.6 + A4.4).
+
+    Args:
+        cpw: homogeneous control net, shape (n_u, n_v, dim + 1).
+        out: filled with S, S_u, S_v, S_uu, S_uv, S_vv as rows, shape (6, dim).
+    """
+    work = np.empty(surface_work_size(degree_u, degree_v, cpw.shape[2]))
+    surface_ders2_into(u, v, degree_u, degree_v, knots_u, knots_v, cpw, rational, out, work)
+
+
+@njit(cache=True, nogil=True)
+def surface_work_size(degree_u: int, degree_v: int, dh: int) -> int:
+    """Scratch length :func:`surface_ders2_into` needs (dh = dim + 1)."""
+    return 3 * (degree_u + 1) + 3 * (degree_v + 1) + 6 * dh + work_size(max(degree_u, degree_v))
+
+
+@njit(cache=True, nogil=True)
+def surface_ders2_into(
+    u: float,
+    v: float,
+    degree_u: int,
+    degree_v: int,
+    knots_u: FloatArray,
+    knots_v: FloatArray,
+    cpw: FloatArray,
+    rational: bool,
+    out: FloatArray,
+    work: FloatArray,
+) -> None:
+    """:func:`surface_ders2` without allocation (``work``: :func:`surface_work_size`)."""
+    n_u = cpw.shape[0]
+    n_v = cpw.shape[1]
+    dh = cpw.shape[2]
+    dim = dh - 1
+    su = find_span(u, knots_u, degree_u, n_u)
+    sv = find_span(v, knots_v, degree_v, n_v)
+    mu = degree_u + 1
+    mv = degree_v + 1
+    nu = work[: 3 * mu].reshape((3, mu))
+    nv = work[3 * mu : 3 * mu + 3 * mv].reshape((3, mv))
+    off = 3 * mu + 3 * mv
+    a = work[off : off + 6 * dh].reshape((6, dh))  # A, A_u, A_v, A_uu, A_uv, A_vv
+    scratch = work[off + 6 * dh :]
+    ders_basis_into(su, u, degree_u, 2, knots_u, nu, scratch)
+    ders_basis_into(sv, v, degree_v, 2, knots_v, nv, scratch)
+    for r in range(6):
+        for c in range(dh):
+            a[r, c] = 0.0
+    for i in range(mu):
+        row = su - degree_u + i
+        for j in range(mv):
+            col = sv - degree_v + j
+            b0 = nu[0, i] * nv[0, j]
+            b1 = nu[1, i] * nv[0, j]
+            b2 = nu[0, i] * nv[1, j]
+            b3 = nu[2, i] * nv[0, j]
+            b4 = nu[1, i] * nv[1, j]
+            b5 = nu[0, i] * nv[2, j]
+            for c in range(dh):
+                pc = cpw[row, col, c]
+                a[0, c] += b0 * pc
+                a[1, c] += b1 * pc
+                a[2, c] += b2 * pc
+                a[3, c] += b3 * pc
+                a[4, c] += b4 * pc
+                a[5, c] += b5 * pc
+    if not rational:
+        for r in range(6):
+            for c in range(dim):
+                out[r, c] = a[r, c]
+        return
+    w = a[0, dim]
+    wu = a[1, dim]
+    wv = a[2, dim]
+    for c in range(dim):
+        s = a[0, c] / w
+        s_u = (a[1, c] - wu * s) / w
+        s_v = (a[2, c] - wv * s) / w
+        out[0, c] = s
+        out[1, c] = s_u
+        out[2, c] = s_v
+        out[3, c] = (a[3, c] - 2.0 * wu * s_u - a[3, dim] * s) / w
+        out[4, c] = (a[4, c] - wu * s_v - wv * s_u - a[4, dim] * s) / w
+        out[5, c] = (a[5, c] - 2.0 * wv * s_v - a[5, dim] * s) / w
+
+
+@njit(cache=True, nogil=True)
+def blossom(
+    span: int,
+    degree: int,
+    knots: FloatArray,
+    local: FloatArray,
+    args: FloatArray,
+    out: FloatArray,
+    d: FloatArray,
+) -> None:
+    """Polar form f(args[0], ..., args[p-1]) of the piece on span ``span`` (de Boor).
+
+    Args:
+        local: the span's p + 1 control points (rows ``span-p..span`` of the
+            full set), shape (p + 1, D).
+        out: shape (D,), the blossom value.
+        d: scratch, shape (p + 1, D).
+    """
+    p = degree
+    dh = local.shape[1]
+    for i in range(p + 1):
+        for c in range(dh):
+            d[i, c] = local[i, c]
+    for r in range(1, p + 1):
+        x = args[r - 1]
+        for i in range(p, r - 1, -1):
+            lo = knots[span - p + i]
+            alpha = (x - lo) / (knots[span + 1 + i - r] - lo)
+            for c in range(dh):
+                d[i, c] = (1.0 - alpha) * d[i - 1, c] + alpha * d[i, c]
+    for c in range(dh):
+        out[c] = d[p, c]
+
+
+@njit(cache=True, nogil=True)
+def span_bezier(
+    span: int,
+    degree: int,
+    knots: FloatArray,
+    local: FloatArray,
+    out: FloatArray,
+    args: FloatArray,
+    d: FloatArray,
+) -> None:
+    """Bezier control points of the piece on ``[knots[span], knots[span+1]]``.
+
+    Bezier point k is the blossom at (a,)*(p-k) + (b,)*k, the span's ends a, b.
+
+    Args:
+        local: the span's p + 1 control points, shape (p + 1, D).
+        out: shape (p + 1, D).
+        args, d: scratch, shapes (p,) and (p + 1, D).
+    """
+    p = degree
+    a = knots[span]
+    b = knots[span + 1]
+    for k in range(p + 1):
+        for r in range(p):
+            args[r] = a if r < p - k else b
+        blossom(span, p, knots, local, args, out[k], d)
+
+
+@njit(cache=True, nogil=True)
+def bezier_operators(degree: int, knots: FloatArray, n_control: int) -> FloatArray:
+    """Bezier extraction operators of every span, shape (n - p, p + 1, p + 1).
+
+    ``ops[j - p] @ P[j-p : j+1]`` gives the Bezier control points of the piece on
+    span j (zeros for an empty span). They depend on the knots alone, so a
+    form computes them once per knot vector.
+    """
+    p = degree
+    ops = np.zeros((n_control - p, p + 1, p + 1))
+    eye = np.eye(p + 1)
+    args = np.empty(p)
+    d = np.empty((p + 1, p + 1))
+    for j in range(p, n_control):
+        if knots[j] < knots[j + 1]:
+            span_bezier(j, p, knots, eye, ops[j - p], args, d)
+    return ops
+
+
 def warm_up() -> None:
-    """Compile (or load from the on-disk cache) every kernel once."""
+    """Compile (or load from the on-disk cache) every kernel once.
+
+    Runs each public single-point path on tiny forms, so the argument types
+    (read-only knot and control arrays, rational or not) are those of real use.
+    """
+    from visurf.forms._curve import BSplineCurve
+    from visurf.forms._factories import flat_patch
+
     knots = np.array([0.0, 0.0, 1.0, 1.0])
     cpw = np.ones((2, 2, 4))
     out = np.empty((3, 3))
@@ -207,3 +444,17 @@ def warm_up() -> None:
     ccp = np.ones((2, 3))
     cout = np.empty((2, 2))
     curve_ders(0.5, 1, knots, ccp, 1, False, cout)
+    for weights in (None, [1.0, 2.0, 1.0]):
+        curve = BSplineCurve(2, [0, 0, 0, 1, 1, 1], [[0.0, 0.0], [0.5, 1.0], [1.0, 0.0]], weights)
+        curve.derivatives(0.5, 2)
+        curve.closest_point([0.5, 0.2])
+        curve.closest_point([[0.5, 0.2]])
+        curve.intersect_segment([0.0, 0.1], [1.0, 0.1])
+        curve.intersect_ray([0.0, 0.1], [1.0, 0.0])
+    patch = flat_patch(3, 3, (2, 2))
+    for surface in (patch, patch.with_control_points(patch.control_points, np.ones((3, 3)))):
+        surface.point_derivatives(0.5, 0.5)
+        surface.closest_point([0.1, 0.1, 0.1])
+        surface.closest_point([[0.1, 0.1, 0.1]])
+        surface.intersect_segment([0.1, 0.1, -1.0], [0.1, 0.1, 1.0])
+        surface.intersect_ray([0.1, 0.1, 1.0], [0.0, 0.0, -1.0])

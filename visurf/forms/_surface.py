@@ -53,7 +53,7 @@ class BSplineSurface:
         TypeError: if a degree is not an int.
     """
 
-    __slots__ = ("_cache", "_cpw", "_ctrl", "_degree", "_knots", "_weights")
+    __slots__ = ("_cache", "_cpw", "_ctrl", "_degree", "_knots", "_memo", "_weights")
 
     def __init__(
         self,
@@ -95,6 +95,8 @@ class BSplineSurface:
         # Basis matrices depend only on degrees and knots: forms derived with the
         # same knots share this cache (it is not part of the value).
         self._cache: dict[Any, Any] = {} if cache is None else cache
+        # Data derived from this very value (projection samples), never shared.
+        self._memo: dict[str, Any] = {}
 
     @classmethod
     def construct_fast(
