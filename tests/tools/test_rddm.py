@@ -6,9 +6,11 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from visurf.errors import DeformationError
-from visurf.forms import BSplineCurve, BSplineSurface, flat_patch
+from visurf.forms import BSplineCurve, BSplineSurface, curve_through_points, flat_patch
 from visurf.tools import GridTessellator, RegionPush, regional_push
 
 TB, TE = 0.27, 0.61  # not knots of the fixtures
@@ -193,3 +195,27 @@ def test_grid_tessellator_full_paths_rational_and_new_knots(rational_surface, wa
     other = regional_push(wavy_surface, ((0.1, 0.3), (0.6, 0.9)), (0.2, 0.7), [0.0, 0.3, 0.1])
     pts, _ = tess.tessellate(other)
     np.testing.assert_allclose(pts, other.tessellate(us, us)[0], atol=1e-12)
+
+
+@settings(max_examples=40, deadline=None, derandomize=True)
+@given(
+    lo=st.floats(0.0, 0.8),
+    width=st.floats(0.02, 0.5),
+    where=st.floats(0.05, 0.95),
+    dx=st.floats(-0.2, 0.2),
+    dy=st.floats(-0.2, 0.2),
+    continuity=st.sampled_from([None, 0, 1, 2]),
+)
+def test_curve_push_properties(lo, width, where, dx, dy, continuity):
+    """Any region, any push inside it: lands exactly, unchanged outside."""
+    xs = np.linspace(0.0, 1.0, 9)
+    curve = curve_through_points(np.c_[xs, 0.2 * np.cos(4 * xs)], degree=3)
+    hi = min(1.0, lo + width)
+    t = lo + where * (hi - lo)
+    target = curve.evaluate(t) + np.array([dx, dy])
+    new = regional_push(curve, (lo, hi), t, target, continuity=continuity)
+    np.testing.assert_allclose(new.evaluate(t), target, atol=1e-12)
+    ts = np.linspace(0.0, 1.0, 1201)
+    out = (ts < lo) | (ts > hi)
+    if np.any(out):
+        assert np.abs(new.evaluate(ts[out]) - curve.evaluate(ts[out])).max() <= 1e-12

@@ -165,3 +165,17 @@ def test_swell_at_an_open_edge(flat_surface):
     # halfway into the region: bump(0.5) = 0.42 of the push
     assert abs(float(new.evaluate(0.15, 0.5)[2]) - 0.1 * _bump(0.5)) < 0.01
     assert np.abs(new.evaluate(0.4, 0.5) - flat_surface.evaluate(0.4, 0.5)).max() <= 1e-12
+
+
+def test_angle_on_a_space_curve(space_curve):
+    ts, tc, te = 0.15, 0.5, 0.85
+    new = make_angle(space_curve, ts, tc, te, angle_rad=math.radians(75), lengths_m=(0.5, 0.7))
+    ps, pc, pe = new.evaluate(ts), new.evaluate(tc), new.evaluate(te)
+    assert math.isclose(np.linalg.norm(ps - pc), 0.5, abs_tol=1e-12)
+    assert math.isclose(np.linalg.norm(pe - pc), 0.7, abs_tol=1e-12)
+    assert math.isclose(math.degrees(_angle(ps - pc, pe - pc)), 75.0, abs_tol=1e-9)
+    assert _dist_to_line(new.evaluate(np.linspace(ts, tc, 51)), pc, ps).max() <= 1e-12
+    assert _dist_to_line(new.evaluate(np.linspace(tc, te, 51)), pc, pe).max() <= 1e-12
+    # the legs stay in the plane of the original chords
+    k = np.cross(space_curve.evaluate(ts) - pc, space_curve.evaluate(te) - pc)
+    assert abs(float((pe - pc) @ k)) <= 1e-12 * np.linalg.norm(k)
