@@ -104,3 +104,29 @@ def test_push_on_a_plane_curve(plane_curve):
 def test_bad_parameters_are_named(kwargs, words):
     with pytest.raises(ValueError, match=words):
         PushTool(**kwargs)
+
+
+@pytest.mark.parametrize("method", ["weighted", "nearest"])
+def test_ddm_push_tool_lands_and_reports_the_moved_support(flat_surface, method):
+    tool = PushTool(tip_radius_m=0.05, method=method)
+    locus = Locus((0.05, 0.02, 0.03))
+    result = tool.deform(flat_surface, locus)
+    assert result.changed and result.form.shape == flat_surface.shape  # no knots inserted
+    np.testing.assert_allclose(result.form.evaluate(0.55, 0.52), (0.05, 0.02, -0.02), atol=1e-9)
+    (u0, u1), (v0, v1) = result.region
+    us = np.linspace(0, 1, 201)
+    uu, vv = np.meshgrid(us, us, indexing="ij")
+    out = (uu < u0) | (uu > u1) | (vv < v0) | (vv > v1)
+    diff = np.abs(result.form.evaluate_grid(us, us) - flat_surface.evaluate_grid(us, us)).max(
+        axis=2
+    )
+    assert diff[out].max() <= 1e-12 and diff[~out].max() > 0.01
+    # knots every 1/9: one cubic basis function spans 4 knot spans; the p + 1
+    # functions the weighted push moves span 2p + 1 = 7 in each direction
+    spans = 7 if method == "weighted" else 4
+    assert (u1 - u0, v1 - v0) == pytest.approx((spans / 9, spans / 9), rel=1e-9)
+
+
+def test_swell_tool_is_regional_only():
+    with pytest.raises(ValueError, match="method"):
+        SwellTool(method="nearest")

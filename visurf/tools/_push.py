@@ -16,7 +16,10 @@ each bound snapped to an existing knot when one lies within a quarter of the
 region's half-width of it, so a stroke of pushes at nearby places reuses
 knots instead of inserting new ones each time. Push uses RDDM's least-norm regional push,
 swell the swelling variation (figure 4-b). Outside the region the form is
-unchanged; the border continuity is C^(p-1) or ``continuity``.
+unchanged; the border continuity is C^(p-1) or ``continuity``. A push tool
+with ``method="weighted"`` or ``"nearest"`` does plain DDM instead (figures
+2-b, 2-a): no knots are inserted and the change covers the supports of the
+moved control points, which is the region it reports.
 
 The collision follows the tip's centre; a tip moved through the form in one
 step (further than its radius) pushes from the other side. The haptic loop
@@ -37,6 +40,7 @@ import numpy as np
 from visurf.errors import DeformationError
 from visurf.forms import BSplineCurve, BSplineSurface
 from visurf.forms._types import FloatArray
+from visurf.tools._ddm import push_nearest, push_weighted
 from visurf.tools._formops import Form, check_form
 from visurf.tools._protocol import ContactInfo, DeformResult, Locus
 from visurf.tools._rddm import regional_push
@@ -79,6 +83,8 @@ class PushTool:
         tip_radius_m: radius of the spherical tip, metres.
         continuity: border continuity C^k of the region, or None for C^(p-1).
         min_movable: least number of movable control points per direction.
+        method: ``"regional"`` (RDDM, the default), or DDM ``"weighted"``
+            (figure 2-b) or ``"nearest"`` (figure 2-a), see :attr:`METHODS`.
 
     Raises:
         ValueError: for a non-positive size or radius, or a bad continuity
@@ -86,6 +92,10 @@ class PushTool:
     """
 
     kind: ClassVar[str] = "push"
+    #: ``"regional"``: RDDM over ``size_m``; ``"weighted"`` / ``"nearest"``:
+    #: DDM (figures 2-b / 2-a), whose region is the support of the moved
+    #: control points (``size_m``, ``continuity``, ``min_movable`` unused).
+    METHODS: ClassVar[tuple[str, ...]] = ("regional", "weighted", "nearest")
     _method = staticmethod(regional_push)
 
     def __init__(
@@ -94,7 +104,11 @@ class PushTool:
         tip_radius_m: float = 0.005,
         continuity: int | None = None,
         min_movable: int = DEFAULT_MIN_MOVABLE,
+        method: str = "regional",
     ) -> None:
+        if method not in self.METHODS:
+            raise ValueError(f"method must be one of {self.METHODS}, got {method!r}")
+        self.method = method
         self.size_m = _positive(size_m, "size_m")
         self.tip_radius_m = _positive(tip_radius_m, "tip_radius_m")
         if continuity is not None and (
@@ -107,13 +121,14 @@ class PushTool:
         self.min_movable = min_movable
 
     def spec(self) -> dict[str, Any]:
-        """``{"kind": ..., "size_m", "tip_radius_m", "continuity", "min_movable"}``."""
+        """``{"kind", "size_m", "tip_radius_m", "continuity", "min_movable", "method"}``."""
         return {
             "kind": self.kind,
             "size_m": self.size_m,
             "tip_radius_m": self.tip_radius_m,
             "continuity": self.continuity,
             "min_movable": self.min_movable,
+            "method": self.method,
         }
 
     def __eq__(self, other: object) -> bool:
@@ -204,8 +219,13 @@ class PushTool:
         params = contact.params
         normal = np.asarray(contact.normal)[: form.dim]
         target = np.asarray(contact.point_m)[: form.dim] - contact.penetration_m * normal
-        region = self.region(form, params)
-        new = self._apply(form, region, params, target)
+        if self.method == "regional":
+            region = self.region(form, params)
+            new = self._apply(form, region, params, target)
+        else:
+            ddm = push_weighted if self.method == "weighted" else push_nearest
+            new = ddm(form, params, target)
+            region = _moved_support(form, new)
         logger.debug("%s at %s over %s", self.kind, params, region)
         return DeformResult(form=new, region=region, changed=True)
 
@@ -214,7 +234,25 @@ class SwellTool(PushTool):
     """The swelling variation (figure 4-b) as a tool (kind ``"swell"``); same parameters."""
 
     kind: ClassVar[str] = "swell"
+    METHODS: ClassVar[tuple[str, ...]] = ("regional",)
     _method = staticmethod(swell)
+
+
+def _moved_support(old: Form, new: Form) -> tuple[tuple[float, float], ...]:
+    """Parameter box covering the supports of the control points that moved."""
+    moved = np.any(new.control_points != old.control_points, axis=-1)
+    if isinstance(old, BSplineSurface):
+        axes = (np.flatnonzero(moved.any(axis=1)), np.flatnonzero(moved.any(axis=0)))
+        parts = zip(axes, old.degree, old.knots, old.domain, strict=True)
+    else:
+        parts = zip(
+            (np.flatnonzero(moved),), (old.degree,), (old.knots,), (old.domain,), strict=True
+        )
+    out = []
+    for idx, p, k, (d0, d1) in parts:
+        lo, hi = (float(k[idx[0]]), float(k[idx[-1] + p + 1])) if idx.size else (d0, d0)
+        out.append((max(lo, d0), min(hi, d1)))
+    return tuple(out)
 
 
 def _form_normal(form: Form, params: tuple[float, ...]) -> FloatArray:
