@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from visurf.forms import BSplineCurve, BSplineSurface, curve_through_points, flat_patch
+from visurf.tools import default_registry
 from visurf.tools._protocol import Locus
 from visurf.tools._trowel import TrowelTool
 
@@ -267,6 +268,8 @@ def test_spec_round_trips_through_json() -> None:
     assert spec["kind"] == "trowel"
     rebuilt = TrowelTool(**{k: v for k, v in spec.items() if k != "kind"})
     assert rebuilt == tool and rebuilt.spec() == tool.spec()
+    # the registry builds it from the spec by its lazy import path
+    assert default_registry().make(spec) == tool
 
 
 @pytest.mark.parametrize(

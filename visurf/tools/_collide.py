@@ -187,8 +187,12 @@ def probe_points(
     axes: FloatArray,
     xs: FloatArray,
     ys: FloatArray,
+    seed_uv: FloatArray | None = None,
 ) -> tuple[FloatArray, np.ndarray]:
     """Probe the surface at the tool-plane grid xs x ys.
+
+    ``seed_uv`` (a surface parameter near the first probe's answer) saves the
+    search of the control net for the first probe.
 
     Returns:
         ``(out, found)``: out has shape (nx, ny, 8) with ``(u, v, x, y, z,
@@ -211,6 +215,7 @@ def probe_points(
         ys,
         PROBE_ACCEPT_M,
         PROBE_MAX_ITER,
+        np.full(2, np.nan) if seed_uv is None else np.asarray(seed_uv, dtype=np.float64),
         out,
         ok,
     )
@@ -244,6 +249,10 @@ def surface_contact(
         when no probe lies above the face.
     """
     origin, axes = tool_frame(locus)
+    net = surface.control_points.reshape(-1, 3)
+    if float(np.max((net - origin) @ axes[2])) <= 0.0:
+        # convex hull: the whole surface lies below the face's lowest point
+        return ContactInfo(in_contact=False)
     probes = probe_surface(surface, origin, axes, shape, n_probes)
     flat = int(np.argmax(probes.excess))
     a, b = divmod(flat, n_probes)
@@ -265,7 +274,7 @@ def surface_contact(
         step_y = probes.ys[1] - probes.ys[0]
         px = np.array([probes.xs[a] + fa * step_x])
         py = np.array([probes.ys[b] + fb * step_y])
-        out, ok = probe_points(surface, origin, axes, px, py)
+        out, ok = probe_points(surface, origin, axes, px, py, uv)
         if ok[0, 0]:
             refined = float(out[0, 0, 4] - shape.heights(px, py)[0])
             if refined > best:
@@ -328,6 +337,7 @@ class CurveBladeHit:
         point2: curve point at t2, shape (2,).
         depth_m: largest distance of the curve on [t1, t2] from the blade line.
         deepest_t: parameter of that point.
+        deepest_point: that point, shape (2,).
         normal: unit blade-line normal toward the pushed part, shape (2,).
     """
 
@@ -337,6 +347,7 @@ class CurveBladeHit:
     point2: FloatArray
     depth_m: float
     deepest_t: float
+    deepest_point: FloatArray
     normal: FloatArray
 
 
@@ -362,42 +373,46 @@ def blade_curve_hit(
     """
     if not np.any(end != start):
         return None
-    crossings = curve.intersect_segment(start, end)
+    crossings = sorted(curve.intersect_segment(start, end), key=lambda c: c.params[0])
     if len(crossings) < 2:
         return None
-    ts = sorted(float(c.params[0]) for c in crossings)
-    t1, t2 = ts[0], ts[-1]
+    first, last = crossings[0], crossings[-1]
+    t1, t2 = float(first.params[0]), float(last.params[0])
     if not t2 > t1:
         return None
     direction = (end - start) / float(np.linalg.norm(end - start))
     line_normal = np.array([-direction[1], direction[0]])
     samples = np.linspace(t1, t2, CURVE_DEPTH_SAMPLES)
-    signed = (curve.evaluate(samples) - start) @ line_normal
+    points = curve.evaluate(samples)
+    signed = (points - start) @ line_normal
     k = int(np.argmax(np.abs(signed)))
     side = 1.0 if signed[k] >= 0.0 else -1.0
-    t_deep, depth = _refine_curve_depth(curve, start, side * line_normal, float(samples[k]), t1, t2)
-    depth = max(depth, float(abs(signed[k])))
+    t_deep, depth, deepest = float(samples[k]), float(abs(signed[k])), points[k]
+    t_new, d_new, p_new = _refine_curve_depth(curve, start, side * line_normal, t_deep, t1, t2)
+    if d_new > depth:
+        t_deep, depth, deepest = t_new, d_new, p_new
     return CurveBladeHit(
         t1=t1,
         t2=t2,
-        point1=np.asarray(curve.evaluate(t1)),
-        point2=np.asarray(curve.evaluate(t2)),
+        point1=np.asarray(first.point, dtype=np.float64),
+        point2=np.asarray(last.point, dtype=np.float64),
         depth_m=depth,
         deepest_t=t_deep,
+        deepest_point=np.asarray(deepest, dtype=np.float64),
         normal=side * line_normal,
     )
 
 
 def _refine_curve_depth(
     curve: BSplineCurve, start: FloatArray, normal: FloatArray, t: float, lo: float, hi: float
-) -> tuple[float, float]:
-    """Newton on d/dt (normal . C(t)) = 0 from t, kept inside [lo, hi]."""
-    best_t, best = t, -math.inf
+) -> tuple[float, float, FloatArray]:
+    """Newton on d/dt (normal . C(t)) = 0 from t, kept inside [lo, hi]: (t, depth, point)."""
+    best_t, best, best_p = t, -math.inf, np.zeros(2)
     for _ in range(8):
         ders = curve.derivatives(t, 2)
         value = float((ders[0] - start) @ normal)
         if value > best:
-            best_t, best = t, value
+            best_t, best, best_p = t, value, ders[0]
         slope, curv = float(ders[1] @ normal), float(ders[2] @ normal)
         if curv >= 0.0:
             break
@@ -405,7 +420,7 @@ def _refine_curve_depth(
         if abs(t_new - t) <= 1e-15 * (1.0 + abs(t)):
             break
         t = t_new
-    return best_t, best
+    return best_t, best, best_p
 
 
 def curve_contact(curve: BSplineCurve, locus: Locus, length_m: float) -> ContactInfo:
@@ -417,7 +432,7 @@ def curve_contact(curve: BSplineCurve, locus: Locus, length_m: float) -> Contact
     hit = blade_curve_hit(curve, start, end)
     if hit is None:
         return ContactInfo(in_contact=False)
-    point = curve.evaluate(hit.deepest_t)
+    point = hit.deepest_point
     return ContactInfo(
         in_contact=True,
         penetration_m=hit.depth_m,

@@ -166,6 +166,7 @@ def probe_grid(
     ys: FloatArray,
     accept: float,
     max_iter: int,
+    seed: FloatArray,
     out: FloatArray,
     ok: np.ndarray,
 ) -> None:
@@ -175,6 +176,7 @@ def probe_grid(
         cpw: homogeneous control net (n_u, n_v, 4).
         origin: tool origin (3,); axes: tool axes as rows (3, 3).
         xs, ys: probe coordinates along local x and y.
+        seed: (u, v) to start the first probe from; NaN to seed from the control net.
         out: (len(xs), len(ys), 8) filled with (u, v, x, y, z, n) per probe.
         ok: (len(xs), len(ys)) bool, whether the probe found the surface.
     """
@@ -182,13 +184,29 @@ def probe_grid(
     have = False
     u = 0.0
     v = 0.0
+    last_x = 0.0
+    last_y = 0.0
+    if math.isfinite(seed[0]) and math.isfinite(seed[1]):
+        surface_ders1(seed[0], seed[1], p, q, ku, kv, cpw, rational, ders)
+        have = True
+        u = seed[0]
+        v = seed[1]
+        last_x = 0.0
+        last_y = 0.0
+        for c in range(3):
+            last_x += axes[0, c] * (ders[0, c] - origin[c])
+            last_y += axes[1, c] * (ders[0, c] - origin[c])
     for a in range(xs.shape[0]):
         for k in range(ys.shape[0]):
             b = k if a % 2 == 0 else ys.shape[0] - 1 - k
             found = False
             if have:
+                # first-order prediction from the neighbour: (u, v) += J^-1 (dx, dy)
+                su, sv = _predict(ders, axes, u, v, xs[a] - last_x, ys[b] - last_y)
+                su = min(max(su, ku[p]), ku[cpw.shape[0]])
+                sv = min(max(sv, kv[q]), kv[cpw.shape[1]])
                 found = _solve_probe(
-                    cpw, ku, kv, p, q, rational, origin, axes, xs[a], ys[b], u, v,
+                    cpw, ku, kv, p, q, rational, origin, axes, xs[a], ys[b], su, sv,
                     accept, max_iter, ders, out[a, b],
                 )  # fmt: skip
             if not found:
@@ -198,7 +216,29 @@ def probe_grid(
                     accept, max_iter, ders, out[a, b],
                 )  # fmt: skip
             ok[a, b] = found
+            have = found
             if found:
-                have = True
                 u = out[a, b, 0]
                 v = out[a, b, 1]
+                last_x = xs[a]
+                last_y = ys[b]
+
+
+@njit(cache=True, nogil=True)
+def _predict(
+    ders: FloatArray, axes: FloatArray, u: float, v: float, dx: float, dy: float
+) -> tuple[float, float]:
+    """(u, v) moved by the inverse in-plane Jacobian at ``ders`` applied to (dx, dy)."""
+    a11 = 0.0
+    a12 = 0.0
+    a21 = 0.0
+    a22 = 0.0
+    for c in range(3):
+        a11 += axes[0, c] * ders[1, c]
+        a12 += axes[0, c] * ders[2, c]
+        a21 += axes[1, c] * ders[1, c]
+        a22 += axes[1, c] * ders[2, c]
+    det = a11 * a22 - a12 * a21
+    if det == 0.0 or not math.isfinite(det):
+        return u, v
+    return u + (a22 * dx - a12 * dy) / det, v + (a11 * dy - a21 * dx) / det
