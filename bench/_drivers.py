@@ -3,7 +3,7 @@
 Cases ``cycle_500hz`` and ``cycle_250hz`` run the full cycle (SYNC -> every TPDO
 in -> ``on_cycle`` hook -> RPDOs out) of the default rig (configs/rig.yaml)
 against the simulated rig, both in this process on a virtual bus, for 30 s each
-(``--seconds`` shortens), with the drives enabled, a scripted hand dragging the
+(``--seconds`` shortens, ``--quick`` runs 5 s), with the drives enabled, a scripted hand dragging the
 handle and an admittance law in the hook. Figures:
 
 * ``cycles_complete_fraction``: cycles whose TPDOs all arrived and whose RPDOs
@@ -165,7 +165,9 @@ async def _asyncio_peer(master: CanopenMaster, seconds: float) -> dict[str, floa
 
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
-    seconds = getattr(args, "seconds", None) or DEFAULT_SECONDS
+    seconds = getattr(args, "seconds", None) or (
+        5.0 if getattr(args, "quick", False) else DEFAULT_SECONDS
+    )
     peer_seconds = min(seconds, 10.0)
     base = load_rig(RIG)
     cases: dict[str, Any] = {}

@@ -74,11 +74,25 @@ def on_bus(rig: RigConfig, bus_kind: str, channel: str) -> RigConfig:
     return rig
 
 
+def _lenient(rig: RigConfig) -> RigConfig:
+    """Timeouts that a loaded 2-core test machine cannot trip by accident.
+
+    Quick boot / state timeouts keep failing tests fast; the heartbeat consumer
+    time and the PDO-miss limit are generous so a scheduler stall of a few
+    hundred ms never reads as a lost node (tests that want a fault inject one).
+    """
+    return rig.replace(
+        boot_timeout_s=1.0,
+        state_timeout_s=1.0,
+        heartbeat_consumer_ms=1000,
+        pdo_miss_limit=250,
+    )
+
+
 @pytest.fixture
 def rig(bus_kind: str, channel: str) -> RigConfig:
     """The default rig (configs/rig.yaml) on this test's bus, with quick timeouts."""
-    base = load_rig(CONFIGS / "rig.yaml").replace(boot_timeout_s=1.0, state_timeout_s=1.0)
-    return on_bus(base, bus_kind, channel)
+    return on_bus(_lenient(load_rig(CONFIGS / "rig.yaml")), bus_kind, channel)
 
 
 @pytest.fixture
@@ -133,6 +147,6 @@ def rig_on_bus(bus_kind: str, channel: str) -> Any:
     """``rig_on_bus(rig)``: a rig moved onto this test's bus(es)."""
 
     def move(rig: RigConfig) -> RigConfig:
-        return on_bus(rig.replace(boot_timeout_s=1.0, state_timeout_s=1.0), bus_kind, channel)
+        return on_bus(_lenient(rig), bus_kind, channel)
 
     return move

@@ -91,7 +91,7 @@ async def test_a_silent_node_is_a_lost_heartbeat(rig: Any) -> None:
                     break
         assert isinstance(master.fault, HeartbeatLostError)
         assert "node axis_rz (id 6 on bus can0) sent no heartbeat for" in sample.reason
-        assert "consumer time 350 ms" in sample.reason
+        assert "consumer time 1000 ms" in sample.reason
         assert sample.status().state == "fault"
         with pytest.raises(HeartbeatLostError, match="still silent"):
             await master.reset_faults(timeout_s=0.5)

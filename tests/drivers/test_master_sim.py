@@ -88,9 +88,10 @@ async def test_enable_quick_stop_and_enable_again(clocked: CanopenMaster) -> Non
     await asyncio.sleep(0.1)
     clocked.quick_stop("operator pressed stop")
     stream = clocked.subscribe()
-    async for sample in stream:
-        if all(s is State.SWITCH_ON_DISABLED for s in sample.drive_states):
-            break
+    async with asyncio.timeout(5.0):
+        async for sample in stream:
+            if all(s is State.SWITCH_ON_DISABLED for s in sample.drive_states):
+                break
     assert sample.state == "quick_stop" and sample.reason == "operator pressed stop"
     assert sample.status() == DeviceStatus(
         sample.stamp_s, "quick_stop", "operator pressed stop", 500.0, sample.skipped_cycles
