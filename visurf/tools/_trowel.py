@@ -29,15 +29,24 @@ vector: d knots (counted with multiplicity) beyond each crossing, which is
 what :attr:`DeformResult.region` reports. Outside it the curve is unchanged.
 
 **Strict variant** (``confine="strict"``): RDDM-style, the change stays inside
-[t1, t2]. Knots ``t1 + m k / d`` and ``t2 - m k / d`` (k = 0..d, m = ``margin``
-times ``t2 - t1``) are inserted, and only control points whose support lies in
-[t1, t2] move, placed on the blade line at their Greville abscissae's share of
-Pt1-Pt2. The curve is unchanged outside [t1, t2] and straight on
+[t1, t2]. Besides t1 and t2, knots are inserted at ``t1 + m k / d`` (k = d,
+d-1, ..., m = ``margin`` times ``t2 - t1``) until (t1, t1 + m] holds d knots,
+existing ones counting, and likewise at ``t2 - m k / d`` in [t2 - m, t2). Only
+control points whose support lies in [t1, t2] move, placed on the blade line
+at their Greville abscissae's share of Pt1-Pt2. The curve is unchanged outside [t1, t2] and straight on
 [t1 + m, t2 - m]; the borders keep C^(d-1).
+
+The haptic contact (:meth:`TrowelTool.collide`) reports the largest distance of
+the curve on [t1, t2] from the blade line as the penetration, the line normal
+toward that part as the contact normal, and no contact for fewer than two
+crossings.
 
 **3D trowel on a surface.** The blade is the rectangle ``length_m`` x
 ``width_m``; the pushed region is the parameter box around the surface part
 that penetrates the blade (found by probing, see :func:`surface_contact`).
+Its bounds are known only to a probe spacing, so each is widened onto an
+existing knot when one lies within ``SNAP_FRACTION`` of the box's extent (a
+stroke of pushes then reuses its knots instead of adding four per push).
 The same two steps run in u and in v, and the moved control points are
 projected orthogonally onto the blade plane (the 2D "evenly on Pt1-Pt2" has no
 unique analogue on a plane; projecting keeps the net's layout). The region is
@@ -73,6 +82,10 @@ from visurf.tools._collide import (
 from visurf.tools._protocol import ContactInfo, DeformResult, Locus
 
 logger = logging.getLogger(__name__)
+
+#: A surface box is widened onto existing knots up to this fraction of its
+#: extent (per side) instead of inserting new ones next to them.
+SNAP_FRACTION = 0.25
 
 Confine = Literal["paper", "strict"]
 CONFINES = ("paper", "strict")
@@ -199,8 +212,14 @@ class TrowelTool:
         if isinstance(form, BSplineSurface):
             _check_surface(form)
             origin, axes = tool_frame(locus)
-            return penetrated_box(
+            box = penetrated_box(
                 form, probe_surface(form, origin, axes, self.face(), REGION_PROBES)
+            )
+            if box is None:
+                return None
+            return tuple(
+                snap_outward(k, d, n, lo, hi)
+                for k, d, n, (lo, hi) in zip(form.knots, form.degree, form.shape, box, strict=True)
             )
         _check_curve(form)
         hit = blade_curve_hit(form, *blade_segment_2d(locus, self._length_m))
@@ -320,14 +339,56 @@ def _plan(
     lo, hi = max(lo, d0), min(hi, d1)
     if not hi > lo:
         raise DeformationError(f"the pushed interval [{lo!r}, {hi!r}] is empty")
-    if confine == "paper":
-        wanted = [lo, hi]
-    else:
+    wanted = [lo, hi]
+    if confine == "strict":
         m = margin * (hi - lo)
-        steps = np.arange(degree + 1) / degree
-        wanted = sorted({*(lo + m * steps), *(hi - m * steps)})
-    new = tuple(float(t) for t in wanted if d0 < t < d1 and multiplicity(knots, float(t)) == 0)
+        wanted += _margin_knots(knots, degree, lo, m) + _margin_knots(knots, degree, hi, -m)
+    new = tuple(
+        sorted(float(t) for t in wanted if d0 < t < d1 and multiplicity(knots, float(t)) == 0)
+    )
     return _Plan(degree, lo, hi, new, confine)
+
+
+def _margin_knots(knots: FloatArray, degree: int, bound: float, width: float) -> list[float]:
+    """Knots to add so that ``degree`` knot entries lie between ``bound`` and ``bound + width``.
+
+    ``width`` is signed (negative for the upper bound); the interval includes
+    its far end and excludes ``bound``. That many knots between the region
+    bound and the flat part is what confines the moved control points'
+    supports to the region. Existing knots count, so a stroke pushing near the
+    same bounds adds none.
+    """
+    far = bound + width
+    lo, hi = min(bound, far), max(bound, far)
+    inside = (knots > lo) & (knots <= hi) if width > 0 else (knots >= lo) & (knots < hi)
+    need = degree - int(np.count_nonzero(inside))
+    out: list[float] = []
+    for k in range(degree, 0, -1):
+        if len(out) >= need:
+            break
+        t = bound + width * k / degree
+        if multiplicity(knots, t) == 0:
+            out.append(t)
+    return out
+
+
+def snap_outward(
+    knots: FloatArray, degree: int, n_control: int, lo: float, hi: float
+) -> tuple[float, float]:
+    """Widen [lo, hi] to the nearest existing knots within ``SNAP_FRACTION`` of its length.
+
+    A surface box comes from probes, so it is only known to a probe spacing;
+    widening it onto knots already there (from earlier pushes of a stroke)
+    keeps it covering the pushed part while adding no knots.
+    """
+    reach = SNAP_FRACTION * (hi - lo)
+    distinct = np.unique(knots[degree : n_control + 1])
+    below = distinct[(distinct <= lo) & (distinct >= lo - reach)]
+    above = distinct[(distinct >= hi) & (distinct <= hi + reach)]
+    return (
+        float(below[-1]) if below.size else lo,
+        float(above[0]) if above.size else hi,
+    )
 
 
 def _rebuilt(form: Any, ctrl: FloatArray) -> Any:
