@@ -34,18 +34,34 @@ _NMT_RESET_COMMUNICATION = 0x82
 _NMT_START = 0x01
 
 
+def _bounds(var: objectdictionary.ODVariable) -> tuple[int, int]:
+    """The integer range of a mappable variable's data type."""
+    if var.data_type == objectdictionary.BOOLEAN:
+        return 0, 1
+    bits = len(var)
+    if var.data_type in objectdictionary.SIGNED_TYPES:
+        return -(1 << (bits - 1)), (1 << (bits - 1)) - 1
+    return 0, (1 << bits) - 1
+
+
 class _Pdo:
     """One active PDO of the node: COB-ID, transmission type, objects, codec."""
 
-    __slots__ = ("cob_id", "codec", "objects", "sync_count", "transmission_type")
+    __slots__ = ("bounds", "cob_id", "codec", "objects", "sync_count", "transmission_type")
 
     def __init__(
-        self, cob_id: int, transmission_type: int, objects: list[tuple[int, int]], fmt: str
+        self,
+        cob_id: int,
+        transmission_type: int,
+        objects: list[tuple[int, int]],
+        fmt: str,
+        bounds: list[tuple[int, int]],
     ) -> None:
         self.cob_id = cob_id
         self.transmission_type = transmission_type
         self.objects = objects
         self.codec = struct.Struct(fmt)
+        self.bounds = bounds  # (low, high) of each object's data type, for saturation
         self.sync_count = 0
 
 
@@ -223,6 +239,7 @@ class SimNode:
             mapping = comm + 0x200
             count = self._read_int(mapping, 0)
             objects = []
+            bounds = []
             fmt = "<"
             for s in range(1, count + 1):
                 entry = self._read_int(mapping, s)
@@ -231,9 +248,10 @@ class SimNode:
                 if var is None:
                     continue
                 objects.append(obj)
+                bounds.append(_bounds(var))
                 fmt += struct_format(var)
                 self.values.setdefault(obj, 0)
-            pdos.append(_Pdo(cob & 0x7FF, self._read_int(comm, 2), objects, fmt))
+            pdos.append(_Pdo(cob & 0x7FF, self._read_int(comm, 2), objects, fmt, bounds))
         return pdos
 
     def _unsubscribe_rpdos(self) -> None:
@@ -271,17 +289,14 @@ class SimNode:
             if self.drop_tpdo_frames > 0:
                 self.drop_tpdo_frames -= 1
                 continue
-            data = pdo.codec.pack(*(self._clip(obj, self.values[obj]) for obj in pdo.objects))
+            values = self.values
+            data = pdo.codec.pack(
+                *(
+                    max(low, min(high, values[obj]))
+                    for obj, (low, high) in zip(pdo.objects, pdo.bounds, strict=True)
+                )
+            )
             self.network.send_message(pdo.cob_id, data)
-
-    def _clip(self, obj: tuple[int, int], value: int) -> int:
-        var = self._variable(*obj)
-        if var is None or var.data_type == objectdictionary.BOOLEAN:
-            return value
-        bits = len(var)
-        if var.data_type in objectdictionary.SIGNED_TYPES:
-            return max(-(1 << (bits - 1)), min((1 << (bits - 1)) - 1, value))
-        return max(0, min((1 << bits) - 1, value))
 
     def send_emcy(self, code: int, register: int = 0x01, data: bytes = b"") -> None:
         """Send an EMCY frame (from any thread)."""
