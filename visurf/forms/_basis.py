@@ -61,7 +61,7 @@ def validate_knots(
     if np.any(diffs < 0):
         i = int(np.flatnonzero(diffs < 0)[0])
         raise InvalidFormError(
-            f"{what} must be non-decreasing ({what}[{i}]={arr[i]!r} > {what}[{i + 1}]={arr[i + 1]!r})"
+            f"{what} must be non-decreasing ({what}[{i}]={float(arr[i])!r} > {what}[{i + 1}]={float(arr[i + 1])!r})"
         )
     # Longest run of equal knots.
     starts = np.flatnonzero(np.concatenate(([True], diffs != 0)))
@@ -69,12 +69,12 @@ def validate_knots(
     worst = int(np.argmax(runs))
     if runs[worst] > degree + 1:
         raise InvalidFormError(
-            f"{what} value {arr[starts[worst]]!r} has multiplicity {runs[worst]}, above "
+            f"{what} value {float(arr[starts[worst]])!r} has multiplicity {runs[worst]}, above "
             f"degree + 1 = {degree + 1}"
         )
     if not arr[degree] < arr[n_control]:
         raise InvalidFormError(
-            f"{what} give an empty parameter domain [{arr[degree]!r}, {arr[n_control]!r}]; "
+            f"{what} give an empty parameter domain [{float(arr[degree])!r}, {float(arr[n_control])!r}]; "
             f"{what}[p] must be < {what}[n]"
         )
     arr.flags.writeable = False
@@ -111,7 +111,8 @@ def domain_params(
     if np.any(bad):
         i = int(np.flatnonzero(bad)[0])
         raise ParameterDomainError(
-            f"{what}[{i}]={arr[i]!r} is outside the parameter domain [{lo!r}, {hi!r}]"
+            f"{what}[{i}]={float(arr[i])!r} is outside the parameter domain "
+            f"[{float(lo)!r}, {float(hi)!r}]"
         )
     return np.clip(arr, lo, hi)
 
@@ -120,7 +121,9 @@ def domain_scalar(t: float, lo: float, hi: float, *, what: str = "t") -> float:
     """Scalar version of :func:`domain_params`: check and clamp one parameter."""
     tol = DOMAIN_TOLERANCE_REL * max(1.0, abs(lo), abs(hi))
     if not (lo - tol <= t <= hi + tol) or not math.isfinite(t):
-        raise ParameterDomainError(f"{what}={t!r} is outside the parameter domain [{lo!r}, {hi!r}]")
+        raise ParameterDomainError(
+            f"{what}={float(t)!r} is outside the parameter domain [{float(lo)!r}, {float(hi)!r}]"
+        )
     return min(max(t, lo), hi)
 
 

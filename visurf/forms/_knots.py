@@ -49,7 +49,7 @@ def insert_knot(
     s = multiplicity(knots, t)
     if s + times > p:
         raise InvalidFormError(
-            f"inserting knot {t!r} {times} time(s) would raise its multiplicity from {s} to "
+            f"inserting knot {float(t)!r} {times} time(s) would raise its multiplicity from {s} to "
             f"{s + times}, above degree {p}; insert at most {max(p - s, 0)} more"
         )
     r = int(times)
@@ -105,7 +105,7 @@ def refine_knots(
         m = multiplicity(merged, float(value))
         if m > p:
             raise InvalidFormError(
-                f"refinement would give knot {value!r} multiplicity {m}, above degree {p}"
+                f"refinement would give knot {float(value)!r} multiplicity {m}, above degree {p}"
             )
     r = x.size - 1
     m_last = n + p  # index of the last knot
