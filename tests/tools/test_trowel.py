@@ -262,6 +262,29 @@ def test_stroke_of_loci_keeps_flattening() -> None:
             assert np.abs(curve.evaluate(ts)[:, 1] - y).max() <= FLAT_REL * 1.2
 
 
+@pytest.mark.parametrize("confine", ["paper", "strict"])
+def test_surface_stroke_stays_flat_and_reuses_knots(confine: str) -> None:
+    # 30 loci sliding and sinking over the bump: each pushed box ends up flat,
+    # and the boxes snap onto knots of earlier steps instead of adding new ones
+    s = bump_surface()
+    tool = TrowelTool(length_m=0.2, width_m=0.1, confine=confine)  # type: ignore[arg-type]
+    for k in range(30):
+        locus = Locus((0.004 * k - 0.06, 0.0, 0.045 - 0.0008 * k))
+        box = tool.pushed_region(s, locus)
+        s = tool.deform(s, locus).form
+        if box is None or confine == "strict":
+            continue
+        (a, b), (c, d) = box
+        uu, vv = np.meshgrid(np.linspace(a, b, 15), np.linspace(c, d, 15), indexing="ij")
+        pts = s.evaluate(uu.reshape(-1), vv.reshape(-1))
+        assert np.abs(pts[:, 2] - locus.position_m[2]).max() <= FLAT_REL * 0.1
+    if confine == "paper":  # strict leaves its margins where they were
+        assert tool.collide(s, locus).penetration_m <= 1e-9
+    # without reuse: 2 (paper) or 2 (d + 1) (strict) new knots per step and direction
+    grown = np.array(s.shape) - 16
+    assert np.all(grown <= (20 if confine == "paper" else 80))
+
+
 def test_spec_round_trips_through_json() -> None:
     tool = TrowelTool(length_m=0.4, width_m=0.1, confine="strict", margin=0.2)
     spec = json.loads(json.dumps(tool.spec()))

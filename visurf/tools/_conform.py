@@ -141,3 +141,29 @@ def widened_box(
         pad = fraction * (hi - lo)
         out.append((max(d0, lo - pad), min(d1, hi + pad)))
     return out[0], out[1]
+
+
+#: A box is widened onto existing knots up to this fraction of its extent (per
+#: side) instead of inserting new knots next to them.
+SNAP_FRACTION = 0.25
+
+
+def snap_box(
+    surface: BSplineSurface, box: tuple[tuple[float, float], ...]
+) -> tuple[tuple[float, float], tuple[float, float]]:
+    """Widen each side of ``box`` onto the nearest existing knot within ``SNAP_FRACTION``.
+
+    A tool's box comes from probes, so it is only known to a probe spacing;
+    widening it onto knots already there (from earlier pushes of a stroke)
+    keeps it covering the pushed part while adding no knots.
+    """
+    out = []
+    for knots, degree, n, (lo, hi) in zip(
+        surface.knots, surface.degree, surface.shape, box, strict=True
+    ):
+        reach = SNAP_FRACTION * (hi - lo)
+        distinct = np.unique(knots[degree : n + 1])
+        below = distinct[(distinct <= lo) & (distinct >= lo - reach)]
+        above = distinct[(distinct >= hi) & (distinct <= hi + reach)]
+        out.append((float(below[-1]) if below.size else lo, float(above[0]) if above.size else hi))
+    return out[0], out[1]

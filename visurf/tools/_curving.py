@@ -42,7 +42,7 @@ from visurf.tools._collide import (
     surface_contact,
     tool_frame,
 )
-from visurf.tools._conform import conform_region, widened_box
+from visurf.tools._conform import conform_region, snap_box, widened_box
 from visurf.tools._protocol import ContactInfo, DeformResult, Locus
 from visurf.tools._trowel import check_length
 
@@ -187,7 +187,7 @@ class CurvingTool:
         box = penetrated_box(surface, probes)
         if box is None:
             return DeformResult(surface, surface.domain, False)
-        region = widened_box(surface, box, self._blend)
+        region = snap_box(surface, widened_box(surface, box, self._blend))
 
         blend_m = CREASE_BLEND * float(np.max(probes.excess))
 

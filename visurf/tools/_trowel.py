@@ -45,7 +45,7 @@ crossings.
 ``width_m``; the pushed region is the parameter box around the surface part
 that penetrates the blade (found by probing, see :func:`surface_contact`).
 Its bounds are known only to a probe spacing, so each is widened onto an
-existing knot when one lies within ``SNAP_FRACTION`` of the box's extent (a
+existing knot when one lies within a quarter of the box's extent (a
 stroke of pushes then reuses its knots instead of adding four per push).
 The same two steps run in u and in v, and the moved control points are
 projected orthogonally onto the blade plane (the 2D "evenly on Pt1-Pt2" has no
@@ -79,13 +79,10 @@ from visurf.tools._collide import (
     surface_contact,
     tool_frame,
 )
+from visurf.tools._conform import snap_box
 from visurf.tools._protocol import ContactInfo, DeformResult, Locus
 
 logger = logging.getLogger(__name__)
-
-#: A surface box is widened onto existing knots up to this fraction of its
-#: extent (per side) instead of inserting new ones next to them.
-SNAP_FRACTION = 0.25
 
 Confine = Literal["paper", "strict"]
 CONFINES = ("paper", "strict")
@@ -215,12 +212,7 @@ class TrowelTool:
             box = penetrated_box(
                 form, probe_surface(form, origin, axes, self.face(), REGION_PROBES)
             )
-            if box is None:
-                return None
-            return tuple(
-                snap_outward(k, d, n, lo, hi)
-                for k, d, n, (lo, hi) in zip(form.knots, form.degree, form.shape, box, strict=True)
-            )
+            return None if box is None else snap_box(form, box)
         _check_curve(form)
         hit = blade_curve_hit(form, *blade_segment_2d(locus, self._length_m))
         return None if hit is None else ((hit.t1, hit.t2),)
@@ -370,25 +362,6 @@ def _margin_knots(knots: FloatArray, degree: int, bound: float, width: float) ->
         if multiplicity(knots, t) == 0:
             out.append(t)
     return out
-
-
-def snap_outward(
-    knots: FloatArray, degree: int, n_control: int, lo: float, hi: float
-) -> tuple[float, float]:
-    """Widen [lo, hi] to the nearest existing knots within ``SNAP_FRACTION`` of its length.
-
-    A surface box comes from probes, so it is only known to a probe spacing;
-    widening it onto knots already there (from earlier pushes of a stroke)
-    keeps it covering the pushed part while adding no knots.
-    """
-    reach = SNAP_FRACTION * (hi - lo)
-    distinct = np.unique(knots[degree : n_control + 1])
-    below = distinct[(distinct <= lo) & (distinct >= lo - reach)]
-    above = distinct[(distinct >= hi) & (distinct <= hi + reach)]
-    return (
-        float(below[-1]) if below.size else lo,
-        float(above[0]) if above.size else hi,
-    )
 
 
 def _rebuilt(form: Any, ctrl: FloatArray) -> Any:

@@ -46,7 +46,7 @@ from visurf.tools._collide import (
     surface_contact,
     tool_frame,
 )
-from visurf.tools._conform import conform_region
+from visurf.tools._conform import conform_region, snap_box
 from visurf.tools._curving import check_fit_params, check_resolution, check_surface
 from visurf.tools._protocol import ContactInfo, DeformResult, Locus
 from visurf.tools._trowel import check_length
@@ -184,9 +184,12 @@ class TwistTool:
         if not np.any(found):
             return DeformResult(surface, surface.domain, False)
         uv = out[..., :2][found]
-        box = (
-            (float(uv[:, 0].min()), float(uv[:, 0].max())),
-            (float(uv[:, 1].min()), float(uv[:, 1].max())),
+        box = snap_box(
+            surface,
+            (
+                (float(uv[:, 0].min()), float(uv[:, 0].max())),
+                (float(uv[:, 1].min()), float(uv[:, 1].max())),
+            ),
         )
 
         def twisted(points: FloatArray) -> FloatArray:
