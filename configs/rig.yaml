@@ -5,7 +5,8 @@
 #
 # Bus load at 500 Hz (nominal frame lengths, see visurf/drivers/canopen/_busload.py):
 #   SYNC 47 + 6 RPDO x 95 + 6 TPDO x 95 + 2 sensor TPDO x 95 = 1377 bit/cycle
-#   = 688,500 bit/s = 68.9 % of 1 Mbit/s (ceiling 70 %). 1 kHz would be 138 %:
+#   = 688,500 bit/s, + 7 heartbeats x 55 bit x 10 Hz = 692,350 bit/s
+#   = 69.2 % of 1 Mbit/s (ceiling 70 %). 1 kHz would be 138 %:
 #   split the axes over two buses (configs/rig_split.yaml) to go faster.
 rig:
   backend: sim              # sim: in-process simulated rig on the bus; canopen: real hardware

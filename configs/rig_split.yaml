@@ -5,7 +5,7 @@
 # Bus load at 800 Hz (nominal frame lengths):
 #   can0: SYNC 47 + 3 RPDO x 95 + 3 TPDO x 95               =  617 bit/cycle = 49.4 %
 #   can1: SYNC 47 + 3 RPDO x 95 + 3 TPDO x 95 + 2 x 95      =  807 bit/cycle = 64.6 %
-# The single-bus rig (configs/rig.yaml) tops out at 500 Hz (68.9 %).
+# (+ heartbeats, 0.2 % per bus.) The single-bus rig (configs/rig.yaml) tops out at 500 Hz.
 rig:
   backend: sim              # sim: in-process simulated rig on the bus; canopen: real hardware
   cycle_hz: 800             # SYNC and control cycle, both buses

@@ -18,7 +18,7 @@ from visurf.errors import (
     NodeTimeoutError,
     SafetyStopError,
 )
-from visurf.messages import VelocityCommand
+from visurf.messages import PositionCommand, VelocityCommand
 
 
 def sim_of(master: CanopenMaster) -> SimRig:
@@ -155,3 +155,14 @@ async def test_a_raising_hook_faults_the_device(stepped: CanopenMaster, stepping
     sample = _until_stopped(stepped)
     assert isinstance(stepped.fault, DeviceError)
     assert "on_cycle hook raised ZeroDivisionError: gain / 0" in sample.reason
+
+
+async def test_a_hook_returning_the_wrong_command_faults_the_device(
+    stepped: CanopenMaster, stepping: Any
+) -> None:
+    await _moving(stepped, stepping)
+    stepped.set_on_cycle(lambda sample: PositionCommand(sample.stamp_s, (0.0, 0.0, 0.0)))
+    sample = _until_stopped(stepped)
+    assert "hook returned a PositionCommand; in CSV mode it must return a VelocityCommand" in (
+        sample.reason
+    )

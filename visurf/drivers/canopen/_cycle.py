@@ -224,8 +224,17 @@ class CycleEngine:
             except Exception as err:
                 self.trip(DeviceError(f"the on_cycle hook raised {type(err).__name__}: {err}"))
             else:
-                if command is not None:
+                expected = VelocityCommand if self.rig.mode == "csv" else PositionCommand
+                if isinstance(command, expected):
                     self.set_command(command)
+                elif command is not None:
+                    self.trip(
+                        DeviceError(
+                            f"the on_cycle hook returned a {type(command).__name__}; in "
+                            f"{self.rig.mode.upper()} mode it must return a {expected.__name__} "
+                            "or None"
+                        )
+                    )
         self._send_rpdos()
         self.cycles_total += 1
         if self.durations_s is not None:
