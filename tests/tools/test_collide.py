@@ -170,3 +170,46 @@ class TestBladeOnCurve:
         want = float((np.array([x, 1 - x * x]) - [0.0, 0.5]) @ n)
         assert c.penetration_m == pytest.approx(want, abs=1e-12)
         assert c.normal[:2] == pytest.approx(n, abs=1e-12)
+
+
+def test_face_tools_at_random_loci_change_only_their_region() -> None:
+    # every surface tool, anywhere over (and beyond the edge of) a bumpy patch,
+    # tilted: collide never raises, and a deformation never leaks out of the
+    # region it reports
+    from visurf.tools._curving import CurvingTool
+    from visurf.tools._trowel import TrowelTool
+    from visurf.tools._twist import TwistTool
+
+    s = bump_surface(12)
+    tools = [
+        TrowelTool(0.2, 0.1),
+        TrowelTool(0.2, 0.1, confine="strict"),
+        CurvingTool(0.05),
+        CurvingTool(0.08, face="cylinder"),
+        TwistTool(),
+    ]
+    rng = np.random.default_rng(7)
+    g = np.linspace(0.0, 1.0, 41)
+    uu, vv = np.meshgrid(g, g, indexing="ij")
+    changed = 0
+    for _ in range(25):
+        q = rng.normal(size=4) * np.array([0.15, 0.15, 1.0, 0.0])
+        q[3] = 1.0
+        q /= np.linalg.norm(q)
+        position = (rng.uniform(-0.55, 0.55), rng.uniform(-0.55, 0.55), rng.uniform(-0.02, 0.06))
+        locus = Locus(position, (q[0], q[1], q[2], q[3]))
+        for tool in tools:
+            tool.collide(s, locus)
+            result = tool.deform(s, locus)
+            if not result.changed:
+                assert result.form is s
+                continue
+            changed += 1
+            (u0, u1), (v0, v1) = result.region
+            out = (uu < u0) | (uu > u1) | (vv < v0) | (vv > v1)
+            if np.any(out):
+                moved = np.abs(
+                    result.form.evaluate(uu[out], vv[out]) - s.evaluate(uu[out], vv[out])
+                )
+                assert moved.max() <= 1e-12
+    assert changed > 20
