@@ -257,3 +257,18 @@ def test_backends_are_registered_by_name_and_imported_lazily() -> None:
     assert backend_class("canopen").__name__ == "HardwareBackend"
     with pytest.raises(ConfigError, match="unknown device backend 'ethercat'"):
         backend_class("ethercat")
+
+
+def test_the_simulator_is_imported_only_when_used() -> None:
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, visurf.drivers.canopen as c\n"
+        "assert 'visurf.drivers.canopen._sim' not in sys.modules\n"
+        "c.backend_class('canopen')\n"
+        "assert 'visurf.drivers.canopen._sim' not in sys.modules\n"
+        "assert c.TrajectoryHand.__name__ == 'TrajectoryHand'\n"
+        "assert 'visurf.drivers.canopen._sim' in sys.modules\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=60)

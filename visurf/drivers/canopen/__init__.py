@@ -10,9 +10,13 @@ Public surface:
 - :class:`LatestValue`: the latest-value-wins sample subscription.
 - CiA 402: :class:`State`, :class:`Command`, :func:`decode_statusword`.
 - Bus load: :func:`bus_loads`, :func:`check_bus_load`, :func:`frame_bits`.
-- The simulated rig lives in :mod:`visurf.drivers.canopen._sim` (backend
-  ``sim``), imported only when used.
+- The simulated rig (backend ``sim``): :class:`SimRig`, :class:`SimBackend` and
+  the scripted hands :class:`ForceScript` and :class:`TrajectoryHand`, imported
+  from :mod:`visurf.drivers.canopen._sim` only on first use (module
+  ``__getattr__``), so the hardware path never loads the simulator.
 """
+
+from typing import Any
 
 from ._asyncio_bridge import LatestValue, NodeLocks
 from ._backends import BACKENDS, HardwareBackend, backend_class, open_device
@@ -26,6 +30,18 @@ from ._master import CanopenMaster
 from ._rigfile import BusConfig, JointConfig, NodeConfig, RigConfig, SimConfig, load_rig, parse_rig
 from ._sample import DeviceSample
 
+_SIM_NAMES = ("ForceScript", "Hand", "SimBackend", "SimRig", "TrajectoryHand")
+
+
+def __getattr__(name: str) -> Any:
+    """Lazy access to the simulator's public names."""
+    if name in _SIM_NAMES:
+        from . import _sim
+
+        return getattr(_sim, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
 __all__ = [
     "BACKENDS",
     "BusConfig",
@@ -37,6 +53,8 @@ __all__ = [
     "DeviceCommand",
     "DeviceSample",
     "EmcyRecord",
+    "ForceScript",
+    "Hand",
     "HardwareBackend",
     "JointConfig",
     "LatestValue",
@@ -44,8 +62,11 @@ __all__ = [
     "NodeLocks",
     "PdoLayout",
     "RigConfig",
+    "SimBackend",
     "SimConfig",
+    "SimRig",
     "State",
+    "TrajectoryHand",
     "backend_class",
     "bus_loads",
     "check_bus_load",
