@@ -116,6 +116,18 @@ class TestCurvePaper:
         assert moved[0] == int(np.searchsorted(k, t1, side="right")) - 1 - curve.degree
         assert moved[-1] + 1 == int(np.searchsorted(k, t2, side="left"))
 
+    def test_crossings_at_existing_knots_insert_nothing(self) -> None:
+        # y = 1 - x^2 as a quadratic with knots 0.25, 0.5, 0.75 (x = -2 + 4t): the
+        # blade y = 0 crosses it at x = -1 and x = 1, i.e. exactly at t = 0.25, 0.75
+        curve = BSplineCurve(2, [0, 0, 0, 1, 1, 1], [[-2.0, -3.0], [0.0, 5.0], [2.0, -3.0]])
+        curve = curve.refine([0.25, 0.5, 0.75])
+        result = TrowelTool(length_m=3.0).deform(curve, Locus((0.0, 0.0, 0.0)))
+        assert np.array_equal(result.form.knots, curve.knots)
+        ts = np.linspace(0.25, 0.75, 101)
+        assert np.abs(result.form.evaluate(ts)[:, 1]).max() <= FLAT_REL * 3.0
+        # knots[s1 - 2] = 0 and knots[s2 + 2] = 1: the change reaches the ends
+        assert result.region == ((0.0, 1.0),)
+
     def test_collide_reports_depth_and_normal(self) -> None:
         curve, tool = bump_curve(), TrowelTool(length_m=1.0)
         c = tool.collide(curve, Locus((0.0, 0.15, 0.0)))

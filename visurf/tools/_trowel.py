@@ -84,6 +84,10 @@ from visurf.tools._protocol import ContactInfo, DeformResult, Locus
 
 logger = logging.getLogger(__name__)
 
+#: A crossing this close (relative to the domain) to a knot is taken to be at it,
+#: so rounding does not insert a second knot next to an existing one.
+KNOT_SNAP_REL = 1e-12
+
 Confine = Literal["paper", "strict"]
 CONFINES = ("paper", "strict")
 
@@ -328,7 +332,7 @@ def _plan(
 ) -> _Plan:
     """Plan the knots for the pushed interval [lo, hi] of one direction."""
     d0, d1 = float(knots[degree]), float(knots[n_control])
-    lo, hi = max(lo, d0), min(hi, d1)
+    lo, hi = _on_knot(knots, max(lo, d0), d1 - d0), _on_knot(knots, min(hi, d1), d1 - d0)
     if not hi > lo:
         raise DeformationError(f"the pushed interval [{lo!r}, {hi!r}] is empty")
     wanted = [lo, hi]
@@ -339,6 +343,12 @@ def _plan(
         sorted(float(t) for t in wanted if d0 < t < d1 and multiplicity(knots, float(t)) == 0)
     )
     return _Plan(degree, lo, hi, new, confine)
+
+
+def _on_knot(knots: FloatArray, t: float, scale: float) -> float:
+    """``t``, or the knot it equals up to rounding (a crossing found at a knot)."""
+    i = int(np.argmin(np.abs(knots - t)))
+    return float(knots[i]) if abs(float(knots[i]) - t) <= KNOT_SNAP_REL * scale else t
 
 
 def _margin_knots(knots: FloatArray, degree: int, bound: float, width: float) -> list[float]:
