@@ -106,6 +106,9 @@ def domain_params(
     """
     arr = np.asarray(t, dtype=np.float64).reshape(-1)
     lo, hi = knots[degree], knots[n_control]
+    # fast path: min/max are cheap and NaN fails both comparisons
+    if arr.size and lo <= arr.min() and arr.max() <= hi:
+        return arr
     tol = DOMAIN_TOLERANCE_REL * max(1.0, abs(lo), abs(hi))
     bad = ~np.isfinite(arr) | (arr < lo - tol) | (arr > hi + tol)
     if np.any(bad):

@@ -64,9 +64,11 @@ def insert_knot(
     left = 0
     for j in range(1, r + 1):
         left = k - p + j
-        for i in range(p - j - s + 1):
-            alpha = (t - knots[left + i]) / (knots[i + k + 1] - knots[left + i])
-            temp[i] = alpha * temp[i + 1] + (1.0 - alpha) * temp[i]
+        # one simultaneous update per level (each new temp[i] reads the old i, i + 1)
+        m = p - j - s + 1
+        lows = knots[left : left + m]
+        alpha = ((t - lows) / (knots[k + 1 : k + 1 + m] - lows))[:, None]
+        temp[:m] = alpha * temp[1 : m + 1] + (1.0 - alpha) * temp[:m]
         out[left] = temp[0]
         out[k + r - j - s] = temp[p - j - s]
     for i in range(left + 1, k - s):

@@ -327,17 +327,30 @@ class BSplineSurface:
     def evaluate_grid(self, us: ArrayLike, vs: ArrayLike) -> FloatArray:
         """Points on the grid us x vs through cached basis matrices.
 
+        Two matrix products: along v on the (cached) v-major net, then along u.
+
         Returns:
             Shape (N_u, N_v, dim).
         """
         bu, bv = self.grid_basis(us, vs, 0)
-        hom = np.matmul(np.matmul(bu[0], self._cpw.transpose(2, 0, 1)), bv[0].T)  # (D, Nu, Nv)
-        hom = np.moveaxis(hom, 0, -1)
-        return (
-            hom[..., :-1] / hom[..., -1:]
-            if self.is_rational
-            else np.ascontiguousarray(hom[..., :-1])
-        )
+        net = self._memo.get("v_major")
+        if net is None:
+            # (n_v, n_u * D): the net with v first, so the v product is one GEMM
+            src = self._cpw if self.is_rational else self._ctrl
+            net = np.ascontiguousarray(src.transpose(1, 0, 2)).reshape(src.shape[1], -1)
+            self._memo["v_major"] = net
+        n_u = self.shape[0]
+        depth = net.shape[1] // n_u
+        along_v = bv[0] @ net  # (N_v, n_u * D)
+        # swap the two grid axes moving whole D-vectors (a void item each): several
+        # times faster than numpy's element-wise transposed copy
+        item = np.dtype((np.void, 8 * depth))
+        swapped = np.ascontiguousarray(along_v.view(item).T)  # (n_u, N_v) of D-vectors
+        flat = swapped.view(np.float64).reshape(n_u, -1)
+        pts = (bu[0] @ flat).reshape(bu.shape[1], bv.shape[1], depth)  # (N_u, N_v, D)
+        if self.is_rational:
+            return pts[..., :-1] / pts[..., -1:]
+        return pts
 
     def tessellate(self, us: ArrayLike, vs: ArrayLike) -> tuple[FloatArray, FloatArray]:
         """Points and B-spline normals on the grid us x vs (for shading).
@@ -393,16 +406,40 @@ class BSplineSurface:
         net = flat.reshape(flat.shape[0], *shape[1:])
         if axis == 1:
             net = net.transpose(1, 0, 2)
-        net = np.ascontiguousarray(net)
-        w = net[..., -1]
-        ctrl = net[..., :-1] / w[..., None]
         new_knots = (knots, self._knots[1]) if axis == 0 else (self._knots[0], knots)
-        return BSplineSurface.construct_fast(
+        return BSplineSurface._from_homogeneous(
             self._degree,
             (np.ascontiguousarray(new_knots[0]), np.ascontiguousarray(new_knots[1])),
-            ctrl,
-            w.copy() if self.is_rational else None,
+            net,
+            self.is_rational,
         )
+
+    @classmethod
+    def _from_homogeneous(
+        cls,
+        degree: tuple[int, int],
+        knots: tuple[FloatArray, FloatArray],
+        cpw: FloatArray,
+        rational: bool,
+    ) -> BSplineSurface:
+        """Build from a homogeneous net without recomputing it (knot insertion's lean path)."""
+        cpw = np.ascontiguousarray(cpw)
+        if rational:
+            w = cpw[..., -1]
+            ctrl = cpw[..., :-1] / w[..., None]
+            weights: FloatArray | None = frozen(w.copy())
+        else:
+            ctrl = np.ascontiguousarray(cpw[..., :-1])
+            weights = None
+        obj = cls.__new__(cls)
+        obj._degree = (int(degree[0]), int(degree[1]))
+        obj._knots = (frozen(knots[0]), frozen(knots[1]))
+        obj._ctrl = frozen(ctrl)
+        obj._weights = weights
+        obj._cpw = frozen(cpw)
+        obj._cache = {}
+        obj._memo = {}
+        return obj
 
     def insert_knot(self, t: float, times: int = 1, direction: Direction = "u") -> BSplineSurface:
         """Insert knot ``t`` ``times`` times in ``direction``; the shape is unchanged.
