@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from visurf.forms import BSplineSurface, flat_patch
+from visurf.forms import BSplineCurve, BSplineSurface, flat_patch, uniform_clamped_knots
 from visurf.tools import default_registry
 from visurf.tools._curving import CurvingTool
 from visurf.tools._protocol import Locus
@@ -172,9 +172,38 @@ def test_bad_parameters_are_rejected(kwargs: dict[str, object]) -> None:
         CurvingTool(**kwargs)  # type: ignore[arg-type]
 
 
-def test_curve_is_rejected_with_type_error() -> None:
-    from visurf.forms import BSplineCurve
+def straight_curve() -> BSplineCurve:
+    """The cubic 2D segment y = 0, x in [-1, 1], parametrised linearly (x = 2t - 1)."""
+    n = 20
+    knots = uniform_clamped_knots(n, 3)
+    greville = np.array([knots[i + 1 : i + 4].mean() for i in range(n)])
+    return BSplineCurve(3, knots, np.c_[2 * greville - 1, np.zeros(n)])
 
-    curve = BSplineCurve(1, [0, 0, 1, 1], [[0.0, 0.0], [1.0, 0.0]])
+
+@pytest.mark.parametrize("radius", [0.05, 0.1])
+def test_curve_region_takes_the_circle_radius(radius: float) -> None:
+    curve = straight_curve()
+    depth = 0.3 * radius
+    tool = CurvingTool(radius_m=radius)
+    contact = tool.collide(curve, Locus((0.0, -depth, 0.0)))
+    assert contact.penetration_m == pytest.approx(depth, abs=1e-12)
+    assert contact.normal == pytest.approx((0.0, 1.0, 0.0), abs=1e-12)
+    result = tool.deform(curve, Locus((0.0, -depth, 0.0)))
+    a = footprint_radius(radius, depth)
+    centre_part = 0.5 + np.linspace(-0.6 * a, 0.6 * a, 21) / 2
+    assert fit_circle(result.form.evaluate(centre_part)) == pytest.approx(
+        radius, rel=RADIUS_REL_TOL
+    )
+    ((lo, hi),) = result.region
+    ts = np.linspace(0.0, 1.0, 2001)
+    out = (ts < lo) | (ts > hi)
+    assert np.abs(result.form.evaluate(ts[out]) - curve.evaluate(ts[out])).max() <= 1e-12
+    # a tool of half the size pushed as deep makes a smaller region
+    small = CurvingTool(radius_m=radius / 2).deform(curve, Locus((0.0, -depth, 0.0)))
+    assert (small.region[0][1] - small.region[0][0]) < 0.9 * (hi - lo)
+
+
+def test_other_forms_are_rejected_with_type_error() -> None:
+    curve3d = BSplineCurve(1, [0, 0, 1, 1], [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
     with pytest.raises(TypeError, match="BSplineSurface"):
-        CurvingTool().deform(curve, Locus((0.0, 0.0, 0.0)))
+        CurvingTool().deform(curve3d, Locus((0.0, 0.0, 0.0)))

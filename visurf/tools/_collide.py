@@ -440,3 +440,100 @@ def curve_contact(curve: BSplineCurve, locus: Locus, length_m: float) -> Contact
         point_m=(float(point[0]), float(point[1]), 0.0),
         params=(hit.deepest_t,),
     )
+
+
+# --- tool faces against a planar curve ------------------------------------------------------
+
+#: Curve samples per knot span for a face's contact with a 2D curve.
+CURVE_FACE_SAMPLES_PER_SPAN = 16
+
+
+@dataclass(frozen=True, slots=True)
+class CurveFaceSamples:
+    """A 2D curve sampled in the frame of a tool face.
+
+    In the drawing plane the face is the section of its 3D height field by
+    the tool's local xz plane: in-plane coordinate ``x`` along the tool's x
+    axis (projected into the xy plane), height ``h`` along the in-plane
+    perpendicular (the tool's y axis for a tool turned about z), and the tool
+    pushes along ``-h``.
+
+    Attributes:
+        ts: sample parameters, shape (N,).
+        points: curve points, shape (N, 2).
+        excess: ``h - f(x)`` per sample (-inf outside the footprint), shape (N,).
+        origin: tool origin in the plane, shape (2,).
+        axes: in-plane axes (x, h) as rows, shape (2, 2).
+    """
+
+    ts: FloatArray
+    points: FloatArray
+    excess: FloatArray
+    origin: FloatArray
+    axes: FloatArray
+
+
+def sample_curve_face(curve: BSplineCurve, locus: Locus, shape: FaceShape) -> CurveFaceSamples:
+    """Sample ``curve`` and measure how far each sample is inside the face."""
+    start, end = blade_segment_2d(locus, 1.0)
+    ex = end - start
+    axes = np.array([ex, [-ex[1], ex[0]]])
+    origin = np.asarray(locus.position_m, dtype=np.float64)[:2]
+    breaks = np.unique(curve.knots[curve.degree : curve.n_control + 1])
+    frac = np.arange(CURVE_FACE_SAMPLES_PER_SPAN) / CURVE_FACE_SAMPLES_PER_SPAN
+    ts = np.append((breaks[:-1, None] + frac * np.diff(breaks)[:, None]).reshape(-1), breaks[-1])
+    points = curve.evaluate(ts)
+    local = (points - origin) @ axes.T
+    excess = local[:, 1] - shape.heights(local[:, 0], np.zeros(ts.size))
+    return CurveFaceSamples(ts, points, excess, origin, axes)
+
+
+def curve_face_contact(curve: BSplineCurve, locus: Locus, shape: FaceShape) -> ContactInfo:
+    """Penetration of a tool face into a 2D curve, along the in-plane push axis.
+
+    The deepest sample is refined by the parabola through it and its
+    neighbours (in t); the normal is the curve's unit normal there, turned
+    toward the tool. Point and normal are reported in 3D with z = 0.
+    """
+    s = sample_curve_face(curve, locus, shape)
+    k = int(np.argmax(s.excess))
+    best, t_best = float(s.excess[k]), float(s.ts[k])
+    if not best > 0.0:
+        return ContactInfo(in_contact=False)
+    if 0 < k < s.ts.size - 1 and np.isfinite(s.excess[k - 1]) and np.isfinite(s.excess[k + 1]):
+        t_vertex = _parabola_vertex(s.ts[k - 1 : k + 2], s.excess[k - 1 : k + 2])
+        local = (curve.evaluate(t_vertex) - s.origin) @ s.axes.T
+        value = float(local[1] - shape.heights(np.array([local[0]]), np.zeros(1))[0])
+        if value > best:
+            best, t_best = value, t_vertex
+    ders = curve.derivatives(t_best, 1)
+    tangent = ders[1] / float(np.linalg.norm(ders[1]))
+    normal = np.array([-tangent[1], tangent[0]])
+    if normal @ s.axes[1] < 0.0:
+        normal = -normal
+    return ContactInfo(
+        in_contact=True,
+        penetration_m=best,
+        normal=(float(normal[0]), float(normal[1]), 0.0),
+        point_m=(float(ders[0][0]), float(ders[0][1]), 0.0),
+        params=(t_best,),
+    )
+
+
+def _parabola_vertex(ts: FloatArray, values: FloatArray) -> float:
+    """Abscissa of the vertex of the parabola through three points (the middle one if flat)."""
+    (t0, t1, t2), (f0, f1, f2) = ts, values
+    num = (t1 - t0) ** 2 * (f1 - f2) - (t1 - t2) ** 2 * (f1 - f0)
+    den = (t1 - t0) * (f1 - f2) - (t1 - t2) * (f1 - f0)
+    if den == 0.0:
+        return float(t1)
+    return float(min(max(t1 - 0.5 * num / den, t0), t2))
+
+
+def penetrated_interval(samples: CurveFaceSamples) -> tuple[float, float] | None:
+    """Parameters from the first to the last sample inside the face, widened to their neighbours."""
+    inside = np.flatnonzero(samples.excess > 0.0)
+    if inside.size == 0:
+        return None
+    a, b = int(inside[0]), int(inside[-1])
+    return float(samples.ts[max(a - 1, 0)]), float(samples.ts[min(b + 1, samples.ts.size - 1)])

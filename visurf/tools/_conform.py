@@ -20,16 +20,23 @@ from collections.abc import Callable
 import numpy as np
 
 from visurf.errors import DeformationError
-from visurf.forms import BSplineSurface
+from visurf.forms import BSplineCurve, BSplineSurface
 from visurf.forms._basis import basis_matrix
 from visurf.forms._types import FloatArray
-from visurf.tools._region import prepare_surface_region, solve_displacements, surface_basis_rows
+from visurf.tools._region import (
+    curve_basis_rows,
+    prepare_curve_region,
+    prepare_surface_region,
+    solve_displacements,
+    surface_basis_rows,
+)
 
 logger = logging.getLogger(__name__)
 
 #: Fit samples per knot span of the prepared region, per direction.
 SAMPLES_PER_SPAN = 3
 
+#: Where each of N points (N, dim) should go, (N, dim).
 PointMap = Callable[[FloatArray], FloatArray]
 
 
@@ -48,7 +55,7 @@ def conform_region(
     Args:
         surface: the surface to deform (3D).
         box: ``((u0, u1), (v0, v1))`` inside the domain.
-        targets: maps points (N, 3) of the surface to where they should go (N, 3).
+        targets: maps points (N, dim) of the form to where they should go (N, dim).
         spacing_m: the widest knot spacing (metres along the surface) the
             region may keep; it sets how fine a shape the region can take.
         min_movable: movable control points guaranteed per direction at least.
@@ -96,6 +103,42 @@ def conform_region(
             "the region fit produced a non-finite control point; nothing changed"
         )
     logger.debug("conform: box %s, %d x %d movable, %d samples", box, len(mu), len(mv), grid.size)
+    return form.with_control_points(ctrl)
+
+
+def conform_curve_region(
+    curve: BSplineCurve,
+    interval: tuple[float, float],
+    targets: PointMap,
+    *,
+    spacing_m: float,
+    min_movable: int,
+    continuity: int | None = None,
+    regularization: float = 1e-9,
+) -> BSplineCurve:
+    """The curve analogue of :func:`conform_region` over ``interval`` = (t0, t1).
+
+    Raises:
+        DeformationError: if the region cannot be set up or the solve fails.
+    """
+    lo, hi = interval
+    probe = curve.evaluate(np.linspace(lo, hi, 17))
+    length = float(np.linalg.norm(np.diff(probe, axis=0), axis=1).sum())
+    count = max(min_movable, math.ceil(length / spacing_m))
+    region = prepare_curve_region(curve, lo, hi, continuity=continuity, min_movable=count)
+    form = region.form
+    ts = _samples(form.knots, lo, hi)
+    points = form.evaluate(ts)
+    mask = np.zeros(form.n_control, dtype=bool)
+    mask[list(region.movable)] = True
+    moved = solve_displacements(
+        curve_basis_rows(form, ts), targets(points) - points, mask, regularization=regularization
+    )
+    ctrl = form.control_points + moved
+    if not np.all(np.isfinite(ctrl)):
+        raise DeformationError(
+            "the region fit produced a non-finite control point; nothing changed"
+        )
     return form.with_control_points(ctrl)
 
 

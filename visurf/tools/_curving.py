@@ -11,6 +11,12 @@ and the tool pushes along ``-z``.
   hemispherical ends (a capsule), so the groove it presses ends in rounded
   walls rather than in steps.
 
+On a planar curve (dim 2) the face acts through its section by the tool's
+local xz plane (a circle for the sphere, a flat-bottomed capsule outline for
+the cylinder), lying in the drawing plane with ``x`` along the tool's x axis
+and the push along the in-plane perpendicular (the tool's ``-y`` for a tool
+turned about z); see :func:`visurf.tools._collide.sample_curve_face`.
+
 The size sets the region: the pushed region is the part of the surface that
 the face has entered (found by probing the footprint), so a bigger tool
 pushed to the same depth makes a bigger region. Deforming presses every
@@ -27,22 +33,26 @@ control points per direction; the tests hold the fitted radius within 2 %).
 from __future__ import annotations
 
 import logging
+from collections.abc import Callable
 from typing import Any, ClassVar, Literal
 
 import numpy as np
 
-from visurf.forms import BSplineSurface
+from visurf.forms import BSplineCurve, BSplineSurface
 from visurf.forms._types import FloatArray
 from visurf.tools._collide import (
     REGION_PROBES,
     Face,
     FaceShape,
+    curve_face_contact,
     penetrated_box,
+    penetrated_interval,
     probe_surface,
+    sample_curve_face,
     surface_contact,
     tool_frame,
 )
-from visurf.tools._conform import conform_region, snap_box, widened_box
+from visurf.tools._conform import conform_curve_region, conform_region, snap_box, widened_box
 from visurf.tools._protocol import ContactInfo, DeformResult, Locus
 from visurf.tools._trowel import check_length
 
@@ -63,6 +73,29 @@ def smooth_min(a: FloatArray, b: FloatArray, blend: float) -> FloatArray:
         h = np.clip(0.5 + 0.5 * (b - a) / blend, 0.0, 1.0)
         out = b + (a - b) * h - blend * h * (1.0 - h)
     return np.where(np.isfinite(b), out, a)
+
+
+def pressing_map(
+    origin: FloatArray, axes: FloatArray, shape: FaceShape, blend_m: float
+) -> Callable[[FloatArray], FloatArray]:
+    """Map points inside the face onto it along the push axis, others (nearly) unchanged.
+
+    Args:
+        origin: tool origin, shape (dim,).
+        axes: tool axes as rows, (x, y, z) in 3D or (x, h) in the plane; the
+            last one is the height axis the face pushes against.
+        shape: the face.
+        blend_m: width of the rounded crease (:func:`smooth_min`).
+    """
+
+    def pressed(points: FloatArray) -> FloatArray:
+        local = (points - origin) @ axes.T
+        height = local[:, -1]
+        across = local[:, 1] if axes.shape[0] == 3 else np.zeros(height.size)
+        face = shape.heights(local[:, 0], across)
+        return points - (height - smooth_min(height, face, blend_m))[:, None] * axes[-1]
+
+    return pressed
 
 
 def check_resolution(resolution: object) -> float:
@@ -166,20 +199,24 @@ class CurvingTool:
         return FaceShape(FACES[self._face], half_x, r, r)
 
     def collide(self, form: Any, locus: Locus) -> ContactInfo:
-        """Penetration of the face into a surface, along the tool axis.
+        """Penetration of the face into a surface (or a 2D curve), along the tool axis.
 
         Raises:
-            TypeError: if ``form`` is not a surface in 3D.
+            TypeError: if ``form`` is neither a surface in 3D nor a 2D curve.
         """
+        if isinstance(form, BSplineCurve) and form.dim == 2:
+            return curve_face_contact(form, locus, self.face())
         return surface_contact(check_surface(form, self.kind), locus, self.face())
 
     def deform(self, form: Any, locus: Locus) -> DeformResult:
-        """Press the surface onto the face where the face has entered it.
+        """Press the form onto the face where the face has entered it.
 
         Raises:
-            TypeError: if ``form`` is not a surface in 3D.
+            TypeError: if ``form`` is neither a surface in 3D nor a 2D curve.
             DeformationError: if the region cannot be fitted (nothing changes).
         """
+        if isinstance(form, BSplineCurve) and form.dim == 2:
+            return self._deform_curve(form, locus)
         surface = check_surface(form, self.kind)
         origin, axes = tool_frame(locus)
         shape = self.face()
@@ -189,14 +226,7 @@ class CurvingTool:
             return DeformResult(surface, surface.domain, False)
         region = snap_box(surface, widened_box(surface, box, self._blend))
 
-        blend_m = CREASE_BLEND * float(np.max(probes.excess))
-
-        def pressed(points: FloatArray) -> FloatArray:
-            local = (points - origin) @ axes.T
-            z = local[:, 2]
-            face_z = shape.heights(local[:, 0], local[:, 1])
-            return points - (z - smooth_min(z, face_z, blend_m))[:, None] * axes[2]
-
+        pressed = pressing_map(origin, axes, shape, CREASE_BLEND * float(np.max(probes.excess)))
         new = conform_region(
             surface,
             region,
@@ -206,6 +236,28 @@ class CurvingTool:
         )
         logger.debug("curving: pressed box %s, region %s", box, region)
         return DeformResult(new, region, True)
+
+    def _deform_curve(self, curve: BSplineCurve, locus: Locus) -> DeformResult:
+        shape = self.face()
+        samples = sample_curve_face(curve, locus, shape)
+        pushed = penetrated_interval(samples)
+        if pushed is None:
+            return DeformResult(curve, (curve.domain,), False)
+        (lo, hi), (d0, d1) = pushed, curve.domain
+        pad = self._blend * (hi - lo)
+        interval = (max(d0, lo - pad), min(d1, hi + pad))
+        pressed = pressing_map(
+            samples.origin, samples.axes, shape, CREASE_BLEND * float(np.max(samples.excess))
+        )
+        new = conform_curve_region(
+            curve,
+            interval,
+            pressed,
+            spacing_m=self._resolution * self._radius_m,
+            min_movable=self._min_movable,
+        )
+        logger.debug("curving: pressed curve on [%s, %s], region %s", lo, hi, interval)
+        return DeformResult(new, (interval,), True)
 
 
 def check_surface(form: Any, kind: str) -> BSplineSurface:
