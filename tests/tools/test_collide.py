@@ -12,14 +12,8 @@ import numpy as np
 import pytest
 
 from visurf.forms import BSplineCurve, BSplineSurface, flat_patch
-from visurf.tools._collide import (
-    Face,
-    FaceShape,
-    blade_curve_hit,
-    curve_contact,
-    surface_contact,
-    tool_frame,
-)
+from visurf.tools._collide import Face, FaceShape, surface_contact, tool_frame
+from visurf.tools._curve_contact import blade_curve_hit, curve_contact
 from visurf.tools._protocol import Locus
 
 

@@ -15,7 +15,7 @@ On a planar curve (dim 2) the face acts through its section by the tool's
 local xz plane (a circle for the sphere, a flat-bottomed capsule outline for
 the cylinder), lying in the drawing plane with ``x`` along the tool's x axis
 and the push along the in-plane perpendicular (the tool's ``-y`` for a tool
-turned about z); see :func:`visurf.tools._collide.sample_curve_face`.
+turned about z); see :func:`visurf.tools._curve_contact.sample_curve_face`.
 
 The size sets the region: the pushed region is the part of the surface that
 the face has entered (found by probing the footprint), so a bigger tool
@@ -44,15 +44,13 @@ from visurf.tools._collide import (
     REGION_PROBES,
     Face,
     FaceShape,
-    curve_face_contact,
     penetrated_box,
-    penetrated_interval,
     probe_surface,
-    sample_curve_face,
     surface_contact,
     tool_frame,
 )
 from visurf.tools._conform import conform_curve_region, conform_region, snap_box, widened_box
+from visurf.tools._curve_contact import curve_face_contact, penetrated_interval, sample_curve_face
 from visurf.tools._protocol import ContactInfo, DeformResult, Locus
 from visurf.tools._trowel import check_length
 

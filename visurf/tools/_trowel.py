@@ -71,15 +71,13 @@ from visurf.tools._collide import (
     REGION_PROBES,
     Face,
     FaceShape,
-    blade_curve_hit,
-    blade_segment_2d,
-    curve_contact,
     penetrated_box,
     probe_surface,
     surface_contact,
     tool_frame,
 )
 from visurf.tools._conform import snap_box
+from visurf.tools._curve_contact import blade_curve_hit, blade_segment_2d, curve_contact
 from visurf.tools._protocol import ContactInfo, DeformResult, Locus
 
 logger = logging.getLogger(__name__)
