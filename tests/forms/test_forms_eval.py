@@ -125,7 +125,9 @@ def test_surface_points_and_partials_match_ndbspline(
         expected = ref(uv, nu=(k, ell))
         scale = max(1.0, float(np.abs(expected).max()))
         np.testing.assert_allclose(ders[:, k, ell], expected, rtol=0, atol=TOL * scale)
-    # the compiled single-point path
+    # the compiled single-point paths
+    single = surface.derivatives(float(uv[0, 0]), float(uv[0, 1]), 1)
+    np.testing.assert_allclose(single, ders[0], rtol=0, atol=TOL * 100)
     first = surface.point_derivatives(float(uv[0, 0]), float(uv[0, 1]))
     np.testing.assert_allclose(first[0], ref(uv[:1])[0], rtol=0, atol=TOL)
     np.testing.assert_allclose(first[1], ref(uv[:1], nu=(1, 0))[0], rtol=0, atol=TOL * 100)
@@ -151,6 +153,15 @@ def test_rational_surface_is_ratio_of_ndbsplines(seed: int, p: int, q: int, clam
     np.testing.assert_allclose(
         surface.evaluate(uv[:, 0], uv[:, 1]), num / den[:, None], rtol=0, atol=TOL
     )
+    # rational partials: the general (A4.4) and the compiled scalar path agree
+    ders = surface.derivatives(uv[:, 0], uv[:, 1], 1)
+    single = surface.derivatives(float(uv[0, 0]), float(uv[0, 1]), 1)
+    np.testing.assert_allclose(single, ders[0], rtol=0, atol=1e-10)
+    # and S_u matches the quotient rule on scipy's splines: (A_u - w_u S) / w
+    num_u = NdBSpline(surface.knots, hom[..., :-1], (p, q))(uv, nu=(1, 0))
+    den_u = NdBSpline(surface.knots, hom[..., -1], (p, q))(uv, nu=(1, 0))
+    s_u = (num_u - den_u[:, None] * (num / den[:, None])) / den[:, None]
+    np.testing.assert_allclose(ders[:, 1, 0], s_u, rtol=0, atol=1e-10)
 
 
 def test_degree_one_curve_is_its_polygon() -> None:

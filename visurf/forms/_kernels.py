@@ -454,6 +454,7 @@ def warm_up() -> None:
     patch = flat_patch(3, 3, (2, 2))
     for surface in (patch, patch.with_control_points(patch.control_points, np.ones((3, 3)))):
         surface.point_derivatives(0.5, 0.5)
+        surface.derivatives(0.5, 0.5, 1)
         surface.closest_point([0.1, 0.1, 0.1])
         surface.closest_point([[0.1, 0.1, 0.1]])
         surface.intersect_segment([0.1, 0.1, -1.0], [0.1, 0.1, 1.0])

@@ -288,6 +288,66 @@ def _surface_newton(
 
 
 @njit(cache=True, nogil=True)
+def _cell_diagonal(grid: FloatArray, i: int, j: int) -> float:
+    """Longer diagonal of sample cell (i, j) (samples i..i+1 by j..j+1)."""
+    a = 0.0
+    b = 0.0
+    for c in range(grid.shape[2]):
+        a += (grid[i + 1, j + 1, c] - grid[i, j, c]) ** 2
+        b += (grid[i + 1, j, c] - grid[i, j + 1, c]) ** 2
+    return np.sqrt(max(a, b))
+
+
+@njit(cache=True, nogil=True)
+def block_spheres(grid: FloatArray, block: int, centres: FloatArray, radii: FloatArray) -> float:
+    """Bounding spheres of the sample grid's ``block`` x ``block`` tiles.
+
+    Each radius is grown by the tile's reach: the longest diagonal of the
+    cells touching the tile (a surface point there lies within about that of
+    a sample).
+
+    Args:
+        grid: samples, shape (M_u, M_v, dim).
+        centres: filled, shape (B_u, B_v, dim).
+        radii: filled, shape (B_u, B_v).
+
+    Returns:
+        The longest cell diagonal of the whole grid (the global reach).
+    """
+    mu, mv, dim = grid.shape
+    nbu, nbv = radii.shape
+    reach_all = 0.0
+    for bi in range(nbu):
+        for bj in range(nbv):
+            i0 = bi * block
+            j0 = bj * block
+            i1 = min(i0 + block, mu)
+            j1 = min(j0 + block, mv)
+            for c in range(dim):
+                lo = np.inf
+                hi = -np.inf
+                for i in range(i0, i1):
+                    for j in range(j0, j1):
+                        lo = min(lo, grid[i, j, c])
+                        hi = max(hi, grid[i, j, c])
+                centres[bi, bj, c] = 0.5 * (lo + hi)
+            rad = 0.0
+            for i in range(i0, i1):
+                for j in range(j0, j1):
+                    acc = 0.0
+                    for c in range(dim):
+                        acc += (grid[i, j, c] - centres[bi, bj, c]) ** 2
+                    rad = max(rad, acc)
+            reach = 0.0
+            for i in range(max(i0 - 1, 0), min(i1, mu - 1)):
+                for j in range(max(j0 - 1, 0), min(j1, mv - 1)):
+                    reach = max(reach, _cell_diagonal(grid, i, j))
+            radii[bi, bj] = np.sqrt(rad) + reach
+            reach_all = max(reach_all, reach)
+    return reach_all
+
+
+@njit(cache=True, nogil=True)
 def _scan_block(
     sample_pts: FloatArray, q: FloatArray, d2: FloatArray, i0: int, i1: int, j0: int, j1: int
 ) -> None:

@@ -131,43 +131,6 @@ def _curve_samples(curve: BSplineCurve) -> tuple[FloatArray, FloatArray, float]:
     return found  # type: ignore[no-any-return]
 
 
-def _cell_diagonals(grid: FloatArray) -> FloatArray:
-    """Longer diagonal of each sample cell, shape (M_u - 1, M_v - 1).
-
-    A surface point inside a cell lies within about this distance of one of
-    the cell's corner samples.
-    """
-    d1 = np.linalg.norm(grid[1:, 1:] - grid[:-1, :-1], axis=-1)
-    d2 = np.linalg.norm(grid[1:, :-1] - grid[:-1, 1:], axis=-1)
-    return np.maximum(d1, d2)
-
-
-def _block_spheres(grid: FloatArray, block: int) -> tuple[FloatArray, FloatArray]:
-    """Bounding spheres of ``block`` x ``block`` tiles, radii grown by the tiles' reach.
-
-    Returns:
-        ``(centres, radii)`` of shapes (B_u, B_v, dim) and (B_u, B_v).
-    """
-    mu, mv, dim = grid.shape
-    diag = _cell_diagonals(grid)
-    nbu, nbv = -(-mu // block), -(-mv // block)
-    centres = np.empty((nbu, nbv, dim))
-    radii = np.empty((nbu, nbv))
-    for bi in range(nbu):
-        for bj in range(nbv):
-            rows = slice(bi * block, (bi + 1) * block)
-            cols = slice(bj * block, (bj + 1) * block)
-            tile = grid[rows, cols].reshape(-1, dim)
-            centre = 0.5 * (tile.min(axis=0) + tile.max(axis=0))
-            centres[bi, bj] = centre
-            # cells touching the tile, including those across its far edges
-            near = diag[
-                max(bi * block - 1, 0) : (bi + 1) * block, max(bj * block - 1, 0) : (bj + 1) * block
-            ]
-            radii[bi, bj] = np.linalg.norm(tile - centre, axis=1).max() + near.max()
-    return centres, radii
-
-
 def _surface_samples(
     surface: BSplineSurface,
 ) -> tuple[FloatArray, FloatArray, FloatArray, float, FloatArray, FloatArray]:
@@ -179,8 +142,12 @@ def _surface_samples(
         us = span_samples(ku, p, n_u, per * max(p, 2), SURFACE_MIN_SAMPLES)
         vs = span_samples(kv, q, n_v, per * max(q, 2), SURFACE_MIN_SAMPLES)
         grid = np.ascontiguousarray(surface.evaluate_grid(us, vs))
-        centres, radii = _block_spheres(grid, SURFACE_SAMPLE_BLOCK)
-        found = (us, vs, grid, float(_cell_diagonals(grid).max()), centres, radii)
+        block = SURFACE_SAMPLE_BLOCK
+        shape = (-(-us.size // block), -(-vs.size // block))
+        centres = np.empty((*shape, surface.dim))
+        radii = np.empty(shape)
+        reach = _proj_kernels.block_spheres(grid, block, centres, radii)
+        found = (us, vs, grid, float(reach), centres, radii)
         memo["projection_samples"] = found
     return found  # type: ignore[no-any-return]
 

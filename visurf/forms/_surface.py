@@ -233,12 +233,16 @@ class BSplineSurface:
         if isinstance(order, bool) or not isinstance(order, int) or order < 0:
             raise InvalidFormError(f"derivative order must be an int >= 0, got {order!r}")
         scalar = np.ndim(u) == 0 and np.ndim(v) == 0
-        if scalar and order == 1 and self.dim == 3:
-            first = self.point_derivatives(float(u), float(v))  # type: ignore[arg-type]
-            out = np.zeros((2, 2, 3))
-            out[0, 0], out[1, 0], out[0, 1] = first[0], first[1], first[2]
-            # mixed partial S_uv from the general path
-            out[1, 1] = self._derivatives_array(np.array([u]), np.array([v]), 1)[0, 1, 1]
+        if scalar and order == 1:
+            # one compiled call gives S, S_u, S_v and the mixed S_uv
+            (u0, u1), (v0, v1) = self.domain
+            su = domain_scalar(float(u), u0, u1, what="u")  # type: ignore[arg-type]
+            sv = domain_scalar(float(v), v0, v1, what="v")  # type: ignore[arg-type]
+            rows = np.empty((6, self.dim))
+            (p, q), (ku, kv) = self._degree, self._knots
+            _kernels.surface_ders2(su, sv, p, q, ku, kv, self._cpw, self.is_rational, rows)
+            out = np.empty((2, 2, self.dim))
+            out[0, 0], out[1, 0], out[0, 1], out[1, 1] = rows[0], rows[1], rows[2], rows[4]
             return out
         uu, vv = self._params(u, v)
         ders = self._derivatives_array(uu, vv, order)
