@@ -137,6 +137,9 @@ class TestCurvePaper:
         assert c.normal == pytest.approx((0.0, 1.0, 0.0), abs=1e-12)
         flattened = tool.deform(curve, Locus((0.0, 0.15, 0.0))).form
         assert tool.collide(flattened, Locus((0.0, 0.15, 0.0))).penetration_m <= 1e-9
+        # the blade now only touches the flat part: pushing again changes nothing
+        again = tool.deform(flattened, Locus((0.0, 0.15, 0.0)))
+        assert not again.changed and again.form is flattened
 
 
 class TestCurveStrict:
@@ -205,6 +208,7 @@ class TestSurface:
         box_uv = np.c_[uu.reshape(-1), vv.reshape(-1)]
         assert self.plane_distance(result.form, box_uv) <= FLAT_REL * 0.2
         assert tool.collide(result.form, self.LOCUS).penetration_m <= 1e-9
+        assert not tool.deform(result.form, self.LOCUS).changed
 
     def test_paper_reach_is_degree_knots_beyond_the_box(self) -> None:
         s, tool = bump_surface(), TrowelTool(length_m=0.3, width_m=0.2)

@@ -53,6 +53,9 @@ from visurf.tools._protocol import ContactInfo, Locus
 
 logger = logging.getLogger(__name__)
 
+#: Penetrations up to this (metres) are rounding, not contact: a form already
+#: pressed onto the face is touching it, and pressing again changes nothing.
+CONTACT_EPS_M = 1e-9
 #: Probes per footprint side for the haptic loop's contact query.
 CONTACT_PROBES = 9
 #: Probes per footprint side when a deformation sizes its region.
@@ -248,7 +251,7 @@ def surface_contact(
     flat = int(np.argmax(probes.excess))
     a, b = divmod(flat, n_probes)
     best = float(probes.excess[a, b])
-    if not best > 0.0:
+    if not best > CONTACT_EPS_M:
         return ContactInfo(in_contact=False)
     ex = probes.excess
     fa = _parabola_offset(
@@ -289,7 +292,7 @@ def penetrated_box(
     between a penetrated probe and its neighbour), so the box covers all of it
     that the probes resolve. Returns None when no probe penetrates.
     """
-    hit = probes.excess > 0.0
+    hit = probes.excess > CONTACT_EPS_M
     if not np.any(hit):
         return None
     grown = hit.copy()

@@ -26,7 +26,7 @@ import numpy as np
 
 from visurf.forms import BSplineCurve
 from visurf.forms._types import FloatArray
-from visurf.tools._collide import FaceShape, tool_frame
+from visurf.tools._collide import CONTACT_EPS_M, FaceShape, tool_frame
 from visurf.tools._protocol import ContactInfo, Locus
 
 logger = logging.getLogger(__name__)
@@ -80,7 +80,8 @@ def blade_curve_hit(
 
     Returns:
         The hit with the first and last crossings, or None when the blade
-        crosses the curve fewer than twice.
+        crosses the curve fewer than twice or only touches it (the curve
+        between the crossings no farther than ``CONTACT_EPS_M`` from it).
     """
     if not np.any(end != start):
         return None
@@ -102,6 +103,8 @@ def blade_curve_hit(
     t_new, d_new, p_new = _refine_curve_depth(curve, start, side * line_normal, t_deep, t1, t2)
     if d_new > depth:
         t_deep, depth, deepest = t_new, d_new, p_new
+    if not depth > CONTACT_EPS_M:
+        return None  # the blade lies along the curve: touching, not pushing
     return CurveBladeHit(
         t1=t1,
         t2=t2,
@@ -209,7 +212,7 @@ def curve_face_contact(curve: BSplineCurve, locus: Locus, shape: FaceShape) -> C
     s = sample_curve_face(curve, locus, shape)
     k = int(np.argmax(s.excess))
     best, t_best = float(s.excess[k]), float(s.ts[k])
-    if not best > 0.0:
+    if not best > CONTACT_EPS_M:
         return ContactInfo(in_contact=False)
     if 0 < k < s.ts.size - 1 and np.isfinite(s.excess[k - 1]) and np.isfinite(s.excess[k + 1]):
         t_vertex = _parabola_vertex(s.ts[k - 1 : k + 2], s.excess[k - 1 : k + 2])
@@ -243,7 +246,7 @@ def _parabola_vertex(ts: FloatArray, values: FloatArray) -> float:
 
 def penetrated_interval(samples: CurveFaceSamples) -> tuple[float, float] | None:
     """Parameters from the first to the last sample inside the face, widened to their neighbours."""
-    inside = np.flatnonzero(samples.excess > 0.0)
+    inside = np.flatnonzero(samples.excess > CONTACT_EPS_M)
     if inside.size == 0:
         return None
     a, b = int(inside[0]), int(inside[-1])
