@@ -163,8 +163,13 @@ class FormView:
         self.samples = samples
         self.auto_frame = auto_frame
         self._show_net = control_net
+        # A window gets vispy's "interactive" keys (Escape closes, F11 fullscreen).
         self.canvas = scene.SceneCanvas(
-            size=size, show=show, bgcolor=BACKGROUND, keys=None, title="ViSurf"
+            size=size,
+            show=show,
+            bgcolor=BACKGROUND,
+            keys="interactive" if show else None,
+            title="ViSurf",
         )
         self.view = self.canvas.central_widget.add_view()
         self.view.camera = scene.TurntableCamera(fov=30.0, elevation=35.0, azimuth=-50.0)

@@ -9,8 +9,8 @@ from collections.abc import Iterator
 import numpy as np
 import pytest
 from vispy.util import keys
+from viz_helpers import patch
 
-from tests.viz.conftest import patch
 from visurf.messages import FormState, Pose, SelectTool
 from visurf.viz import DeviceStandIn, Viewer, ViewModel, WindowSession
 

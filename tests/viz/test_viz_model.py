@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import pytest
+from viz_helpers import bumped, patch
 
-from tests.viz.conftest import bumped, patch
 from visurf.messages import (
     Contact,
     DeviceStatus,

@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 from PIL import Image
+from viz_helpers import HEIGHT, WIDTH, background_mask, bbox, bumped, changed, patch
 
-from tests.viz.conftest import HEIGHT, WIDTH, background_mask, bbox, bumped, changed, patch
 from visurf.forms import curve_through_points
 from visurf.messages import Contact, ForceCommand, FormState, Pose, SelectTool
 from visurf.viz import ViewModel, render_png, save_gif

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from tests.viz.conftest import bumped, changed
+from viz_helpers import bumped, changed
+
 from visurf.actors import RecordingWriter, read_recording
 from visurf.messages import Contact, ForceCommand, FormState, Pose, SelectTool
 from visurf.viz import ViewModel
