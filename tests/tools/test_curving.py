@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+from visurf.errors import DeformationError
 from visurf.forms import BSplineCurve, BSplineSurface, flat_patch, uniform_clamped_knots
 from visurf.tools import default_registry
 from visurf.tools._curving import CurvingTool
@@ -116,6 +117,22 @@ def test_bigger_tool_makes_bigger_region(plate: BSplineSurface, face: str) -> No
     assert changed_area(plate, big.form) > 1.5 * changed_area(plate, small.form)
 
 
+@pytest.mark.parametrize("continuity", [0, 1])
+def test_requested_border_continuity(plate: BSplineSurface, continuity: int) -> None:
+    # C^k at the border of a cubic region needs knots of multiplicity 3 - k there
+    tool = CurvingTool(radius_m=0.05, continuity=continuity)
+    result = tool.deform(plate, Locus((0.0, 0.0, -0.01)))
+    for knots, (lo, hi) in zip(result.form.knots, result.region, strict=True):
+        assert np.count_nonzero(knots == lo) == 3 - continuity
+        assert np.count_nonzero(knots == hi) == 3 - continuity
+    assert changed_outside(plate, result.form, result.region) <= 1e-12
+
+
+def test_impossible_continuity_is_a_deformation_error(plate: BSplineSurface) -> None:
+    with pytest.raises(DeformationError, match="C3"):
+        CurvingTool(radius_m=0.05, continuity=3).deform(plate, Locus((0.0, 0.0, -0.01)))
+
+
 def test_tilted_tool_presses_along_its_axis(plate: BSplineSurface) -> None:
     # tool tilted by 0.3 rad about x: the dent's deepest point moves along the tool axis
     a = 0.3
@@ -165,6 +182,8 @@ def test_spec_round_trips_through_json() -> None:
         {"blend": -0.1},
         {"min_movable": 1},
         {"length_m": 0.0},
+        {"continuity": -1},
+        {"continuity": 1.5},
     ],
 )
 def test_bad_parameters_are_rejected(kwargs: dict[str, object]) -> None:

@@ -110,6 +110,19 @@ def check_resolution(resolution: object) -> float:
     return r
 
 
+def check_continuity(continuity: object) -> int | None:
+    """Validate a border continuity: None or an int k >= 0 (checked against the degree later).
+
+    Raises:
+        ValueError: for anything else.
+    """
+    if continuity is None:
+        return None
+    if isinstance(continuity, bool) or not isinstance(continuity, int) or continuity < 0:
+        raise ValueError(f"continuity must be None or an int >= 0 (C^k), got {continuity!r}")
+    return continuity
+
+
 def check_fit_params(blend: object, min_movable: object) -> tuple[float, int]:
     """Validate the region-fit parameters shared by the fitting tools.
 
@@ -137,13 +150,24 @@ class CurvingTool:
         resolution: widest knot spacing in the region, as a fraction of the
             tool's size (radius; for the twist the smaller grip side).
         min_movable: movable control points per direction in the region, at least.
+        continuity: C^k at the region's border (0 <= k < degree), or None for
+            C^(degree-1); a k the form's degree cannot give raises DeformationError
+            when deforming.
 
     Raises:
         ValueError: for a non-positive size or an unknown face.
     """
 
     kind: ClassVar[str] = "curving"
-    __slots__ = ("_blend", "_face", "_length_m", "_min_movable", "_radius_m", "_resolution")
+    __slots__ = (
+        "_blend",
+        "_continuity",
+        "_face",
+        "_length_m",
+        "_min_movable",
+        "_radius_m",
+        "_resolution",
+    )
 
     def __init__(
         self,
@@ -153,6 +177,7 @@ class CurvingTool:
         blend: float = 0.25,
         resolution: float = 0.2,
         min_movable: int = 4,
+        continuity: int | None = None,
     ) -> None:
         self._radius_m = check_length("radius_m", radius_m)
         if face not in FACES:
@@ -163,6 +188,7 @@ class CurvingTool:
         )
         self._blend, self._min_movable = check_fit_params(blend, min_movable)
         self._resolution = check_resolution(resolution)
+        self._continuity = check_continuity(continuity)
 
     @property
     def radius_m(self) -> float:
@@ -179,6 +205,7 @@ class CurvingTool:
             "blend": self._blend,
             "resolution": self._resolution,
             "min_movable": self._min_movable,
+            "continuity": self._continuity,
         }
 
     def __eq__(self, other: object) -> bool:
@@ -231,6 +258,7 @@ class CurvingTool:
             pressed,
             spacing_m=self._resolution * self._radius_m,
             min_movable=self._min_movable,
+            continuity=self._continuity,
         )
         logger.debug("curving: pressed box %s, region %s", box, region)
         return DeformResult(new, region, True)
@@ -253,6 +281,7 @@ class CurvingTool:
             pressed,
             spacing_m=self._resolution * self._radius_m,
             min_movable=self._min_movable,
+            continuity=self._continuity,
         )
         logger.debug("curving: pressed curve on [%s, %s], region %s", lo, hi, interval)
         return DeformResult(new, (interval,), True)

@@ -47,7 +47,12 @@ from visurf.tools._collide import (
     tool_frame,
 )
 from visurf.tools._conform import conform_region, snap_box
-from visurf.tools._curving import check_fit_params, check_resolution, check_surface
+from visurf.tools._curving import (
+    check_continuity,
+    check_fit_params,
+    check_resolution,
+    check_surface,
+)
 from visurf.tools._protocol import ContactInfo, DeformResult, Locus
 from visurf.tools._trowel import check_length
 
@@ -78,13 +83,24 @@ class TwistTool:
         resolution: widest knot spacing in the region, as a fraction of the
             tool's size (radius; for the twist the smaller grip side).
         min_movable: movable control points per direction in the region, at least.
+        continuity: C^k at the region's border (0 <= k < degree), or None for
+            C^(degree-1); a k the form's degree cannot give raises DeformationError
+            when deforming.
 
     Raises:
         ValueError: for a non-positive size or a bad fit parameter.
     """
 
     kind: ClassVar[str] = "twist"
-    __slots__ = ("_blend", "_length_m", "_min_movable", "_reach_m", "_resolution", "_width_m")
+    __slots__ = (
+        "_blend",
+        "_continuity",
+        "_length_m",
+        "_min_movable",
+        "_reach_m",
+        "_resolution",
+        "_width_m",
+    )
 
     def __init__(
         self,
@@ -94,12 +110,14 @@ class TwistTool:
         blend: float = 0.5,
         resolution: float = 0.2,
         min_movable: int = 4,
+        continuity: int | None = None,
     ) -> None:
         self._length_m = check_length("length_m", length_m)
         self._width_m = check_length("width_m", width_m)
         self._reach_m = 0.5 * self._width_m if reach_m is None else check_length("reach_m", reach_m)
         self._blend, self._min_movable = check_fit_params(blend, min_movable)
         self._resolution = check_resolution(resolution)
+        self._continuity = check_continuity(continuity)
 
     def spec(self) -> dict[str, Any]:
         """JSON-safe parameters; ``TwistTool(**spec minus kind)`` rebuilds this tool."""
@@ -111,6 +129,7 @@ class TwistTool:
             "blend": self._blend,
             "resolution": self._resolution,
             "min_movable": self._min_movable,
+            "continuity": self._continuity,
         }
 
     def __eq__(self, other: object) -> bool:
@@ -210,6 +229,7 @@ class TwistTool:
             twisted,
             spacing_m=self._resolution * min(self._length_m, self._width_m),
             min_movable=self._min_movable,
+            continuity=self._continuity,
         )
         logger.debug("twist: %.4f rad about %s through %s, region %s", angle, axes[0], centre, box)
         return DeformResult(new, box, True)
