@@ -40,8 +40,9 @@ from visurf.messages import VelocityCommand
 
 RIG = Path(__file__).resolve().parents[1] / "configs" / "rig.yaml"
 DEFAULT_SECONDS = 30.0
-#: SCHED_FIFO priority of the cycle and Notifier threads (ignored when not permitted).
-REALTIME_PRIORITY = 20
+#: SCHED_FIFO priority for the process (None: normal scheduling, the default; see
+#: visurf/drivers/canopen/_realtime.py for when real-time priority helps and hurts).
+REALTIME_PRIORITY: int | None = None
 
 
 def _pct(values: list[float], q: float) -> float:
@@ -87,7 +88,7 @@ async def _run_case(rig: RigConfig, seconds: float, peer_seconds: float) -> dict
         rig, on_cycle=_admittance, record_starts=True, realtime_priority=REALTIME_PRIORITY
     )
     await asyncio.to_thread(backend.start)
-    realtime = make_realtime([], REALTIME_PRIORITY) and _permitted()
+    realtime = REALTIME_PRIORITY is not None and _permitted()
     try:
         await master.start()
         master.engine.durations_s = durations = array("d")
@@ -122,7 +123,7 @@ async def _run_case(rig: RigConfig, seconds: float, peer_seconds: float) -> dict
         "cycles": total,
         "skipped_cycles": master.clock.skipped - skipped0,
         "seconds": wall,
-        "realtime_priority": REALTIME_PRIORITY if realtime else "not permitted",
+        "realtime_priority": REALTIME_PRIORITY if realtime else "off",
         "asyncio_period_error_p99_s": peer["p99"],
         "asyncio_cycles_complete_fraction": peer["complete"],
         "ratio_vs_asyncio_p99": peer["p99"] / p99 if p99 > 0 else float("nan"),

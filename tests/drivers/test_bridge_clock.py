@@ -86,3 +86,20 @@ def test_clock_reports_a_failing_cycle_and_stops() -> None:
     assert stopped.wait(5.0)
     clock.stop()
     assert isinstance(errors[0], RuntimeError) and clock.cycles_run == 0
+
+
+def test_realtime_request_is_validated_and_never_fatal() -> None:
+    import pytest
+
+    from visurf.drivers.canopen._realtime import make_realtime, process_thread_ids
+
+    with pytest.raises(ValueError, match="1..99"):
+        make_realtime([], 0)
+    outcome: list[bool] = []
+    probe = threading.Thread(
+        target=lambda: outcome.append(make_realtime([threading.get_native_id()], 1))
+    )
+    probe.start()
+    probe.join()
+    assert outcome in ([True], [False])  # raised, or refused and logged: never an exception
+    assert threading.get_native_id() in process_thread_ids()

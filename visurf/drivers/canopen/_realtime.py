@@ -5,9 +5,14 @@ On a loaded machine an ordinary thread can wait a whole scheduler time slice
 clock and the Notifier threads is not enough in CPython: any other thread of the
 process (heartbeat timers, the event loop) may hold the GIL when the scheduler
 preempts it, and the real-time threads then wait for it (priority inversion).
-Measured here under load: 86 % of 500 Hz cycles complete with those threads
-raised, 99.3 % with the whole process raised. So :func:`make_process_realtime`
-raises every thread of the process; threads started later inherit the policy.
+Measured here (2 vCPUs shared with other work): under heavy load (load
+average 3) 86 % of 500 Hz cycles completed with only those threads raised and
+99.3 % with the whole process raised, so :func:`make_process_realtime` raises
+every thread of the process (threads started later inherit the policy). On a
+lightly loaded machine it is worse than normal scheduling (95-97 % against
+98 %): equal-priority SCHED_FIFO threads do not preempt each other on wake-up,
+so the hand-offs of a cycle wait longer (median cycle 1.2 ms against 0.7 ms).
+It is therefore off by default; turn it on for a host that runs other load.
 
 It needs the privilege (root, CAP_SYS_NICE or an rtprio limit); without it the
 request is logged and ignored, and the driver runs with more jitter. The
