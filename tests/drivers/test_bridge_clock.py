@@ -7,6 +7,8 @@ import itertools
 import threading
 import time
 
+import pytest
+
 from visurf.drivers.canopen import CycleClock, LatestValue, NodeLocks
 
 
@@ -89,11 +91,9 @@ def test_clock_reports_a_failing_cycle_and_stops() -> None:
 
 
 def test_realtime_request_is_validated_and_never_fatal() -> None:
-    import pytest
-
     from visurf.drivers.canopen._realtime import make_realtime, process_thread_ids
 
-    with pytest.raises(ValueError, match="1..99"):
+    with pytest.raises(ValueError, match=r"1\.\.99"):
         make_realtime([], 0)
     outcome: list[bool] = []
     probe = threading.Thread(
