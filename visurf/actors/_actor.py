@@ -382,6 +382,11 @@ class Actor:
                 raise _HandlerFailedError(err, msg) from err
 
     async def _start(self) -> None:
+        # a restart subscribes afresh: drop the previous run's subscriptions first
+        for sub in self._subscriptions:
+            self.system.bus.unsubscribe(sub)
+        self._subscriptions.clear()
+        self._ready.clear()
         try:
             await self.on_start()
         except Exception as err:

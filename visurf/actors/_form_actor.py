@@ -112,7 +112,7 @@ class FormActor(Actor):
 
             registry = default_registry()
         self.registry = registry
-        self.history = History(form, limit=history_limit)
+        self.history = History(limit=history_limit, initial=form)
         self.version = 0
         self.region: tuple[tuple[float, float], ...] = ()
         self.hardness_n = hardness_n
@@ -225,12 +225,15 @@ class FormActor(Actor):
         if isinstance(message, DeformRequest):
             return self._deform(message)
         if isinstance(message, UndoRequest | RedoRequest):
-            before = self.form
             if isinstance(message, UndoRequest):
+                if not self.history.can_undo:
+                    return self.snapshot()  # nothing to undo: no change, no new version
                 self.history.undo()
             else:
+                if not self.history.can_redo:
+                    return self.snapshot()
                 self.history.redo()
-            return self._changed(()) if self.form is not before else self.snapshot()
+            return self._changed(())
         if isinstance(message, SaveFormRequest):
             return self._save(message.path)
         if isinstance(message, RestoreFormRequest):

@@ -65,7 +65,7 @@ class RecordingWriter:
         path: str | os.PathLike[str],
         codec: MessageCodec | None = None,
         chunk_size: int = 256 * 1024,
-        flush_interval_s: float = 0.5,
+        flush_interval_s: float = 0.1,
     ) -> None:
         self.path = Path(path)
         self.codec = codec or MessageCodec()

@@ -52,7 +52,7 @@ class RecorderActor(Actor):
         topics: tuple[str, ...] = (),
         name: str = "recorder",
         depth: int = 100_000,
-        flush_interval_s: float = 0.5,
+        flush_interval_s: float = 0.1,
         codec: MessageCodec | None = None,
     ) -> None:
         super().__init__(name, mailbox_capacity=8, overflow=OverflowPolicy.REJECT)

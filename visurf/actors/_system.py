@@ -29,7 +29,7 @@ from types import TracebackType
 from typing import Any
 
 from visurf.actors._actor import Actor, ActorState
-from visurf.actors._clock import Clock, SimClock, WallClock
+from visurf.actors._clock import Clock, SimClock, WallClock, wait_with_timeout
 from visurf.actors._services import Parameters, Services
 from visurf.actors._topics import TopicBus
 from visurf.errors import ActorError, AskTimeoutError
@@ -91,6 +91,8 @@ class ActorSystem:
         supervision: the default policy for every actor.
         auto_advance: with a :class:`SimClock`, advance simulated time whenever
             the system is idle (a task of the system's TaskGroup).
+        shutdown_timeout_s: how long stopping waits for a busy actor before
+            cancelling it, seconds of the system clock.
     """
 
     def __init__(
@@ -98,6 +100,7 @@ class ActorSystem:
         clock: Clock | None = None,
         supervision: SupervisionPolicy | None = None,
         auto_advance: bool = False,
+        shutdown_timeout_s: float = 5.0,
     ) -> None:
         self.clock: Clock = clock if clock is not None else WallClock()
         self.supervision = supervision or SupervisionPolicy()
@@ -106,11 +109,14 @@ class ActorSystem:
         self.params = Parameters()
         self.failures: list[Failure] = []
         self._auto_advance = auto_advance
+        self.shutdown_timeout_s = shutdown_timeout_s
         self._actors: dict[str, Actor] = {}
         self._policies: dict[str, SupervisionPolicy] = {}
         self._restart_times: dict[str, deque[float]] = {}
         self._tg: asyncio.TaskGroup | None = None
         self._aux: list[asyncio.Task[Any]] = []
+        self._actor_tasks: list[asyncio.Task[None]] = []
+        self._clock_task: asyncio.Task[None] | None = None
         self._fatal: Failure | None = None
         self._stopping = False
         self._stopped_event: asyncio.Event | None = None
@@ -123,8 +129,8 @@ class ActorSystem:
         if self._auto_advance:
             if not isinstance(self.clock, SimClock):
                 raise ValueError("auto_advance needs a SimClock")
-            self._aux.append(
-                self._tg.create_task(self.clock.run_auto(self.activity), name="simclock")
+            self._clock_task = self._tg.create_task(
+                self.clock.run_auto(self.activity), name="simclock"
             )
         return self
 
@@ -138,6 +144,9 @@ class ActorSystem:
         tg = self._tg
         if tg is None:
             return None
+        await self._drain_actors()
+        if self._clock_task is not None:
+            self._clock_task.cancel()
         try:
             if exc is not None and not isinstance(exc, asyncio.CancelledError):
                 # the body's own error propagates unchanged once every task has ended
@@ -153,6 +162,40 @@ class ActorSystem:
                 f"{type(fatal.error).__name__}: {fatal.error}"
             ) from fatal.error
         return None
+
+    async def _drain_actors(self) -> None:
+        """Wait (clock still running) for every actor to stop; cancel stragglers.
+
+        An actor still busy after ``shutdown_timeout_s`` (a handler awaiting
+        something that never comes) is cancelled; its ``on_stop`` still runs.
+        """
+        pending = [t for t in self._actor_tasks if not t.done()]
+        if not pending:
+            return
+        loop = asyncio.get_running_loop()
+        all_done: asyncio.Future[None] = loop.create_future()
+        left = [len(pending)]
+
+        def one_done(_t: asyncio.Task[None]) -> None:
+            left[0] -= 1
+            if left[0] == 0 and not all_done.done():
+                all_done.set_result(None)
+
+        for t in pending:
+            t.add_done_callback(one_done)
+        try:
+            await wait_with_timeout(self.clock, all_done, self.shutdown_timeout_s)
+        except TimeoutError:
+            stuck = [t.get_name() for t in pending if not t.done()]
+            logger.error(
+                "shutdown: %s still busy after %s s; cancelling", stuck, self.shutdown_timeout_s
+            )
+            for t in pending:
+                t.cancel()
+        except asyncio.CancelledError:
+            for t in pending:
+                t.cancel()
+            raise
 
     # ------------------------------------------------------------ actors and tasks
     def spawn(self, actor: Actor, supervision: SupervisionPolicy | None = None) -> Actor:
@@ -172,7 +215,7 @@ class ActorSystem:
         actor._system = self
         if supervision is not None:
             self._policies[actor.name] = supervision
-        self._tg.create_task(actor._run(self), name=f"actor:{actor.name}")
+        self._actor_tasks.append(self._tg.create_task(actor._run(self), name=f"actor:{actor.name}"))
         return actor
 
     def add_task(

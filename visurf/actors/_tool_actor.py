@@ -103,7 +103,9 @@ class ToolActor(Actor):
         self.awaiting.clear()  # after a restart, do not wait for answers that may be lost
         self.subscribe(self.pose_topic, Pose, self._on_pose, QoS.latest())
         for fid in self.form_ids:
-            self.subscribe(form_state_topic(fid), FormState, self._on_state, QoS.latest())
+            self.subscribe(
+                form_state_topic(fid), FormState, self._on_state, QoS.latest(last_on_subscribe=True)
+            )
             self.subscribe(form_rejected_topic(fid), DeformRejected, self._on_rejected, QoS(64))
 
     def _on_state(self, state: FormState) -> None:

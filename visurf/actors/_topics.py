@@ -39,18 +39,22 @@ class QoS:
     Attributes:
         depth: how many undelivered messages the subscription keeps (>= 1);
             1 means latest value wins.
+        last_on_subscribe: a late subscriber gets the topic's newest message at
+            once (ROS "transient local"), as a tool that starts after a form
+            needs the form's current state.
     """
 
     depth: int = 10
+    last_on_subscribe: bool = False
 
     def __post_init__(self) -> None:
         if not isinstance(self.depth, int) or self.depth < 1:
             raise ValueError(f"QoS depth must be an int >= 1, got {self.depth!r}")
 
     @classmethod
-    def latest(cls) -> QoS:
-        """Latest value wins (depth 1)."""
-        return cls(depth=1)
+    def latest(cls, last_on_subscribe: bool = False) -> QoS:
+        """Latest value wins (depth 1); optionally start with the topic's newest message."""
+        return cls(depth=1, last_on_subscribe=last_on_subscribe)
 
     @classmethod
     def keep_last(cls, n: int) -> QoS:
@@ -140,6 +144,7 @@ class Topic:
         self.name = name
         self.msg_type = msg_type
         self.published = 0
+        self.last: Any = None
         self.subscriptions: list[Subscription[Any]] = []
         self._clock = clock
         self._stamps: deque[float] = deque(maxlen=self._RATE_WINDOW)
@@ -207,6 +212,7 @@ class TopicBus:
                 f"topic {name!r} carries {topic.msg_type.__name__}, got {type(message).__name__}"
             )
         topic.published += 1
+        topic.last = message
         topic._stamps.append(self._clock.now_s())
         for tap in self._taps:
             tap(name, message)
@@ -235,6 +241,8 @@ class TopicBus:
         topic = self.declare(name, msg_type)
         sub: Subscription[M] = Subscription(name, qos or QoS(), notify)
         topic.subscriptions.append(sub)
+        if sub.qos.last_on_subscribe and topic.last is not None:
+            sub._push(topic.last)
         return sub
 
     def unsubscribe(self, sub: Subscription[Any]) -> None:

@@ -1,0 +1,177 @@
+"""Form and tool actors: deform in order, all-or-nothing, undo/redo, persistence, contact."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from visurf.actors import (
+    CONTACT_TOPIC,
+    POSE_TOPIC,
+    ActorSystem,
+    FormActor,
+    QoS,
+    ToolActor,
+    form_rejected_topic,
+    form_state_topic,
+    hardness_param,
+    stiffness_param,
+)
+from visurf.errors import FormatError
+from visurf.forms import flat_patch
+from visurf.messages import (
+    Contact,
+    DeformRejected,
+    DeformRequest,
+    FormState,
+    Pose,
+    RedoRequest,
+    RestoreFormRequest,
+    SaveFormRequest,
+    SelectTool,
+    UndoRequest,
+)
+from visurf.tools import Locus, default_registry
+
+PUSH = {"kind": "push"}
+
+
+def plate() -> Any:
+    return flat_patch(12, 12, size_m=(0.2, 0.2))
+
+
+def request(
+    seq: int, z: float = 0.002, x: float = 0.0, tool: dict[str, Any] = PUSH
+) -> DeformRequest:
+    """A push whose 5 mm tip centre is ``z`` above the plate (penetration 5 mm - z)."""
+    return DeformRequest(float(seq), "plate", dict(tool), (x, 0.0, z), seq=seq)
+
+
+async def test_deform_publishes_new_version_and_keeps_outside(system: ActorSystem) -> None:
+    states = system.bus.subscribe(form_state_topic("plate"), FormState, qos=QoS(100))
+    initial = plate()
+    actor = FormActor("plate", initial)
+    system.spawn(actor)
+    out = await actor.ask(request(1))
+    assert isinstance(out, FormState) and out.version == 1
+    assert out.form != initial
+    # the push moved the surface near (0, 0) down, not the far corner
+    pts = out.form.evaluate(np.array([0.5, 0.0]), np.array([0.5, 0.0]))
+    assert pts[0][2] < -1e-4
+    assert pts[1][2] == 0.0
+    assert [s.version for s in states.drain()] == [0, 1]
+
+
+async def test_refused_request_leaves_form_unchanged_and_is_reported(system: ActorSystem) -> None:
+    rejected = system.bus.subscribe(form_rejected_topic("plate"), DeformRejected, qos=QoS(10))
+    actor = FormActor("plate", plate())
+    system.spawn(actor)
+    before = actor.form
+    out = await actor.ask(request(7, tool={"kind": "no-such-tool"}))
+    assert isinstance(out, DeformRejected) and out.seq == 7 and "no-such-tool" in out.reason
+    assert actor.form is before and actor.version == 0
+    assert rejected.pending() == 1
+    wrong = await actor.ask(DeformRequest(0.0, "lid", PUSH, (0.0, 0.0, -0.01), seq=8))
+    assert isinstance(wrong, DeformRejected) and "not 'plate'" in wrong.reason
+    assert (await actor.ask(request(9))).version == 1  # still works after refusals
+
+
+async def test_requests_apply_in_arrival_order(system: ActorSystem) -> None:
+    reg = default_registry()
+    actor = FormActor("plate", plate(), mailbox_capacity=2)
+    system.spawn(actor)
+    reqs = [request(i, z=0.004 - 0.0005 * i, x=0.03 * (i % 3 - 1)) for i in range(1, 7)]
+    for r in reqs:
+        await actor.tell(r)  # block policy: waits for room, never drops
+    await system.wait_idle()
+    expected = plate()
+    for r in reqs:
+        tool = reg.make(r.tool)
+        expected = tool.deform(expected, Locus(r.position_m, r.orientation_xyzw, r.stamp_s)).form
+    assert actor.form == expected  # same order, same result, bit for bit
+
+
+async def test_undo_redo_bump_versions(system: ActorSystem) -> None:
+    initial = plate()
+    actor = FormActor("plate", initial)
+    system.spawn(actor)
+    pushed = (await actor.ask(request(1))).form
+    undone = await actor.ask(UndoRequest(0.0, "plate"))
+    assert undone.version == 2 and undone.form == initial
+    nothing = await actor.ask(UndoRequest(0.0, "plate"))
+    assert nothing.version == 2  # nothing to undo: no change, no new version
+    redone = await actor.ask(RedoRequest(0.0, "plate"))
+    assert redone.version == 3 and redone.form == pushed
+
+
+async def test_save_and_restore_state(system: ActorSystem, tmp_path: Path) -> None:
+    actor = FormActor("plate", plate())
+    system.spawn(actor)
+    pushed = (await actor.ask(request(1))).form
+    path = tmp_path / "plate.state.json"
+    assert await actor.ask(SaveFormRequest(0.0, "plate", str(path))) == str(path)
+    assert not list(tmp_path.glob(".*.tmp"))  # written atomically, no temp left
+    other = FormActor("other", plate())
+    system.spawn(other)
+    restored = await other.ask(RestoreFormRequest(0.0, "other", str(path)))
+    assert restored.form == pushed and restored.version == 1
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"format": "something else"}')
+    with pytest.raises(FormatError, match=r"not a visurf\.form_actor_state"):
+        await other.ask(RestoreFormRequest(0.0, "other", str(bad)))
+    assert other.form == pushed and other.restarts == 0  # a bad file is not a crash
+
+
+async def hand_setup(
+    system: ActorSystem, k: float = 1000.0, hardness: float = 2.0
+) -> tuple[FormActor, ToolActor, Any]:
+    system.params.preset(hardness_param("plate"), hardness)
+    form = FormActor("plate", plate())
+    hand = ToolActor("hand", PUSH, ["plate"], stiffness_n_per_m=k)
+    system.spawn(form)
+    system.spawn(hand)
+    contacts = system.bus.subscribe(CONTACT_TOPIC, Contact, qos=QoS(100))
+    await system.wait_idle()
+    return form, hand, contacts
+
+
+async def test_contact_force_is_stiffness_times_penetration_capped_at_hardness(
+    system: ActorSystem,
+) -> None:
+    form, hand, contacts = await hand_setup(system, k=1000.0, hardness=2.0)
+    system.bus.publish(POSE_TOPIC, Pose(0.0, (0.0, 0.0, 0.05)))  # well above
+    await system.wait_idle()
+    free = contacts.pop()
+    assert not free.in_contact and free.resisting_force_n == (0.0, 0.0, 0.0)
+    probe = hand.tool.collide(form.form, Locus((0.0, 0.0, 0.004)))
+    assert probe.penetration_m == pytest.approx(0.001)
+    system.bus.publish(POSE_TOPIC, Pose(0.1, (0.0, 0.0, 0.004)))  # 1 N < 2 N: no yield
+    await system.wait_idle()
+    soft = contacts.pop()
+    assert soft.in_contact and not soft.deformed
+    assert soft.penetration_m == pytest.approx(probe.penetration_m)
+    force = np.linalg.norm(soft.resisting_force_n)
+    assert force == pytest.approx(1000.0 * probe.penetration_m)
+    assert np.dot(soft.resisting_force_n, soft.normal) == pytest.approx(force)
+    assert form.version == 0
+    system.bus.publish(POSE_TOPIC, Pose(0.2, (0.0, 0.0, 0.001)))  # 4 N > 2 N: yields
+    await system.wait_idle()
+    hard = contacts.pop()
+    assert hard.deformed and np.linalg.norm(hard.resisting_force_n) == pytest.approx(2.0)
+    assert form.version == 1
+    system.params.set(stiffness_param("hand"), 100.0)  # softer hand: 0.3 N at 3 mm
+    system.bus.publish(POSE_TOPIC, Pose(0.3, (0.05, 0.05, 0.002)))
+    await system.wait_idle()
+    assert not contacts.pop().deformed
+
+
+async def test_select_tool_switches_and_bad_spec_keeps_old(system: ActorSystem) -> None:
+    _form, hand, _contacts = await hand_setup(system)
+    spec = await hand.ask(SelectTool(0.0, {"kind": "trowel"}))
+    assert spec["kind"] == "trowel" and hand.tool.spec()["kind"] == "trowel"
+    with pytest.raises(ValueError, match="nope"):
+        await hand.ask(SelectTool(0.0, {"kind": "nope"}))
+    assert hand.tool.spec()["kind"] == "trowel" and hand.restarts == 0
