@@ -272,3 +272,17 @@ def test_the_simulator_is_imported_only_when_used() -> None:
         "assert 'visurf.drivers.canopen._sim' in sys.modules\n"
     )
     subprocess.run([sys.executable, "-c", code], check=True, timeout=60)
+
+
+async def test_sdo_works_while_the_clock_reads_the_bus_and_after_it_stops(
+    clocked: CanopenMaster,
+) -> None:
+    # one bus: the cycle thread owns the bus and dispatches SDO answers itself
+    assert clocked.engine.direct_receive
+    assert await clocked.sdo_read("axis_x", 0x1017) == clocked.rig.heartbeat_producer_ms
+    await clocked.sdo_write("axis_y", 0x1017, 0, 90)
+    assert await clocked.sdo_read("axis_y", 0x1017) == 90
+    clocked.stop_clock()  # the Notifier takes the bus back
+    assert not clocked.engine.direct_receive
+    assert await clocked.sdo_read("ft_sensor", 0x1017) == clocked.rig.heartbeat_producer_ms
+    assert clocked.step().complete

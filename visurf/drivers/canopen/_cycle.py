@@ -98,9 +98,15 @@ class CycleEngine:
         self._q: list[float] = [0.0] * 6
         self._states: list[State] = [State.UNKNOWN] * len(self.drives)
         self._wrench_counts = [0] * 6
+        #: While True the cycle thread reads the (single) bus itself instead of
+        #: waiting for the Notifier thread: one thread hand-off less per cycle.
+        self.direct_receive = False
+        self._tpdo_callbacks: dict[int, Callable[[int, bytearray, float], None]] = {}
         for link in self.links:
             for layout in link.tx:
-                link.network.subscribe(layout.cob_id, self._tpdo_callback(link.network))
+                callback = self._tpdo_callback(link.network)
+                self._tpdo_callbacks[layout.cob_id] = callback
+                link.network.subscribe(layout.cob_id, callback)
             link.remote.emcy.add_callback(self._emcy_callback(link.name))
 
     # -- Notifier-thread callbacks ----------------------------------------------------
@@ -213,7 +219,10 @@ class CycleEngine:
             self.trip(CanBusError(f"cannot send SYNC: {err}"))
         if wait_s is None:
             wait_s = start_s + WAIT_FRACTION * period - time.monotonic()
-        complete = self._all_in.wait(max(0.0, wait_s))
+        if self.direct_receive:
+            complete = self._receive(time.monotonic() + wait_s)
+        else:
+            complete = self._all_in.wait(max(0.0, wait_s))
         with self._lock:
             frames = dict(self._frames)
             fresh = set(self._fresh)
@@ -236,12 +245,47 @@ class CycleEngine:
                         )
                     )
         self._send_rpdos()
+        if self.direct_receive:
+            self._receive(None)
         self.cycles_total += 1
         if self.durations_s is not None:
             self.durations_s.append(time.monotonic() - start_s)
         if complete and (time.monotonic() < start_s + period or wait_s > period):
             self.cycles_complete += 1
         return sample
+
+    def _receive(self, until_s: float | None) -> bool:
+        """Read the bus on this thread (direct receive) until every TPDO is in.
+
+        With ``until_s`` None, only what is queued now is read. TPDOs take the
+        same path as the Notifier callback; every other frame (heartbeat, EMCY,
+        SDO) is handed to canopen as its Notifier would.
+
+        Returns:
+            Whether every TPDO of the cycle has arrived.
+        """
+        network = self.networks[0]
+        bus = network.bus
+        if bus is None:
+            return False
+        callbacks = self._tpdo_callbacks
+        while not (until_s is not None and self._all_in.is_set()):
+            timeout = 0.0 if until_s is None else until_s - time.monotonic()
+            if timeout < 0:
+                break
+            try:
+                msg = bus.recv(timeout)
+            except (can.CanError, OSError) as err:
+                self.trip(CanBusError(f"cannot receive from the bus: {err}"))
+                break
+            if msg is None:
+                break
+            callback = callbacks.get(msg.arbitration_id)
+            if callback is not None:
+                callback(msg.arbitration_id, msg.data, msg.timestamp)
+            else:
+                network.notify(msg.arbitration_id, msg.data, msg.timestamp)
+        return self._all_in.is_set()
 
     def _build_sample(
         self,

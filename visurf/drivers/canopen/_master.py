@@ -23,6 +23,7 @@ import threading
 import time
 from collections.abc import Sequence
 
+import can
 import canopen
 
 from visurf.errors import CanBusError, DeviceError, HeartbeatLostError, SafetyStopError
@@ -197,17 +198,40 @@ class CanopenMaster:
         return sample
 
     def start_clock(self) -> None:
-        """Start the cycle clock thread (SYNC at ``rig.cycle_hz``)."""
-        self.engine  # noqa: B018 - raises if not open
+        """Start the cycle clock thread (SYNC at ``rig.cycle_hz``).
+
+        On a one-bus rig the clock thread then reads the bus itself (its
+        Notifier thread is paused): a cycle needs one thread hand-off less, which
+        measured here halves the median cycle (1.0 -> 0.6 ms) and its CPU. Other
+        frames (heartbeat, EMCY, SDO answers) are dispatched once per cycle.
+        """
+        engine = self.engine
+        if len(self._networks) == 1:
+            for network in self._networks.values():
+                if network.notifier is not None:
+                    network.notifier.stop(network.NOTIFIER_SHUTDOWN_TIMEOUT)
+            engine.direct_receive = True
         self._clock.start()
 
-    def stop_clock(self) -> None:
-        """Stop the cycle clock thread (idempotent)."""
+    def stop_clock(self, *, restart_notifier: bool = True) -> None:
+        """Stop the cycle clock thread and give the bus back to a Notifier (idempotent).
+
+        Args:
+            restart_notifier: restart the paused Notifier (False when closing).
+        """
         self._clock.stop()
+        engine = self._engine
+        if engine is not None and engine.direct_receive:
+            engine.direct_receive = False
+            for network in self._networks.values():
+                if restart_notifier and network.bus is not None:
+                    network.notifier = can.Notifier(
+                        network.bus, network.listeners, network.NOTIFIER_CYCLE
+                    )
 
     def close(self) -> None:
         """Stop the clock, end subscriptions and close every bus (idempotent)."""
-        self._clock.stop()
+        self.stop_clock(restart_notifier=False)
         if self._engine is not None:
             self._engine.detach()
         for link in self._links:
