@@ -130,13 +130,93 @@ def _pubsub(quick: bool) -> dict[str, float]:
     }
 
 
+WARMUP = 10  # the first pushes compile numba kernels
+
+
+def _push_loci(n: int) -> list[tuple[float, float, float]]:
+    """Fresh spots on a 10 x 10 grid (15 mm apart), 0.5 mm deeper on every pass."""
+    out = []
+    for i in range(n):
+        cell, depth = i % 100, i // 100
+        x = -0.0675 + 0.015 * (cell % 10)
+        y = -0.0675 + 0.015 * (cell // 10)
+        out.append((x, y, 0.002 - 0.0005 * depth))
+    return out
+
+
+async def _visurf_push(n: int) -> list[float]:
+    from visurf.actors import (
+        POSE_TOPIC,
+        FormActor,
+        ToolActor,
+        form_state_topic,
+        hardness_param,
+    )
+    from visurf.forms import flat_patch
+    from visurf.messages import FormState
+
+    loop = asyncio.get_running_loop()
+    times: list[float] = []
+    async with ActorSystem() as system:
+        system.params.preset(hardness_param("plate"), 0.1)  # every contact yields
+        form = FormActor("plate", flat_patch(32, 32, size_m=(0.2, 0.2)))
+        hand = ToolActor("hand", {"kind": "push", "size_m": 0.02}, ["plate"])
+        system.spawn(form)
+        system.spawn(hand)
+        state: dict[str, Any] = {"fut": None}
+
+        def on_state(msg: FormState) -> None:
+            fut = state["fut"]
+            if fut is not None and not fut.done():
+                fut.set_result(msg.version)
+
+        sub = system.bus.subscribe(form_state_topic("plate"), FormState, qos=QoS.latest())
+        sub._notify = lambda s: on_state(s.pop())
+        await system.wait_idle()
+        for i, pos in enumerate(_push_loci(n + WARMUP)):
+            state["fut"] = loop.create_future()
+            t0 = time.perf_counter()
+            system.bus.publish(POSE_TOPIC, Pose(t0, pos))
+            await state["fut"]
+            if i >= WARMUP:
+                times.append(time.perf_counter() - t0)
+            for _ in range(3):  # let the tool take in the new state; no real-time pause,
+                await asyncio.sleep(0)  # which would let the CPU go cold between pushes
+    return times
+
+
+def _direct_push(n: int) -> list[float]:
+    from visurf.forms import flat_patch
+    from visurf.tools import Locus, default_registry
+
+    tool = default_registry().make({"kind": "push", "size_m": 0.02})
+    form: Any = flat_patch(32, 32, size_m=(0.2, 0.2))
+    times = []
+    for i, pos in enumerate(_push_loci(n + WARMUP)):
+        t0 = time.perf_counter()
+        locus = Locus(pos)
+        if tool.collide(form, locus).in_contact:
+            form = tool.deform(form, locus).form
+        if i >= WARMUP:
+            times.append(time.perf_counter() - t0)
+    return times
+
+
+def _push_round_trip(quick: bool) -> dict[str, float]:
+    n = 40 if quick else 300
+    visurf = asyncio.run(_visurf_push(n))
+    direct = _direct_push(n)
+    v50, d50 = statistics.median(visurf), statistics.median(direct)
+    return {
+        "visurf_s": v50,
+        "p99_s": _pct(visurf, 0.99),
+        "direct_s": d50,
+        "ratio_vs_direct": d50 / v50,
+        "pushes": float(n),
+    }
+
+
 def run(args: argparse.Namespace) -> dict[str, Any]:
     quick = bool(getattr(args, "quick", False))
-    cases: dict[str, Any] = {"pubsub": _pubsub(quick)}
-    try:
-        from bench._actors_push import push_round_trip
-    except ImportError as err:  # visurf.tools not available yet
-        cases["push_round_trip"] = {"skipped": f"needs visurf.tools ({err})"}
-    else:
-        cases["push_round_trip"] = push_round_trip(quick)
+    cases: dict[str, Any] = {"pubsub": _pubsub(quick), "push_round_trip": _push_round_trip(quick)}
     return {"suite": "actors", "cases": cases}

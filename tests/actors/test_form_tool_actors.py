@@ -175,3 +175,25 @@ async def test_select_tool_switches_and_bad_spec_keeps_old(system: ActorSystem) 
     with pytest.raises(ValueError, match="nope"):
         await hand.ask(SelectTool(0.0, {"kind": "nope"}))
     assert hand.tool.spec()["kind"] == "trowel" and hand.restarts == 0
+
+
+async def test_several_forms_and_tools_at_once(system: ActorSystem) -> None:
+    left = FormActor("left", flat_patch(10, 10, size_m=(0.2, 0.2), center_m=(-0.15, 0.0, 0.0)))
+    right = FormActor("right", flat_patch(10, 10, size_m=(0.2, 0.2), center_m=(0.15, 0.0, 0.0)))
+    system.params.preset(hardness_param("left"), 1.0)
+    system.params.preset(hardness_param("right"), 1.0)
+    a = ToolActor("a", PUSH, ["left", "right"], pose_topic="/a/pose")
+    b = ToolActor("b", PUSH, ["right"], pose_topic="/b/pose", contact_topic="/b/contact")
+    for actor in (left, right, a, b):
+        system.spawn(actor)
+    await system.wait_idle()
+    system.bus.publish("/a/pose", Pose(0.0, (0.15, 0.0, 0.001)))  # a over the right form
+    system.bus.publish("/b/pose", Pose(0.0, (0.2, 0.05, 0.001)))  # b over the right form too
+    await system.wait_idle()
+    assert (left.version, right.version) == (0, 2)
+    system.bus.publish("/a/pose", Pose(0.1, (-0.15, 0.0, 0.001)))  # a over the left form
+    system.bus.publish("/b/pose", Pose(0.1, (-0.15, 0.0, 0.001)))  # b may not touch it
+    await system.wait_idle()
+    assert (left.version, right.version) == (1, 2)
+    assert a.last_contact is not None and a.last_contact.form_id == "left"
+    assert b.last_contact is not None and not b.last_contact.in_contact

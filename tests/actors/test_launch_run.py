@@ -164,3 +164,16 @@ def test_cli_launch_record_replay_info(tmp_path: Path, capsys: pytest.CaptureFix
     assert main(["launch", str(bad), "--sim"]) == 2
     err = capsys.readouterr().err
     assert "tools[0].stifness: unknown key" in err and "Traceback" not in err
+
+
+def test_replay_at_original_speed_follows_recorded_time(
+    run: tuple[Any, Path, list[ActorSystem]],
+) -> None:
+    result, rec, _ = run
+    clock = SimClock()
+    report, finals = asyncio.run(replay_file(rec, speed=1.0, clock=clock))
+    msgs, _ = read_recording(rec)
+    span = msgs[-1].log_time_s - msgs[0].log_time_s
+    assert clock.now_s() >= span  # paced by the recorded log times, not faster
+    assert report.republished > 0  # pose, contact ... went out on the bus again
+    assert finals["plate"].form == result.forms["plate"].form
