@@ -197,3 +197,13 @@ async def test_several_forms_and_tools_at_once(system: ActorSystem) -> None:
     assert (left.version, right.version) == (1, 2)
     assert a.last_contact is not None and a.last_contact.form_id == "left"
     assert b.last_contact is not None and not b.last_contact.in_contact
+
+
+async def test_warm_up_primes_tools_without_touching_forms(system: ActorSystem) -> None:
+    from visurf.actors._tool_actor import WarmUp
+
+    form, hand, contacts = await hand_setup(system)
+    pairs = await hand.ask(WarmUp(({"kind": "trowel", "length_m": 0.04},)))
+    assert pairs == 2  # push and trowel, against the one form
+    await system.wait_idle()
+    assert form.version == 0 and contacts.pending() == 0

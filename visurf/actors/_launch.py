@@ -22,13 +22,14 @@ from visurf.actors._launch_spec import FormSpec, LaunchSpec
 from visurf.actors._replay import RecorderActor
 from visurf.actors._scripted import ScriptedPoseSource
 from visurf.actors._system import ActorSystem, Failure, SupervisionPolicy
-from visurf.actors._tool_actor import ToolActor
+from visurf.actors._tool_actor import ToolActor, WarmUp
 from visurf.errors import AskTimeoutError, ConfigError
 from visurf.messages import FormState
 
 logger = logging.getLogger(__name__)
 
 SHAPE_FACTORIES = ("flat_patch",)
+WARM_UP_TIMEOUT_S = 120.0
 
 
 def make_form(spec: FormSpec, source: str = "<launch>") -> Any:
@@ -79,7 +80,7 @@ class LaunchResult:
     recording: str | None = None
 
 
-def _spawn_nodes(system: ActorSystem, spec: LaunchSpec, registry: Any) -> list[FormActor]:
+async def _spawn_nodes(system: ActorSystem, spec: LaunchSpec, registry: Any) -> list[FormActor]:
     form_actors = []
     for f in spec.forms:
         form = make_form(f, spec.source)
@@ -101,6 +102,11 @@ def _spawn_nodes(system: ActorSystem, spec: LaunchSpec, registry: Any) -> list[F
         except (KeyError, TypeError, ValueError) as err:
             raise ConfigError(f"{spec.source}: tools[{t.name}].tool: {err}") from err
         system.spawn(tool_actor)
+    # prime every tool a script will use before the device moves (numba compiles on first use)
+    await system.wait_idle()
+    for t in spec.tools:
+        extra = tuple(e.tool for s in spec.scripted for e in s.events if e.tool_actor == t.name)
+        await system.actor(t.name).ask(WarmUp(extra), timeout_s=WARM_UP_TIMEOUT_S)
     for s in spec.scripted:
         system.spawn(
             ScriptedPoseSource(
@@ -152,7 +158,7 @@ async def run_launch(
                 topics = spec.record.topics if spec.record else ()
                 system.spawn(RecorderActor(path, topics))
                 result.recording = path
-            form_actors = _spawn_nodes(system, spec, registry)
+            form_actors = await _spawn_nodes(system, spec, registry)
             if on_started is not None:
                 on_started(system)
             timeout = spec.duration_s if spec.duration_s is not None else float("inf")

@@ -19,9 +19,13 @@ A :class:`~visurf.messages.SelectTool` in the mailbox switches the active tool.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
+
+import numpy as np
 
 from visurf.actors._actor import Actor, OverflowPolicy
 from visurf.actors._form_actor import (
@@ -39,6 +43,22 @@ from visurf.tools._protocol import Locus
 logger = logging.getLogger(__name__)
 
 DEFAULT_STIFFNESS_N_PER_M = 1000.0
+WARM_UP_DEPTH_M = 0.002
+
+
+@dataclass(frozen=True, slots=True)
+class WarmUp:
+    """Ask a tool actor to run each tool once against each form (compiles numba kernels).
+
+    The first contact of a tool otherwise stalls for a few hundred
+    milliseconds while its kernels compile, which a live device would feel.
+    Reply: the number of tool/form pairs exercised.
+
+    Attributes:
+        tools: extra tool specs to prime (the active tool is always primed).
+    """
+
+    tools: tuple[dict[str, Any], ...] = ()
 
 
 def stiffness_param(tool_actor: str) -> str:
@@ -181,8 +201,31 @@ class ToolActor(Actor):
         self.deform_requests += 1
         return True
 
+    def _warm_up(self, specs: Sequence[dict[str, Any]]) -> int:
+        from visurf.errors import DeformationError
+
+        pairs = 0
+        tools = [self.tool, *(self.registry.make(dict(s)) for s in specs)]
+        for tool in tools:
+            for snap in self.snapshots.values():
+                form = snap.form
+                if not hasattr(form, "normal") or not hasattr(form, "domain"):
+                    continue
+                (u0, u1), (v0, v1) = form.domain
+                u, v = 0.5 * (u0 + u1), 0.5 * (v0 + v1)
+                point = np.asarray(form.evaluate(np.array(u), np.array(v)), dtype=float)
+                normal = np.asarray(form.normal(np.array(u), np.array(v)), dtype=float)
+                pos = tuple(float(c) for c in point - WARM_UP_DEPTH_M * normal)
+                locus = Locus(pos)  # type: ignore[arg-type]
+                tool.collide(form, locus)
+                with contextlib.suppress(DeformationError):
+                    tool.deform(form, locus)  # result discarded: the form is not touched
+                pairs += 1
+        return pairs
+
     async def receive(self, message: Any) -> Any:
-        """Handle :class:`SelectTool`: switch the active tool (reply: the new spec).
+        """Handle :class:`SelectTool`: switch the active tool (reply: the new spec);
+        :class:`WarmUp`: prime the tools (reply: pairs exercised).
 
         Raises:
             ValueError: if the registry refuses the spec (the old tool stays).
@@ -191,6 +234,8 @@ class ToolActor(Actor):
             self.tool = self.registry.make(dict(message.tool))
             logger.info("%s: tool is now %s", self.name, self.tool.spec().get("kind"))
             return self.tool.spec()
+        if isinstance(message, WarmUp):
+            return self._warm_up(message.tools)
         raise TypeError(f"tool actor {self.name!r} does not handle {type(message).__name__}")
 
     expected_errors = (ValueError,)
