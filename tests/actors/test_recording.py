@@ -131,3 +131,19 @@ async def test_recorder_node_records_topics_and_closes(tmp_path: Path) -> None:
     assert [m.message.position_m[0] for m in msgs] == [float(i) for i in range(50)]
     assert {m.topic for m in msgs} == {"/device/pose"}
     assert rec.dropped_messages == 0
+
+
+def test_unknown_message_types_are_skipped_not_fatal(tmp_path: Path) -> None:
+    from dataclasses import dataclass
+
+    @dataclass(frozen=True)
+    class Custom:
+        x: float
+
+    path = tmp_path / "r.mcap"
+    with RecordingWriter(path) as w:
+        w.write("/custom", Custom(1.0), 0.0)
+        w.write("/device/pose", Pose(0.0, (0.0, 0.0, 0.0)), 0.0)
+        assert w.skipped == 1
+    msgs, reader = read_recording(path)
+    assert [m.topic for m in msgs] == ["/device/pose"] and not reader.truncated

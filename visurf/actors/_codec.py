@@ -167,6 +167,10 @@ class MessageCodec:
         """Names of the known message classes."""
         return sorted(self._types)
 
+    def knows(self, cls: type) -> bool:
+        """Whether ``cls`` is one of the codec's message classes."""
+        return self._types.get(cls.__name__) is cls
+
     def lookup(self, name: str) -> type:
         """The message class called ``name``.
 

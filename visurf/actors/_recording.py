@@ -81,6 +81,7 @@ class RecordingWriter:
         self._schemas: dict[type, int] = {}
         self._channels: dict[str, int] = {}
         self._chunk_start_ns: int | None = None
+        self._unknown_topics: set[str] = set()
 
     def _channel(self, topic: str, cls: type) -> int:
         cid = self._channels.get(topic)
@@ -100,14 +101,27 @@ class RecordingWriter:
     def write(self, topic: str, message: Any, log_time_s: float) -> None:
         """Append ``message`` published on ``topic`` at ``log_time_s``.
 
-        A message JSON cannot carry (e.g. a NaN) is skipped, logged and counted
-        in ``skipped``, rather than ending the recording.
+        A message JSON cannot carry (e.g. a NaN), or of a class the codec does
+        not know, is skipped, logged and counted in ``skipped``, rather than
+        ending the recording.
 
         Raises:
             RecordingError: if the recording is closed.
         """
         if self._fh is None:
             raise RecordingError(f"recording {self.path} is closed")
+        if not self.codec.knows(type(message)):
+            # a reader could not rebuild it: say so once per topic instead of writing it
+            self.skipped += 1
+            if topic not in self._unknown_topics:
+                self._unknown_topics.add(topic)
+                logger.warning(
+                    "recording %s: topic %s carries %s, not a visurf.messages type; not recorded",
+                    self.path,
+                    topic,
+                    type(message).__name__,
+                )
+            return
         try:
             data = self.codec.encode(message)
         except RecordingError as err:
