@@ -3,8 +3,15 @@
 viz consumes :mod:`visurf.messages` only (live or from a recording) through a
 :class:`ViewModel`; :class:`FormView` draws the model on a vispy SceneCanvas;
 :class:`OffscreenRenderer` renders PNGs and GIFs headless (EGL, no display);
-:class:`DeviceStandIn` lets a desktop user drive the tool with the mouse, and
-:func:`run_window` opens the desktop window.
+:class:`DeviceStandIn` lets a desktop user drive the tool with the mouse;
+:class:`Viewer` takes messages from any thread (``viewer.post``) for the GUI
+thread; :class:`WindowSession` ties viewer, stand-in and their timers together
+and :func:`run_window` opens the desktop window with one.
+
+Wiring (the launcher's job; viz never reaches into actors): subscribe
+``viewer.post`` (or ``model.consume`` when single-threaded) to the form-state,
+pose, contact, force and device-status topics, or feed ``model.consume_all``
+the messages of a recording.
 
 Choose the backend first with :func:`use_backend` (``headless=True`` for
 offscreen rendering; :class:`OffscreenRenderer` and :func:`run_window` do it).
