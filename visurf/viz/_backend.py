@@ -14,7 +14,8 @@ The choice, and why:
 * **Interactive** (a display exists): whatever GUI toolkit vispy finds
   installed (PyQt6/PySide6/PyQt5, glfw, pyglet, tkinter, in vispy's order),
   or the one named. None is a core dependency: a designer at a desktop
-  installs one (``pip install glfw`` is the smallest).
+  installs one; the ``gui`` extra (``pip install visurf[gui]``) brings glfw,
+  the smallest (its wheel carries the GLFW library).
 
 vispy holds one application per process, so the backend can be chosen once;
 choosing another one later raises :class:`visurf.errors.DisplayError` rather
@@ -136,7 +137,10 @@ def use_backend(headless: bool | None = None, app: str | None = None) -> Backend
                 "libegl1 libegl-mesa0 libgl1-mesa-dri"
             )
         else:
-            hint = "install a GUI toolkit vispy supports, e.g. `pip install glfw` or `pip install PyQt6`"
+            hint = (
+                "install a GUI toolkit vispy supports: `pip install visurf[gui]` (glfw) "
+                "or `pip install PyQt6`"
+            )
         raise DisplayError(
             f"vispy backend {wanted or 'auto'!r} unavailable: {err}; {hint}"
         ) from err
