@@ -188,8 +188,12 @@ def test_png_and_gif_files_hold_the_frames(renderer, view, tmp_path: Path) -> No
     out = render_png([FormState(0.0, "s", 1, bumped())], tmp_path / "snap.png", renderer=renderer)
     with Image.open(out) as im:
         assert im.format == "PNG" and im.size == (WIDTH, HEIGHT)
-    states = [FormState(0.0, "s", k + 1, bumped(height_m=0.01 * k)) for k in range(4)]
-    gif = renderer.render_gif(states, tmp_path / "push.gif", fps=8)
+    # A stroke as recorded: the tool moves between the form's versions.
+    stroke: list[object] = [SelectTool(0.0, {"kind": "push", "tip_radius_m": 0.01})]
+    for k in range(4):
+        stroke.append(Pose(0.1 * k, (0.0, 0.0, 0.04 - 0.005 * k)))
+        stroke.append(FormState(0.1 * k, "s", k + 1, bumped(height_m=0.01 * k)))
+    gif = renderer.render_gif(stroke, tmp_path / "push.gif", fps=8)
     with Image.open(gif) as im:
         assert im.format == "GIF" and im.n_frames == 4
         frames = []

@@ -154,38 +154,45 @@ class OffscreenRenderer:
         return save_png(self.render(model, angles_deg=angles_deg), target)
 
     def render_states(
-        self, states: Iterable[FormState], model: ViewModel | None = None
+        self, messages: Iterable[object], model: ViewModel | None = None
     ) -> list[Image8]:
-        """One frame per form state, the camera framed on the first and then kept.
+        """One frame per form state taken, the camera framed on the first and then kept.
 
         Args:
-            states: form states in order (e.g. a deformation's successive versions).
-            model: the view model to feed them into (with tool, pose, ...); a
-                new empty one when None. It is updated in place.
+            messages: messages in order: form states (a deformation's successive
+                versions), optionally with the poses, contacts, forces and tool
+                selections between them (e.g. a recording's messages); each
+                frame shows everything consumed up to its form state.
+            model: the view model to feed them into; a new empty one when None.
+                It is updated in place.
 
         Raises:
-            ValueError: if ``states`` is empty.
+            ValueError: if the messages hold no new form state.
         """
         model = ViewModel() if model is None else model
         frames: list[Image8] = []
-        for k, state in enumerate(states):
-            model.consume(state)
-            frames.append(self.render(model, fresh=k == 0))
+        for msg in messages:
+            taken = model.consume(msg)
+            if taken and isinstance(msg, FormState):
+                frames.append(self.render(model, fresh=not frames))
         if not frames:
             raise ValueError("no form states to render: give at least one FormState")
         return frames
 
     def render_gif(
         self,
-        states: Iterable[FormState],
+        messages: Iterable[object],
         path: str | os.PathLike[str],
         *,
         fps: float = 10.0,
         model: ViewModel | None = None,
     ) -> Path:
-        """Render form states to an animated GIF (see :meth:`render_states`, :func:`save_gif`)."""
+        """Render a deformation to an animated GIF, a frame per form state.
+
+        See :meth:`render_states` for ``messages`` and :func:`save_gif` for errors.
+        """
         target = _check_target(path, ".gif")
-        return save_gif(self.render_states(states, model), target, fps=fps)
+        return save_gif(self.render_states(messages, model), target, fps=fps)
 
     def close(self) -> None:
         """Close the canvas. The process keeps vispy's EGL state (it cannot be freed)."""
