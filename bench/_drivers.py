@@ -18,6 +18,11 @@ Peer, same run: the same cycle driven by an asyncio timer (``asyncio.sleep`` to
 absolute deadlines on the event loop) for ``min(seconds, 10)`` s;
 ``ratio_vs_asyncio_p99`` is the peer's p99 period error / ViSurf's (larger is
 better for ViSurf).
+
+Floor, same run: an idle thread sleeping to the same absolute deadlines with no
+work at all (``idle_clock_*``: lateness p99 / max and the fraction of wake-ups
+late by more than half a period). On a shared VM that floor alone can exceed
+the 0.5 % budget of missed cycles; no in-process design does better than it.
 """
 
 from __future__ import annotations
@@ -108,6 +113,7 @@ async def _run_case(rig: RigConfig, seconds: float, peer_seconds: float) -> dict
         cycle_durations = list(durations)
         fault = str(master.fault) if master.fault else ""
         peer = await _asyncio_peer(master, peer_seconds)
+        idle = await asyncio.to_thread(_idle_clock, rig.cycle_s, peer_seconds)
     finally:
         await master.stop()
         await asyncio.to_thread(backend.stop)
@@ -127,10 +133,36 @@ async def _run_case(rig: RigConfig, seconds: float, peer_seconds: float) -> dict
         "asyncio_period_error_p99_s": peer["p99"],
         "asyncio_cycles_complete_fraction": peer["complete"],
         "ratio_vs_asyncio_p99": peer["p99"] / p99 if p99 > 0 else float("nan"),
+        "idle_clock_late_p99_s": idle["p99"],
+        "idle_clock_late_max_s": idle["max"],
+        "idle_clock_late_over_half_period_fraction": idle["over_half_period"],
     }
     if fault:
         figures["fault"] = fault
     return figures
+
+
+def _idle_clock(period: float, seconds: float) -> dict[str, float]:
+    """Lateness of a thread that only sleeps to absolute deadlines: the machine's floor."""
+    late: list[float] = []
+
+    def loop() -> None:
+        t0 = time.perf_counter() + period
+        for k in range(int(seconds / period)):
+            deadline = t0 + k * period
+            wait = deadline - time.perf_counter()
+            if wait > 0:
+                time.sleep(wait)
+            late.append(time.perf_counter() - deadline)
+
+    thread = threading.Thread(target=loop, name="idle-clock")
+    thread.start()
+    thread.join()
+    return {
+        "p99": _pct(late, 0.99),
+        "max": max(late) if late else float("nan"),
+        "over_half_period": sum(1 for x in late if x > period / 2) / max(1, len(late)),
+    }
 
 
 async def _asyncio_peer(master: CanopenMaster, seconds: float) -> dict[str, float]:
