@@ -287,7 +287,9 @@ class Actor:
         Args:
             message: the request.
             timeout_s: how long to wait, seconds of the system clock; the time
-                spent waiting for mailbox room under ``block`` counts too.
+                spent waiting for mailbox room under ``block`` counts too. A
+                request whose ask timed out is withdrawn: the actor skips it,
+                so a caller told "timeout" never sees it applied later.
 
         Raises:
             ActorStoppedError: at once if the actor has stopped, or when it stops
