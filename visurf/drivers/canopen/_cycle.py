@@ -4,6 +4,11 @@
 test steps it). TPDO callbacks on the Notifier threads only copy the frame bytes
 into a slot and count arrivals; all decoding happens on the cycle thread. A
 frame that arrives after its cycle's deadline is used in the next cycle.
+
+While the clock runs on a one-bus rig, the cycle thread reads the bus itself
+(``direct_receive``) and calls the same TPDO callbacks, handing every other
+frame to canopen; the Notifier thread is paused meanwhile (see
+:meth:`CanopenMaster.start_clock`).
 """
 
 from __future__ import annotations
@@ -116,7 +121,7 @@ class CycleEngine:
 
         def on_tpdo(can_id: int, data: bytearray, timestamp: float) -> None:
             key = (key_net, can_id)
-            payload = bytes(data)  # the Notifier reuses nothing, but copy before crossing
+            payload = bytes(data)  # copy: the bytearray belongs to python-can's message
             with self._lock:
                 self._frames[key] = payload
                 self._fresh.add(key)
