@@ -286,3 +286,31 @@ async def test_sdo_works_while_the_clock_reads_the_bus_and_after_it_stops(
     assert not clocked.engine.direct_receive
     assert await clocked.sdo_read("ft_sensor", 0x1017) == clocked.rig.heartbeat_producer_ms
     assert clocked.step().complete
+
+
+async def test_the_hook_runs_in_the_clock_thread(clocked: CanopenMaster) -> None:
+    import threading
+
+    threads: set[str] = set()
+    done = asyncio.Event()
+    loop = asyncio.get_running_loop()
+
+    def hook(sample: DeviceSample) -> None:
+        threads.add(threading.current_thread().name)
+        if sample.cycle > 10:
+            loop.call_soon_threadsafe(done.set)
+
+    clocked.set_on_cycle(hook)
+    await asyncio.wait_for(done.wait(), 5.0)
+    clocked.set_on_cycle(None)
+    assert threads == {"visurf-cycle"}
+
+
+async def test_an_unknown_interface_is_a_can_bus_error(rig: Any) -> None:
+    from visurf.errors import CanBusError
+
+    master = CanopenMaster(rig.with_bus("can0", interface="no_such_can_interface"))
+    with pytest.raises(CanBusError) as info:
+        await master.start()
+    assert "cannot open bus can0 (interface 'no_such_can_interface'" in str(info.value)
+    assert info.value.__cause__ is not None
