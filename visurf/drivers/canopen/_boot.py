@@ -9,6 +9,7 @@ unused PDOs, then NMT start and wait until every heartbeat says OPERATIONAL.
 
 from __future__ import annotations
 
+import functools
 import logging
 import threading
 import time
@@ -185,7 +186,7 @@ def _wait_all(
     deadline = time.monotonic() + timeout_s
     for link in links:
         remaining = max(0.0, deadline - time.monotonic())
-        if not link.wait_heartbeat(lambda link=link: predicate(link), remaining):  # type: ignore[misc]
+        if not link.wait_heartbeat(functools.partial(predicate, link), remaining):
             missing = [n.where() for n in links if not predicate(n)]
             raise NodeTimeoutError(
                 f"no {what} from {', '.join(missing)} within {timeout_s:g} s; check power, "

@@ -45,6 +45,8 @@ logger = logging.getLogger(__name__)
 
 DeviceCommand = VelocityCommand | PositionCommand
 CycleHook = Callable[[DeviceSample], DeviceCommand | None]
+#: canopen's subscriber signature: ``(can_id, data, timestamp)``.
+FrameCallback = Callable[[int, bytearray, float], None]
 
 _I32_MIN, _I32_MAX = -(1 << 31), (1 << 31) - 1
 #: Fraction of the period the cycle waits for TPDOs before it goes on without them.
@@ -106,7 +108,7 @@ class CycleEngine:
         #: While True the cycle thread reads the (single) bus itself instead of
         #: waiting for the Notifier thread: one thread hand-off less per cycle.
         self.direct_receive = False
-        self._tpdo_callbacks: dict[int, Callable[[int, bytearray, float], None]] = {}
+        self._tpdo_callbacks: dict[int, FrameCallback] = {}
         for link in self.links:
             for layout in link.tx:
                 callback = self._tpdo_callback(link.network)
@@ -116,7 +118,7 @@ class CycleEngine:
 
     # -- Notifier-thread callbacks ----------------------------------------------------
 
-    def _tpdo_callback(self, network: canopen.Network):  # type: ignore[no-untyped-def]
+    def _tpdo_callback(self, network: canopen.Network) -> FrameCallback:
         key_net = id(network)
 
         def on_tpdo(can_id: int, data: bytearray, timestamp: float) -> None:
@@ -130,7 +132,7 @@ class CycleEngine:
 
         return on_tpdo
 
-    def _emcy_callback(self, name: str):  # type: ignore[no-untyped-def]
+    def _emcy_callback(self, name: str) -> Callable[[canopen.emcy.EmcyError], None]:
         def on_emcy(entry: canopen.emcy.EmcyError) -> None:
             self._emcy.append(EmcyRecord(name, entry.code, entry.register, bytes(entry.data)))
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import logging
 import math
 import threading
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import canopen
 
@@ -187,7 +187,7 @@ class SimRig:
 
     # -- the cycle ----------------------------------------------------------------
 
-    def _sync_handler(self, bus: str):  # type: ignore[no-untyped-def]
+    def _sync_handler(self, bus: str) -> Callable[[int, bytearray, float], None]:
         drives = [d for d in self.drives if self._bus_of[d.name] == bus]
         sensor = self.sensor if self.sensor and self._bus_of[self.sensor.name] == bus else None
         on_bus = [n for n in self.nodes.values() if self._bus_of[n.name] == bus]
