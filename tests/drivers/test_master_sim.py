@@ -93,9 +93,10 @@ async def test_enable_quick_stop_and_enable_again(clocked: CanopenMaster) -> Non
             if all(s is State.SWITCH_ON_DISABLED for s in sample.drive_states):
                 break
     assert sample.state == "quick_stop" and sample.reason == "operator pressed stop"
-    assert sample.status() == DeviceStatus(
-        sample.stamp_s, "quick_stop", "operator pressed stop", 500.0, sample.skipped_cycles
-    )
+    status = sample.status()
+    assert isinstance(status, DeviceStatus)
+    assert (status.state, status.reason) == ("quick_stop", "operator pressed stop")
+    assert status.cycle_hz == pytest.approx(500.0, rel=0.5)  # measured, not configured
     assert sim_of(clocked).joint_velocities() == (0.0,) * 6
     await clocked.enable()
     assert clocked.status().state == "enabled"

@@ -100,6 +100,9 @@ class CycleEngine:
         self.skipped_cycles = 0
         #: When set (bench), every cycle's SYNC-to-RPDO duration is appended, s.
         self.durations_s: array[float] | None = None
+        #: Cycle rate measured from the cycle start times (moving average), Hz.
+        self.measured_hz = rig.cycle_hz
+        self._last_start_s: float | None = None
         self._previous_q: Joints | None = None
         self._previous_cycle = 0
         self._q: list[float] = [0.0] * 6
@@ -216,6 +219,11 @@ class CycleEngine:
                 ``WAIT_FRACTION`` of the period has passed since ``start_s``.
         """
         period = self.rig.cycle_s
+        if self._last_start_s is not None and start_s > self._last_start_s:
+            # an exponential average over ~50 cycles of the start-to-start rate
+            rate = 1.0 / (start_s - self._last_start_s)
+            self.measured_hz += 0.02 * (rate - self.measured_hz)
+        self._last_start_s = start_s
         with self._lock:
             self._fresh.clear()
             self._all_in.clear()
@@ -350,7 +358,7 @@ class CycleEngine:
             state=self.state,
             reason=self.reason,
             skipped_cycles=self.skipped_cycles,
-            cycle_hz=self.rig.cycle_hz,
+            cycle_hz=self.measured_hz,
         )
 
     def _decode(

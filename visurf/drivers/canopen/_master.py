@@ -376,7 +376,7 @@ class CanopenMaster:
         if engine is None:
             return DeviceStatus(stamp, "offline")
         return DeviceStatus(
-            stamp, engine.state, engine.reason, self.rig.cycle_hz, self._clock.skipped
+            stamp, engine.state, engine.reason, engine.measured_hz, self._clock.skipped
         )
 
     # -- CiA 402 ------------------------------------------------------------------------

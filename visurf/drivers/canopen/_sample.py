@@ -33,7 +33,7 @@ class DeviceSample:
             ``quick_stop``, ``fault``).
         reason: why the device is not nominal (empty otherwise).
         skipped_cycles: cycles skipped after stalls since the clock started.
-        cycle_hz: the configured cycle rate, Hz.
+        cycle_hz: the measured cycle rate (moving average of start intervals), Hz.
     """
 
     cycle: int
