@@ -156,3 +156,24 @@ def test_bad_lines_and_forms_are_rejected() -> None:
     curve3d = BSplineCurve(1, [0, 0, 1, 1], [[0, 0, 0], [1, 1, 1]])
     with pytest.raises(InvalidFormError, match="dim=3"):
         intersect_curve_segment(curve3d, [0, 0, 0], [1, 0, 0])
+
+
+def test_grazing_segment_over_a_graph_surface_finds_every_crossing_in_order() -> None:
+    # a flat patch with only z changed stays a graph z = f(x, y) with x, y linear
+    # in (u, v), so along the segment the height gap h(s) = z(s) - f(x(s), y(s))
+    # changes sign exactly where the segment crosses
+    patch = flat_patch(14, 10, (3, 3), size_m=(1.0, 1.0), center_m=(0.5, 0.5, 0.0))
+    net = patch.control_points.copy()
+    net[..., 2] = 0.05 * np.sin(9 * net[..., 0]) * np.cos(3 * net[..., 1])
+    surface = patch.with_control_points(net)
+    start, end = np.array([0.02, 0.1, -0.01]), np.array([0.98, 0.9, 0.012])
+    hits = intersect_surface_segment(surface, start, end)
+    s = np.linspace(0, 1, 100001)
+    line = start + s[:, None] * (end - start)
+    heights = surface.evaluate(line[:, 0], line[:, 1])[:, 2]  # u = x, v = y here
+    gap = line[:, 2] - heights
+    assert len(hits) == int(np.count_nonzero(np.diff(np.sign(gap)))) >= 3
+    assert [h.line_s for h in hits] == sorted(h.line_s for h in hits)
+    for hit in hits:
+        np.testing.assert_allclose(start + hit.line_s * (end - start), hit.point, atol=1e-10)
+        np.testing.assert_allclose(surface.evaluate(*hit.params), hit.point, atol=1e-10)

@@ -1,6 +1,7 @@
 """Crossings of segments and rays with 2-D curves and 3-D surfaces.
 
-Every crossing is reported (see ``_isect_kernels`` for the method): culling by
+Every crossing is reported (see ``_isect_kernels`` and ``_isect_surface_kernels``
+for the method): culling by
 the control polygon's convex hull per knot span, Bezier subdivision, Newton
 refinement, then duplicates (a crossing at a shared knot or patch edge) are
 dropped. A line touching a curve tangentially gives one crossing at the
@@ -18,7 +19,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from visurf.errors import InvalidFormError, InvalidQueryError
-from visurf.forms import _isect_kernels, _kernels
+from visurf.forms import _isect_kernels, _isect_surface_kernels, _kernels
 from visurf.forms._types import ArrayLike, FloatArray
 
 if TYPE_CHECKING:
@@ -137,7 +138,7 @@ def _surface_crossings(
     out = np.empty((cap, 6))
     (p, q), (ku, kv) = surface.degree, surface.knots
     boxes, bounds = _patch_boxes(surface)
-    count = _isect_kernels.surface_line_crossings(
+    count = _isect_surface_kernels.surface_line_crossings(
         p,
         q,
         ku,
