@@ -53,7 +53,7 @@ class SimSensor(SimNode):
             if self.tool_frame:
                 force_n = rotate_transposed(rotation, force_n)
                 torque_nm = rotate_transposed(rotation, torque_nm)
-            noise = self.rng.standard_normal(6)
+            noise = self.rng.standard_normal(6).tolist()  # Python floats: numpy scalars are slow
             scaled = [
                 (force_n[i] + self.force_noise_n * noise[i]) / self.force_n_per_count
                 for i in range(3)
