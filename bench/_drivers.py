@@ -16,8 +16,8 @@ handle and an admittance law in the hook. Figures:
 
 Peer, same run: the same cycle driven by an asyncio timer (``asyncio.sleep`` to
 absolute deadlines on the event loop) for ``min(seconds, 10)`` s;
-``ratio_vs_asyncio_p99`` is the peer's p99 period error / ViSurf's (larger is
-better for ViSurf).
+``ratio_vs_asyncio_p50`` / ``_p99`` are the peer's period error / ViSurf's
+(larger is better for ViSurf).
 
 Floor, same run: an idle thread sleeping to the same absolute deadlines with no
 work at all (``idle_clock_*``: lateness p99 / max and the fraction of wake-ups
@@ -117,10 +117,10 @@ async def _run_case(rig: RigConfig, seconds: float, peer_seconds: float) -> dict
     finally:
         await master.stop()
         await asyncio.to_thread(backend.stop)
-    p99 = _pct(errors, 0.99)
+    p50, p99 = _pct(errors, 0.5), _pct(errors, 0.99)
     figures: dict[str, Any] = {
         "cycles_complete_fraction": done / total if total else 0.0,
-        "period_error_p50_s": _pct(errors, 0.5),
+        "period_error_p50_s": p50,
         "period_error_p99_s": p99,
         "period_error_max_s": max(errors) if errors else float("nan"),
         "cpu_fraction": cpu / wall,
@@ -130,8 +130,10 @@ async def _run_case(rig: RigConfig, seconds: float, peer_seconds: float) -> dict
         "skipped_cycles": master.clock.skipped - skipped0,
         "seconds": wall,
         "realtime_priority": REALTIME_PRIORITY if realtime else "off",
+        "asyncio_period_error_p50_s": peer["p50"],
         "asyncio_period_error_p99_s": peer["p99"],
         "asyncio_cycles_complete_fraction": peer["complete"],
+        "ratio_vs_asyncio_p50": peer["p50"] / p50 if p50 > 0 else float("nan"),
         "ratio_vs_asyncio_p99": peer["p99"] / p99 if p99 > 0 else float("nan"),
         "idle_clock_late_p99_s": idle["p99"],
         "idle_clock_late_max_s": idle["max"],
@@ -191,8 +193,10 @@ async def _asyncio_peer(master: CanopenMaster, seconds: float) -> dict[str, floa
         k += 1
     done = engine.cycles_complete - done0
     total = engine.cycles_total - total0 + skipped
+    errors = _period_errors(starts, period)
     return {
-        "p99": _pct(_period_errors(starts, period), 0.99),
+        "p50": _pct(errors, 0.5),
+        "p99": _pct(errors, 0.99),
         "complete": done / total if total else 0.0,
     }
 
