@@ -19,7 +19,15 @@ from collections.abc import Sequence
 
 from visurf.errors import VisurfError
 
-SUBCOMMANDS: tuple[str, ...] = ("_demo", "_launch", "_record", "_replay", "_info")
+SUBCOMMANDS: tuple[str, ...] = (
+    "_demo",
+    "_launch",
+    "_record",
+    "_replay",
+    "_info",
+    "_render",
+    "_export",
+)
 
 EXIT_OK = 0
 EXIT_FAILED = 1

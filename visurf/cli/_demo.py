@@ -1,59 +1,387 @@
-"""``visurf demo``: the main job.
+"""``visurf demo``: the main job - the whole system sculpting a plate, with every output.
 
-Until the full system demo lands (issue 7), this runs a short geometry demo:
-it builds a bicubic patch, refines it where a push will happen, bends the
-refined region, checks that the shape outside it did not move, and writes the
-forms as ``visurf.form`` JSON files into an output folder it names.
+It runs the embedded launch file (``visurf/_data/demo.toml``, the same as
+``configs/launch/demo.toml``): a scripted hand presses a trowel, a curving
+tool and a twisting tool into a B-spline plate through the tool and form
+actors, in real time. Then it writes, into the output folder (``--out``,
+default ``./visurf-out/``):
+
+* ``demo.mcap``: the recording of every topic;
+* ``<form>-initial.json`` and ``<form>.json``: the form before and after
+  (``visurf.form`` JSON);
+* ``<form>.process.json``: the deformation process (tool loci), which
+  replays to the final form bit for bit (checked);
+* ``before.png``, ``after.png`` and ``sculpt.gif``: headless renders;
+* ``<form>.3dm``, ``.igs``, ``.obj``, ``.stl``, ``.ply`` (and ``.step``
+  when the ``step`` extra is installed): the exports;
+
+and prints a summary: steps, loop rate achieved, largest force, files.
+
+With a display it opens the viewer window instead and shows the job live
+(``--headless`` keeps to files); ``--window`` insists on the window.
 """
 
 from __future__ import annotations
 
 import argparse
+import asyncio
+import contextlib
+import importlib.resources
+import importlib.util
+import logging
+import math
+import os
 import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
-import numpy as np
+from visurf.actors import ActorSystem, LaunchSpec, load_launch, make_form, run_launch
+from visurf.actors._topics import POSE_TOPIC
+from visurf.cli._args import add_command, add_resolution, image_size
+from visurf.cli._export import export_all, resolve_formats
+from visurf.cli._progress import bar
+from visurf.cli._render import DEFAULT_SIZE, render_messages, with_tool_selections
+from visurf.errors import ActorError
+from visurf.exports._mesh import DEFAULT_RESOLUTION
+from visurf.messages import Contact, DeformRequest, DeviceStatus, ForceCommand, FormState, Pose
 
-from visurf.forms import flat_patch, load_form, save_form
+logger = logging.getLogger(__name__)
+
+#: The output folder when ``--out`` is not given.
+DEFAULT_OUT = Path("visurf-out")
+
+#: The embedded launch file, inside the package.
+DEMO_CONFIG = "demo.toml"
+
+#: Exports the demo writes (``step`` only when OpenCASCADE is installed).
+DEMO_FORMATS = ("3dm", "iges", "step", "obj", "stl", "ply")
+
+RECORDING_NAME = "demo.mcap"
+
+
+@contextlib.contextmanager
+def demo_config(path: Path | None = None) -> Iterator[Path]:
+    """The demo's launch file as a path: ``path``, or the one inside the package."""
+    if path is not None:
+        yield path
+        return
+    resource = importlib.resources.files("visurf") / "_data" / DEMO_CONFIG
+    with importlib.resources.as_file(resource) as real:
+        yield real
+
+
+def _norm(v: tuple[float, float, float]) -> float:
+    return math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+
+
+@dataclass(slots=True)
+class DemoStats:
+    """What the demo saw on the bus (fed every message by a tap).
+
+    Attributes:
+        poses: device poses published (haptic loop steps seen by the tools).
+        first_pose_s: stamp of the first pose, seconds (None before it).
+        last_pose_s: stamp of the last pose, seconds.
+        max_force_n: largest force on the hand: the rendered force command
+            when a device node publishes one, else the contact's resisting force.
+        device_cycle_hz: the device's own measured cycle rate (DeviceStatus),
+            None when the poses come from a script.
+        requests: deform requests the forms handled.
+        states: form states published after the initial ones (changes applied).
+        contacts: poses at which the tool touched a form.
+    """
+
+    poses: int = 0
+    first_pose_s: float | None = None
+    last_pose_s: float = 0.0
+    max_force_n: float = 0.0
+    device_cycle_hz: float | None = None
+    requests: int = 0
+    states: int = 0
+    contacts: int = 0
+
+    def tap(self, topic: str, msg: Any) -> None:
+        """Take one published message (a :meth:`TopicBus.add_tap` callback)."""
+        if isinstance(msg, Pose) and topic == POSE_TOPIC:
+            self.poses += 1
+            if self.first_pose_s is None:
+                self.first_pose_s = msg.stamp_s
+            self.last_pose_s = msg.stamp_s
+        elif isinstance(msg, Contact):
+            if msg.in_contact:
+                self.contacts += 1
+                self.max_force_n = max(self.max_force_n, _norm(msg.resisting_force_n))
+        elif isinstance(msg, ForceCommand):
+            self.max_force_n = max(self.max_force_n, _norm(msg.force_n))
+        elif isinstance(msg, DeviceStatus):
+            if msg.cycle_hz > 0:
+                self.device_cycle_hz = float(msg.cycle_hz)
+        elif isinstance(msg, DeformRequest):
+            self.requests += 1
+        elif isinstance(msg, FormState) and msg.version > 0:
+            self.states += 1
+
+    @property
+    def loop_rate_hz(self) -> float | None:
+        """The rate achieved: the device's cycle rate, else poses per second."""
+        if self.device_cycle_hz is not None:
+            return self.device_cycle_hz
+        if self.first_pose_s is None or self.poses < 2 or self.last_pose_s <= self.first_pose_s:
+            return None
+        return (self.poses - 1) / (self.last_pose_s - self.first_pose_s)
+
+
+@dataclass(slots=True)
+class DemoResult:
+    """What a demo run did.
+
+    Attributes:
+        out: the output folder.
+        stats: what was seen on the bus.
+        versions: final state version per form.
+        files: every file written, in order.
+        replay_matches: per form, whether the process file replays to the final form.
+        notes: lines worth telling the user (a skipped optional export, ...).
+        run_s: wall time of the live part, seconds.
+        total_s: wall time of the whole job, seconds.
+    """
+
+    out: Path
+    stats: DemoStats
+    versions: dict[str, int] = field(default_factory=dict)
+    files: list[Path] = field(default_factory=list)
+    replay_matches: dict[str, bool] = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)
+    run_s: float = 0.0
+    total_s: float = 0.0
+
+
+def _script_length_s(spec: LaunchSpec) -> float | None:
+    ends = [s.waypoints[-1].t_s for s in spec.scripted]
+    return max(ends) if ends else None
+
+
+def _pose_source(spec: LaunchSpec) -> str:
+    return "scripted hand" if spec.scripted else "device"
+
+
+async def _live(
+    spec: LaunchSpec,
+    recording: Path,
+    stats: DemoStats,
+    extra_tap: Callable[[str, Any], None] | None,
+    on_system: Callable[[ActorSystem], None] | None,
+    handle_sigint: bool,
+) -> Any:
+    """Run the launch file, recording, with the stats tap and a progress bar."""
+    length = _script_length_s(spec)
+    with bar(length, "sculpting", "s", bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} s") as prog:
+
+        def tap(topic: str, msg: Any) -> None:
+            stats.tap(topic, msg)
+            if extra_tap is not None:
+                extra_tap(topic, msg)
+            if isinstance(msg, Pose) and stats.first_pose_s is not None and stats.poses % 20 == 0:
+                prog.n = min(msg.stamp_s - stats.first_pose_s, length or math.inf)
+                prog.refresh()
+
+        def started(system: ActorSystem) -> None:
+            system.bus.add_tap(tap)
+            if on_system is not None:
+                on_system(system)
+
+        return await run_launch(
+            spec, record_path=str(recording), handle_sigint=handle_sigint, on_started=started
+        )
+
+
+def run_demo(
+    spec: LaunchSpec,
+    out: Path,
+    *,
+    size: tuple[int, int] = DEFAULT_SIZE,
+    gif: bool = True,
+    resolution: int = DEFAULT_RESOLUTION,
+    render: bool = True,
+    tap: Callable[[str, Any], None] | None = None,
+    on_system: Callable[[ActorSystem], None] | None = None,
+    handle_sigint: bool = True,
+) -> DemoResult:
+    """Run the demo job on ``spec`` and write its outputs into ``out``.
+
+    Args:
+        spec: the launch file (the embedded demo, or another).
+        out: the output folder (created if missing).
+        size: image size, pixels.
+        gif: whether to write the animation too.
+        resolution: mesh samples per direction for the mesh exports.
+        render: whether to write the PNG/GIF snapshots (False in window mode,
+            where vispy drives a window instead of the headless backend).
+        tap: also called with every message published (``(topic, message)``,
+            on the event loop's thread), e.g. to feed a viewer.
+        on_system: called with the running actor system.
+        handle_sigint: make Ctrl-C stop the run cleanly (main thread only).
+
+    Raises:
+        KeyboardInterrupt: if the run was stopped (Ctrl-C); the recording so far stays.
+        ActorError: if supervision stopped the system after a failure, or the
+            run did not finish within the launch file's ``duration_s``.
+        ValueError: if the process file does not replay to the final form.
+    """
+    from visurf.actors import export_process
+    from visurf.forms import save_form
+    from visurf.tools import default_registry, replay_process, save_process
+
+    start = time.perf_counter()
+    out.mkdir(parents=True, exist_ok=True)
+    result = DemoResult(out=out, stats=DemoStats())
+    initial = {f.id: make_form(f, spec.source) for f in spec.forms}
+    recording = out / RECORDING_NAME
+    launch = asyncio.run(_live(spec, recording, result.stats, tap, on_system, handle_sigint))
+    result.run_s = time.perf_counter() - start
+    if launch.reason == "stopped":
+        raise KeyboardInterrupt
+    if launch.reason != "done":
+        raise ActorError(
+            f"the demo did not finish within system.duration_s = {spec.duration_s} s "
+            f"({launch.reason}); the recording so far is {recording}"
+        )
+    for failure in launch.failures:
+        result.notes.append(f"{failure.actor} failed in {failure.where}: {failure.error}")
+    result.files.append(recording)
+    registry = default_registry()
+    for fid, state in sorted(launch.forms.items()):
+        result.versions[fid] = state.version
+        result.files.append(save_form(out / f"{fid}-initial.json", initial[fid]))
+        result.files.append(save_form(out / f"{fid}.json", state.form))
+        process = export_process(recording, fid)
+        process_path = out / f"{fid}.process.json"
+        save_process(process_path, process)
+        result.files.append(process_path)
+        result.replay_matches[fid] = replay_process(process, registry) == state.form
+    if render:
+        _render_snapshots(spec, initial, recording, out, size, gif, result)
+    formats = [f for f in DEMO_FORMATS if f != "step" or importlib.util.find_spec("OCP")]
+    if "step" not in formats:
+        result.notes.append("STEP skipped: install the extra `pip install visurf[step]`")
+    for fid, state in sorted(launch.forms.items()):
+        result.files.extend(
+            export_all(state.form, resolve_formats(formats), out, fid, resolution=resolution)
+        )
+    result.total_s = time.perf_counter() - start
+    if not all(result.replay_matches.values()):
+        bad = ", ".join(f for f, ok in result.replay_matches.items() if not ok)
+        raise ValueError(f"the process file of {bad} does not replay to the final form")
+    return result
+
+
+def _render_snapshots(
+    spec: LaunchSpec,
+    initial: dict[str, Any],
+    recording: Path,
+    out: Path,
+    size: tuple[int, int],
+    gif: bool,
+    result: DemoResult,
+) -> None:
+    from visurf.actors import read_recording
+    from visurf.viz import OffscreenRenderer
+
+    hardness = spec.forms[0].hardness_n if spec.forms else None
+    records, _reader = read_recording(recording)
+    messages = list(with_tool_selections(r.message for r in records))
+    before = [FormState(0.0, fid, 0, form) for fid, form in initial.items()]
+    renderer = OffscreenRenderer(size)  # one canvas per process: EGL never frees one
+    try:
+        for name, msgs in (("before.png", before), ("after.png", messages)):
+            result.files.append(render_messages(renderer, msgs, out / name, hardness_n=hardness))
+        if gif:
+            result.files.append(
+                render_messages(renderer, messages, out / "sculpt.gif", hardness_n=hardness)
+            )
+    finally:
+        renderer.close()
+
+
+def format_summary(spec: LaunchSpec, result: DemoResult) -> str:
+    """The lines ``visurf demo`` prints at the end."""
+    s = result.stats
+    tools = sorted({t.tool["kind"] for t in spec.tools} | _event_tools(spec))
+    rate = "--" if s.loop_rate_hz is None else f"{s.loop_rate_hz:.0f} Hz"
+    asked = [f"{sc.rate_hz:.0f} Hz" for sc in spec.scripted]
+    lines = [
+        f"visurf demo: {', '.join(result.versions) or 'no form'} sculpted with "
+        f"{', '.join(tools)} (pose source: {_pose_source(spec)}, {spec.clock} clock)",
+        f"  steps      {s.poses} poses, {s.contacts} in contact, {s.states} deformations "
+        f"applied ({s.requests} requested)",
+        f"  loop rate  {rate} achieved" + (f" ({', '.join(asked)} asked)" if asked else ""),
+        f"  max force  {s.max_force_n:.2f} N",
+    ]
+    for fid, ok in sorted(result.replay_matches.items()):
+        verdict = "replays to the final form bit for bit" if ok else "DOES NOT replay to it"
+        lines.append(f"  process    {fid}: version {result.versions[fid]}; {verdict}")
+    lines.append(f"  took       {result.run_s:.1f} s live, {result.total_s:.1f} s in all")
+    lines.append(f"  wrote {len(result.files)} files into {result.out}{os.sep}:")
+    names = [p.name for p in result.files]
+    for i in range(0, len(names), 4):
+        lines.append("    " + "  ".join(names[i : i + 4]))
+    lines.extend(f"  note: {n}" for n in result.notes)
+    return "\n".join(lines)
+
+
+def _event_tools(spec: LaunchSpec) -> set[str]:
+    return {str(e.tool["kind"]) for s in spec.scripted for e in s.events}
 
 
 def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
-    parser = subparsers.add_parser("demo", help="run the main demo job", description=__doc__)
-    parser.add_argument("--out", type=Path, default=Path("visurf-out"), help="output folder")
+    parser = add_command(
+        subparsers,
+        "demo",
+        "the main job: sculpt a plate with the whole system and write every output",
+        __doc__ or "",
+    )
+    parser.add_argument(
+        "--out", type=Path, default=DEFAULT_OUT, help=f"output folder ({DEFAULT_OUT}/)"
+    )
+    parser.add_argument(
+        "--config", type=Path, help="another launch file to run (default: the embedded demo)"
+    )
+    mode = parser.add_mutually_exclusive_group()
+    mode.add_argument(
+        "--window", action="store_true", help="open the viewer window (needs a display)"
+    )
+    mode.add_argument(
+        "--headless", action="store_true", help="write files only, even with a display"
+    )
+    parser.add_argument(
+        "--size", type=image_size, default=DEFAULT_SIZE, metavar="WxH", help="image size"
+    )
+    parser.add_argument("--no-gif", action="store_true", help="skip the animation")
+    add_resolution(parser)
     parser.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    start = time.perf_counter()
-    out: Path = args.out
-    out.mkdir(parents=True, exist_ok=True)
-    patch = flat_patch(8, 8, degree=(3, 3), size_m=(0.2, 0.2))
-    # RDDM: knots at the region bounds and inside it, so that some control points
-    # supports lie wholly in [0.4, 0.6]^2; only those move.
-    region_knots = np.linspace(0.4, 0.6, 11)
-    refined = patch.refine(region_knots, "u").refine(region_knots, "v")
-    us = np.linspace(0.0, 1.0, 65)
-    moved = refined.control_points.copy()
-    ku, kv = refined.knots
-    p, q = refined.degree
-    in_u = np.array([ku[i] >= 0.4 and ku[i + p + 1] <= 0.6 for i in range(refined.shape[0])])
-    in_v = np.array([kv[j] >= 0.4 and kv[j + q + 1] <= 0.6 for j in range(refined.shape[1])])
-    inside = in_u[:, None] & in_v[None, :]
-    moved[..., 2] = np.where(inside, -0.01, 0.0)
-    pushed = refined.with_control_points(moved)
-    before, after = refined.evaluate_grid(us, us), pushed.evaluate_grid(us, us)
-    outside = (us[:, None] < 0.4) | (us[:, None] > 0.6) | (us[None, :] < 0.4) | (us[None, :] > 0.6)
-    drift = float(np.abs(after[outside] - before[outside]).max())
-    files = [save_form(out / "initial.json", patch), save_form(out / "pushed.json", pushed)]
-    if load_form(files[1]) != pushed:
-        print("visurf demo: error: the saved form did not read back identically")
-        return 1
-    print("visurf demo: geometry demo (the full rig demo arrives with the viz/CLI work)")
-    print(f"  patch {patch.shape} control points -> refined {refined.shape}")
-    print(
-        f"  pushed {int(inside.sum())} control points 10 mm down; deepest point "
-        f"{1000 * float(after[..., 2].min()):.2f} mm; change outside the region {drift:.1e} m"
-    )
-    print(f"  wrote: {', '.join(str(f) for f in files)}")
-    print(f"  took {time.perf_counter() - start:.2f} s")
+    from visurf.viz import display_available
+
+    if args.out.exists() and not args.out.is_dir():
+        raise ValueError(f"--out {os.fspath(args.out)!r} is a file; give a folder")
+    if args.window and not display_available():
+        raise ValueError(
+            "--window needs a display (DISPLAY / WAYLAND_DISPLAY unset); "
+            "run without it to write the files headless"
+        )
+    with demo_config(args.config) as path:
+        spec = load_launch(path)
+    if args.window or (display_available() and not args.headless):
+        from visurf.cli._demo_window import run_with_window
+
+        result = run_with_window(spec, args.out, resolution=args.resolution)
+    else:
+        result = run_demo(
+            spec, args.out, size=args.size, gif=not args.no_gif, resolution=args.resolution
+        )
+    print(format_summary(spec, result))
     return 0
