@@ -123,3 +123,10 @@ def test_with_bus_moves_one_bus_and_refuses_unknown_names() -> None:
     assert rig.bus("can0").interface == "virtual"  # the original is unchanged
     with pytest.raises(ConfigError, match="no bus named 'can7'"):
         rig.with_bus("can7", channel="x")
+
+
+def test_a_haptics_section_is_left_to_the_haptic_loop() -> None:
+    data = _data()
+    data["haptics"] = {"admittance_m_per_s_per_n": 0.01}
+    rig = _parse(data)  # accepted, not interpreted here (visurf.drivers.haptics reads it)
+    assert rig.cycle_hz == 500

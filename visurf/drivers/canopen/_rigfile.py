@@ -141,6 +141,7 @@ def parse_rig(data: Any, *, source: str = "<rig>", base_dir: str = ".") -> RigCo
     nodes_section.done()
     ordered = _check_nodes(source, nodes, buses, mode)
     sim = _parse_sim(top.sub("sim", {}))
+    top.get("haptics", None)  # the haptic loop's section, read by visurf.drivers.haptics
     config = RigConfig(
         source=source,
         backend=rig.get("backend", "sim", str),
