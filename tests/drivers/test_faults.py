@@ -166,3 +166,15 @@ async def test_a_hook_returning_the_wrong_command_faults_the_device(
     assert "hook returned a PositionCommand; in CSV mode it must return a VelocityCommand" in (
         sample.reason
     )
+
+
+async def test_an_outside_safety_stop_is_latched_like_a_fault(
+    stepped: CanopenMaster, stepping: Any
+) -> None:
+    await _moving(stepped, stepping)
+    stepped.trip(SafetyStopError("force above 40 N"))
+    sample = _until_stopped(stepped)
+    assert isinstance(stepped.fault, SafetyStopError)
+    assert sample.state == "fault" and sample.reason == "force above 40 N"
+    await stepping(stepped, stepped.reset_faults())
+    assert stepped.fault is None

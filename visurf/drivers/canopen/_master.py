@@ -364,6 +364,14 @@ class CanopenMaster:
         """Quick-stop every drive now; the device stays stopped until :meth:`enable`."""
         self.engine.quick_stop(reason)
 
+    def trip(self, error: DeviceError) -> None:
+        """Latch ``error`` as the device fault and quick-stop every drive (any thread).
+
+        For callers outside the driver that detect a safety problem (the haptic
+        loop's checks). The first fault wins; clear it with :meth:`reset_faults`.
+        """
+        self.engine.trip(error)
+
     @property
     def fault(self) -> DeviceError | None:
         """The fault that stopped the device, or None."""
