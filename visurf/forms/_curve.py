@@ -140,7 +140,11 @@ class BSplineCurve:
     @property
     def domain(self) -> tuple[float, float]:
         """Parameter domain ``(knots[p], knots[n])``."""
-        return float(self._knots[self._degree]), float(self._knots[self.n_control])
+        found = self._memo.get("domain")
+        if found is None:  # kept with the value: single-point queries read it every call
+            found = float(self._knots[self._degree]), float(self._knots[self.n_control])
+            self._memo["domain"] = found
+        return found  # type: ignore[no-any-return]
 
     def greville(self) -> FloatArray:
         """Greville abscissae: the parameter 'under' each control point, shape (n,)."""

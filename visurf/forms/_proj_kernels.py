@@ -27,8 +27,14 @@ MAX_SEEDS = 6
 MAX_NEWTON = 50
 #: Step halvings before a Newton step is given up as "no more decrease".
 MAX_HALVINGS = 40
-#: Relative parameter step below which Newton is converged.
-STEP_TOL_REL = 1e-15
+#: Relative parameter step below which Newton is converged. Near a minimum
+#: the distance is flat to round-off over ~1e-8 of the parameter range, so
+#: smaller steps only chase noise; quadratic convergence makes the point
+#: after a step of this size accurate to machine precision anyway.
+STEP_TOL_REL = 1e-12
+#: Round-off of a distance, relative to the coordinates' size: a step whose
+#: squared distance rises by less than 2 |r| times this is not rejected.
+NOISE_REL = 1e-14
 
 
 @njit(cache=True, nogil=True)
@@ -47,6 +53,17 @@ def _push_seed(
     seeds_d[k] = d
     seeds_a[k] = a
     seeds_b[k] = b
+
+
+@njit(cache=True, nogil=True)
+def _size(point: FloatArray, q: FloatArray) -> float:
+    """Coordinate size of a query and a form point (the scale of their round-off)."""
+    a = 0.0
+    b = 0.0
+    for c in range(q.shape[0]):
+        a += point[c] * point[c]
+        b += q[c] * q[c]
+    return max(np.sqrt(a), np.sqrt(b), 1e-300)
 
 
 @njit(cache=True, nogil=True)
@@ -74,6 +91,7 @@ def _curve_newton(
         r = ders[0, c] - q[c]
         f += r * r
     tol = STEP_TOL_REL * (hi - lo)
+    noise = 2.0 * NOISE_REL * _size(ders[0], q)
     for _ in range(MAX_NEWTON):
         g = 0.0
         h = 0.0
@@ -98,7 +116,7 @@ def _curve_newton(
             for c in range(dim):
                 r = trial[0, c] - q[c]
                 fn += r * r
-            if fn <= f:
+            if fn <= f + noise * np.sqrt(f):
                 accepted = True
                 break
             step *= 0.5
@@ -216,6 +234,7 @@ def _surface_newton(
     f = _surface_f(ders, q)
     tol_u = STEP_TOL_REL * (u1 - u0)
     tol_v = STEP_TOL_REL * (v1 - v0)
+    noise = 2.0 * NOISE_REL * _size(ders[0], q)
     for _ in range(MAX_NEWTON):
         gu = 0.0
         gv = 0.0
@@ -270,7 +289,7 @@ def _surface_newton(
                 un, vn, degree_u, degree_v, knots_u, knots_v, cpw, rational, trial, work
             )
             fn = _surface_f(trial, q)
-            if fn <= f:
+            if fn <= f + noise * np.sqrt(f):
                 accepted = True
                 break
             lam *= 0.5

@@ -157,8 +157,12 @@ class BSplineSurface:
     @property
     def domain(self) -> tuple[tuple[float, float], tuple[float, float]]:
         """``((u0, u1), (v0, v1))``."""
-        (p, q), (ku, kv), (n_u, n_v) = self._degree, self._knots, self.shape
-        return (float(ku[p]), float(ku[n_u])), (float(kv[q]), float(kv[n_v]))
+        found = self._memo.get("domain")
+        if found is None:  # kept with the value: single-point queries read it every call
+            (p, q), (ku, kv), (n_u, n_v) = self._degree, self._knots, self.shape
+            found = (float(ku[p]), float(ku[n_u])), (float(kv[q]), float(kv[n_v]))
+            self._memo["domain"] = found
+        return found  # type: ignore[no-any-return]
 
     def greville(self) -> tuple[FloatArray, FloatArray]:
         """Greville abscissae in u and v, shapes (n_u,) and (n_v,)."""
