@@ -106,3 +106,31 @@ sim:
   velocity_loop_gain_per_s: 150.0
   force_noise_n: 0.02
   torque_noise_nm: 0.0005
+
+# The haptic loop (visurf/drivers/haptics), run inside the cycle above. A launch
+# file's [device] section may override single keys (device.haptics).
+haptics:
+  admittance:                   # M dv/dt + D v = F_hand + F_contact
+    mass_kg: 1.0                # virtual mass of the handle (linear axes)
+    damping_n_s_per_m: 40.0     # free-air speed = force / damping (2 N -> 50 mm/s)
+    inertia_kg_m2: 0.01         # virtual inertia (rotary axes)
+    damping_nm_s_per_rad: 0.5
+    deadband_n: 0.1             # hand forces below this are sensor offset / noise
+    deadband_nm: 0.005
+    tracking_gain_per_s: 30.0   # follow the mass-damper's position too (0: off); makes up
+                                # for the drives' velocity loop giving way under the hand
+    tracking_error_max_m: 0.005
+  contact:                      # defaults; a contact carries its tool's stiffness and
+    stiffness_n_per_m: 2000.0   # its form's hardness (/<tool>/stiffness_n_per_m,
+    hardness_n: 8.0             # /forms/<id>/hardness_n) when they are set
+    max_age_s: 0.05             # an older contact counts as no contact
+  safety:
+    force_max_n: 20.0           # clamp of the rendered contact force
+    ramp_s: 0.2                 # rendered forces ramp in over this after enabling
+    velocity_max_m_per_s: 0.3   # below the joints' velocity_max
+    angular_velocity_max_rad_per_s: 2.0
+    workspace_min_m: [-0.14, -0.14, -0.14]   # inside the joints' position limits
+    workspace_max_m: [0.14, 0.14, 0.14]
+    overrun_limit: 5            # consecutive late or skipped cycles -> quick stop
+    wrench_max_n: 300.0         # inside the sensor's +-327 N range
+    stuck_cycles: 100           # identical wrench readings in a row -> stuck sensor

@@ -117,6 +117,6 @@ def test_shipped_launch_files_are_valid() -> None:
     assert files, "configs/launch/*.toml must exist"
     for f in files:
         spec = load_launch(f)
-        assert spec.forms and spec.scripted
+        assert spec.forms and (spec.scripted or spec.device)  # a pose source
     # the name without suffix resolves too, as `visurf launch configs/launch/<name>` does
     assert load_launch(files[0].with_suffix("")).source == str(files[0])

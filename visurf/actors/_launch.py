@@ -18,13 +18,13 @@ from typing import Any
 from visurf.actors._clock import Clock, SimClock, WallClock
 from visurf.actors._form_actor import FormActor
 from visurf.actors._introspect import SystemInfo, introspect
-from visurf.actors._launch_spec import FormSpec, LaunchSpec
+from visurf.actors._launch_spec import DeviceSpec, FormSpec, LaunchSpec
 from visurf.actors._replay import RecorderActor
 from visurf.actors._scripted import ScriptedPoseSource
 from visurf.actors._system import ActorSystem, Failure, SupervisionPolicy
 from visurf.actors._tool_actor import ToolActor, WarmUp
 from visurf.errors import AskTimeoutError, ConfigError
-from visurf.messages import FormState
+from visurf.messages import DeviceStatus, FormState
 
 logger = logging.getLogger(__name__)
 
@@ -71,6 +71,8 @@ class LaunchResult:
         failures: every failure supervision saw.
         reason: why the run ended (``"done"``, ``"duration"``, ``"stopped"``).
         recording: the recording written, if any.
+        device: the ``[device]`` node's last status (state ``"fault"`` and the
+            reason when a fault stopped it), or None without a device.
     """
 
     forms: dict[str, FormState] = field(default_factory=dict)
@@ -78,6 +80,7 @@ class LaunchResult:
     failures: list[Failure] = field(default_factory=list)
     reason: str = ""
     recording: str | None = None
+    device: DeviceStatus | None = None
 
 
 async def _spawn_nodes(system: ActorSystem, spec: LaunchSpec, registry: Any) -> list[FormActor]:
@@ -116,7 +119,34 @@ async def _spawn_nodes(system: ActorSystem, spec: LaunchSpec, registry: Any) -> 
                 events=s.events,
             )
         )
+    if spec.device is not None:
+        system.spawn(make_device_node(spec.device))
     return form_actors
+
+
+def make_device_node(spec: DeviceSpec) -> Any:
+    """Build the ``[device]`` node: rig file, its ``haptics`` section plus overrides, hand.
+
+    Raises:
+        ConfigError: for an unreadable or invalid rig file, hand or override.
+    """
+    from visurf.drivers.canopen import load_rig
+    from visurf.drivers.haptics import DeviceNode, hand_from_mapping, load_haptics, merge_haptics
+
+    rig = load_rig(spec.rig)
+    params = merge_haptics(load_haptics(spec.rig), spec.haptics, where="device.haptics")
+    hand, end_s = (None, None) if spec.hand is None else hand_from_mapping(spec.hand)
+    try:
+        return DeviceNode(
+            spec.name,
+            rig,
+            params,
+            hand=hand,
+            run_s=None if end_s is None else end_s + spec.settle_s,
+            events=spec.events,
+        )
+    except ValueError as err:
+        raise ConfigError(f"device: {err}") from err
 
 
 async def run_launch(
@@ -143,6 +173,11 @@ async def run_launch(
     """
     if clock is None:
         clock = SimClock() if spec.clock == "sim" else WallClock()
+    if spec.device is not None and isinstance(clock, SimClock):
+        raise ConfigError(
+            f"{spec.source}: the [device] runs in real time; use the wall clock "
+            '(system.clock = "wall", no --sim)'
+        )
     policy = SupervisionPolicy(spec.strategy, spec.max_restarts, spec.window_s)  # type: ignore[arg-type]
     result = LaunchResult()
     system = ActorSystem(clock=clock, supervision=policy, auto_advance=isinstance(clock, SimClock))
@@ -169,6 +204,9 @@ async def run_launch(
                 result.reason = "duration"
             result.info = introspect(system)
             result.forms = {a.form_id: a.snapshot() for a in form_actors}
+            if spec.device is not None:
+                node = system.actor(spec.device.name)
+                result.device = getattr(node, "status", None)
         finally:
             if handle_sigint:
                 loop.remove_signal_handler(signal.SIGINT)

@@ -1,7 +1,8 @@
 """Launch files: parse (safe TOML / YAML) and validate into a :class:`LaunchSpec`.
 
 A launch file declares the system (clock, supervision), the forms, the tool
-actors, the scripted input nodes, parameters and recording. Everything is
+actors, the scripted input nodes or the haptic device (``[device]``, see
+:mod:`visurf.drivers.haptics._node`), parameters and recording. Everything is
 data: TOML through :mod:`tomllib`, YAML through ``yaml.safe_load``. Unknown
 keys and wrong types are rejected with :class:`~visurf.errors.ConfigError`
 naming the file, the key (``tools[0].stiffness_n_per_m``) and the reason.
@@ -13,7 +14,7 @@ from __future__ import annotations
 import logging
 import os
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -60,6 +61,28 @@ class ScriptedSpec:
 
 
 @dataclass(frozen=True, slots=True)
+class DeviceSpec:
+    """The ``[device]`` node: the haptic rig with the haptic loop (replaces ``[[scripted]]``).
+
+    Attributes:
+        name: node name (``"device"`` unless given).
+        rig: the rig file, resolved against the launch file's folder.
+        hand: the simulated rig's scripted hand as data (see
+            :func:`visurf.drivers.haptics.hand_from_mapping`), or None.
+        haptics: overrides of the rig file's ``haptics`` section.
+        settle_s: how long the node keeps running after the hand's script ends.
+        events: timed tool switches, on the rig's time.
+    """
+
+    name: str
+    rig: str
+    hand: dict[str, Any] | None
+    haptics: dict[str, Any]
+    settle_s: float
+    events: tuple[SelectEvent, ...] = ()
+
+
+@dataclass(frozen=True, slots=True)
 class RecordSpec:
     """Recording: where, and which topics (empty = all)."""
 
@@ -82,6 +105,7 @@ class LaunchSpec:
     scripted: tuple[ScriptedSpec, ...]
     params: dict[str, Any] = field(default_factory=dict)
     record: RecordSpec | None = None
+    device: DeviceSpec | None = None
 
 
 class _Checker:
@@ -236,6 +260,12 @@ def _scripted_spec(c: _Checker, tool_names: set[str]) -> ScriptedSpec:
                 c.key(f"waypoints[{i}].t_s"),
                 f"must be later than waypoints[{i - 1}].t_s ({waypoints[i - 1].t_s})",
             )
+    events = _events(c, tool_names)
+    c.done()
+    return ScriptedSpec(name, rate, tuple(waypoints), events)
+
+
+def _events(c: _Checker, tool_names: set[str]) -> tuple[SelectEvent, ...]:
     events = []
     for e in c.items("events"):
         target = e.get("tool_actor", str)
@@ -252,8 +282,32 @@ def _scripted_spec(c: _Checker, tool_names: set[str]) -> ScriptedSpec:
             )
         )
         e.done()
+    return tuple(events)
+
+
+def _device_spec(c: _Checker, tool_names: set[str]) -> DeviceSpec:
+    from visurf.drivers.haptics import HapticsParams, hand_from_mapping, merge_haptics
+
+    name = c.get("name", str, "device", check=lambda v: "" if v else "must not be empty")
+    rig = c.get("rig", str, check=lambda v: "" if v else "must name a rig file")
+    hand = c.get("hand", dict, None)
+    haptics = c.get("haptics", dict, {})
+    try:
+        if hand is not None:
+            hand_from_mapping(hand, where=c.key("hand"))
+        merge_haptics(HapticsParams(), haptics, where=c.key("haptics"))
+    except ConfigError as err:
+        raise ConfigError(f"{c.source}: {err}") from err
+    spec = DeviceSpec(
+        name=name,
+        rig=rig,
+        hand=None if hand is None else dict(hand),
+        haptics=dict(haptics),
+        settle_s=float(c.get("settle_s", _NUM, 0.5, check=_non_negative)),
+        events=_events(c, tool_names),
+    )
     c.done()
-    return ScriptedSpec(name, rate, tuple(waypoints), tuple(events))
+    return spec
 
 
 def parse_launch(data: Any, source: str = "<launch>") -> LaunchSpec:
@@ -294,7 +348,17 @@ def parse_launch(data: Any, source: str = "<launch>") -> LaunchSpec:
     tools = tuple(_tool_spec(c, set(form_ids)) for c in top.items("tools"))
     names = [t.name for t in tools]
     scripted = tuple(_scripted_spec(c, set(names)) for c in top.items("scripted"))
-    all_names = names + [s.name for s in scripted]
+    dev = top.sub("device", None)
+    device = None if dev is None else _device_spec(dev, set(names))
+    if device is not None and clock == "sim":
+        top.fail("system.clock", 'a [device] runs in real time: use clock = "wall"')
+    if device is not None and scripted:
+        top.fail(
+            "scripted",
+            "a launch with a [device] takes its poses from the device; remove [[scripted]] "
+            "(or the [device] section)",
+        )
+    all_names = names + [s.name for s in scripted] + ([device.name] if device else [])
     if len(set(all_names)) != len(all_names):
         top.fail("tools/scripted", f"node names must be unique, got {all_names}")
 
@@ -332,6 +396,7 @@ def parse_launch(data: Any, source: str = "<launch>") -> LaunchSpec:
         scripted=scripted,
         params=dict(params),
         record=record,
+        device=device,
     )
 
 
@@ -373,7 +438,10 @@ def load_launch(path: str | os.PathLike[str]) -> LaunchSpec:
         )
         for f in spec.forms
     )
-    return LaunchSpec(**{**_fields(spec), "forms": resolved})
+    device = spec.device
+    if device is not None:
+        device = replace(device, rig=str((p.parent / device.rig).resolve()))
+    return LaunchSpec(**{**_fields(spec), "forms": resolved, "device": device})
 
 
 def _fields(spec: LaunchSpec) -> dict[str, Any]:

@@ -13,7 +13,22 @@ current handle position along the contact normal (a local plane model), so
 the wall stays stiff between the slower contact updates. A contact older than
 ``max_age_s`` counts as no contact. Pushing harder than the hardness makes
 the form deform as pushed (the tool actor does that), while the user keeps
-feeling the hardness.
+feeling the hardness: once the spring force reaches the hardness the surface
+is *yielding*, and the law remembers a plastic surface ``hardness / k`` in
+front of the deepest handle position (it follows the handle in, never back
+out). A tool's deformation pushes the form out of the tool, so the next
+contact reports almost no penetration; without that memory the force would
+drop to zero after every deformation step and the user would feel a sawtooth
+instead of the hardness. The memory ends when the handle retreats past the
+plastic surface or the contact ends. The contact may carry its own stiffness
+and hardness (the tool's and the form's parameters); the rig file's values
+are the defaults.
+
+The commanded velocity is the mass-damper's velocity plus
+``tracking_gain * (x_virtual - x)``, with ``x_virtual`` the mass-damper's
+integrated position: a drive whose velocity loop yields to the hand (finite
+velocity-loop stiffness, as the simulated rig's) then still moves at
+``force / damping`` and stops dead at a wall.
 
 Any fault (non-finite input, sensor out of range or stuck, loop overruns, or
 one reported by the driver: heartbeat lost, EMCY, drive fault) latches: the
@@ -24,7 +39,7 @@ output is zero velocity with ``quick_stop`` set and the reason, until
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from visurf.drivers.haptics._params import HapticsParams
 
@@ -41,12 +56,16 @@ class ContactSample:
         penetration_m: depth along ``normal`` at that pose (>= 0).
         normal: unit normal out of the form toward the tool.
         tool_position_m: the tool position the depth was measured at.
+        stiffness_n_per_m: the tool's contact stiffness; None: the rig file's.
+        hardness_n: the touched form's hardness; None: the rig file's.
     """
 
     stamp_s: float
     penetration_m: float
     normal: Vec3
     tool_position_m: Vec3
+    stiffness_n_per_m: float | None = None
+    hardness_n: float | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -129,6 +148,10 @@ class AdmittanceController:
         """Clear a latched fault and the state; the force ramp restarts."""
         self._lin: Vec3 = ZERO3
         self._ang: Vec3 = ZERO3
+        self._virtual: Vec3 | None = None
+        self._yield_point: Vec3 | None = None
+        self._yield_contact: ContactSample | None = None
+        self._yield_normal: Vec3 = ZERO3
         self._start_s = start_s
         self._overruns = 0
         self._last_wrench: tuple[float, ...] | None = None
@@ -155,6 +178,7 @@ class AdmittanceController:
         if not self._reason:
             self._reason = reason
         self._lin, self._ang = ZERO3, ZERO3
+        self._virtual = self._yield_point = self._yield_contact = None
         return HapticOutput(stamp_s, ZERO3, ZERO3, ZERO3, 0.0, True, self._reason)
 
     def _check(self, inp: HapticInput) -> str:
@@ -187,17 +211,48 @@ class AdmittanceController:
         return ""
 
     def contact_force(self, inp: HapticInput) -> tuple[Vec3, float]:
-        """The rendered contact force and the carried-forward depth for this cycle."""
+        """The rendered contact force and the carried-forward depth for this cycle.
+
+        Updates the yield memory (see the module docstring).
+        """
         c = inp.contact
         cp = self.params.contact
         if c is None or inp.stamp_s - c.stamp_s > cp.max_age_s:
-            return ZERO3, 0.0
-        n = c.normal
-        moved = sum((inp.position_m[i] - c.tool_position_m[i]) * n[i] for i in range(3))
+            # A deformation leaves the tool just touching, so the tool actor may
+            # report no contact for a moment; the yield memory outlives that.
+            kept = self._yield_contact if self._yield_point is not None else None
+            if c is None and kept is not None and inp.stamp_s - kept.stamp_s <= cp.max_age_s:
+                c = replace(kept, penetration_m=0.0)
+            if c is None or inp.stamp_s - c.stamp_s > cp.max_age_s:
+                self._yield_point = self._yield_contact = None
+                return ZERO3, 0.0
+        n, x = c.normal, inp.position_m
+        k = cp.stiffness_n_per_m if c.stiffness_n_per_m is None else c.stiffness_n_per_m
+        hardness = cp.hardness_n if c.hardness_n is None else c.hardness_n
+        moved = sum((x[i] - c.tool_position_m[i]) * n[i] for i in range(3))
         depth = c.penetration_m - moved
+        yield_depth = hardness / k if k > 0 else 0.0
+        y = self._yield_point
+        if y is not None and c.penetration_m > 0.0:
+            self._yield_contact = c
+        if y is not None:
+            ny = self._yield_normal  # along the normal it yielded on: contact normals jitter
+            plastic = sum((y[i] - x[i]) * ny[i] for i in range(3))
+            if plastic <= 0.0:
+                self._yield_point = y = self._yield_contact = None  # retreated past it
+            else:
+                depth = max(depth, min(plastic, yield_depth))
         if depth <= 0.0:
             return ZERO3, 0.0
-        magnitude = min(cp.stiffness_n_per_m * depth, cp.hardness_n, self.params.safety.force_max_n)
+        if k * depth >= hardness and (y is None or depth >= yield_depth):
+            # yielding: the plastic surface follows the handle in, hardness / k ahead
+            self._yield_point = (
+                x[0] + yield_depth * n[0],
+                x[1] + yield_depth * n[1],
+                x[2] + yield_depth * n[2],
+            )
+            self._yield_contact, self._yield_normal = c, n
+        magnitude = min(k * depth, hardness, self.params.safety.force_max_n)
         ramp_s = self.params.safety.ramp_s
         if ramp_s > 0 and self._start_s is not None:
             magnitude *= min(1.0, max(0.0, (inp.stamp_s - self._start_s) / ramp_s))
@@ -232,11 +287,33 @@ class AdmittanceController:
         ang = tuple((self._ang[i] + ka * torque[i]) / da for i in range(3))
         lin3: Vec3 = _clip_norm((lin[0], lin[1], lin[2]), sp.velocity_max_m_per_s)
         ang3: Vec3 = _clip_norm((ang[0], ang[1], ang[2]), sp.angular_velocity_max_rad_per_s)
-        lo, hi, x = sp.workspace_min_m, sp.workspace_max_m, inp.position_m
-        lin3 = (
-            0.0 if (x[0] <= lo[0] and lin3[0] < 0) or (x[0] >= hi[0] and lin3[0] > 0) else lin3[0],
-            0.0 if (x[1] <= lo[1] and lin3[1] < 0) or (x[1] >= hi[1] and lin3[1] > 0) else lin3[1],
-            0.0 if (x[2] <= lo[2] and lin3[2] < 0) or (x[2] >= hi[2] and lin3[2] > 0) else lin3[2],
-        )
+        x = inp.position_m
+        lin3 = self._inside(x, lin3)
         self._lin, self._ang = lin3, ang3
-        return HapticOutput(inp.stamp_s, lin3, ang3, fc, depth)
+        return HapticOutput(inp.stamp_s, self._inside(x, self._track(x, lin3)), ang3, fc, depth)
+
+    def _inside(self, x: Vec3, v: Vec3) -> Vec3:
+        """``v`` without the components that would leave the workspace box at ``x``."""
+        lo, hi = self.params.safety.workspace_min_m, self.params.safety.workspace_max_m
+        return (
+            0.0 if (x[0] <= lo[0] and v[0] < 0) or (x[0] >= hi[0] and v[0] > 0) else v[0],
+            0.0 if (x[1] <= lo[1] and v[1] < 0) or (x[1] >= hi[1] and v[1] > 0) else v[1],
+            0.0 if (x[2] <= lo[2] and v[2] < 0) or (x[2] >= hi[2] and v[2] > 0) else v[2],
+        )
+
+    def _track(self, x: Vec3, v: Vec3) -> Vec3:
+        """The mass-damper velocity plus the pull toward its integrated position."""
+        ap = self.params.admittance
+        gain = ap.tracking_gain_per_s
+        if gain <= 0.0:
+            return v
+        prev = self._virtual or x
+        dt, cap = self.cycle_s, ap.tracking_error_max_m
+        # x_virtual integrates the (limited) command; further off than ``cap``
+        # something else moved the handle (a limit, a stop): start again from it
+        xv = (prev[0] + v[0] * dt, prev[1] + v[1] * dt, prev[2] + v[2] * dt)
+        if any(abs(xv[i] - x[i]) > cap for i in range(3)):
+            xv = x
+        self._virtual = xv
+        out = tuple(v[i] + gain * (xv[i] - x[i]) for i in range(3))
+        return _clip_norm((out[0], out[1], out[2]), self.params.safety.velocity_max_m_per_s)

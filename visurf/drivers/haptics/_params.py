@@ -26,6 +26,12 @@ class AdmittanceParams:
         damping_nm_s_per_rad: rotary damping.
         deadband_n: hand forces below this magnitude are ignored (sensor offset and noise).
         deadband_nm: hand torques below this magnitude are ignored.
+        tracking_gain_per_s: the handle follows the mass-damper's integrated
+            position with this proportional gain on top of its velocity, so a
+            drive whose velocity loop gives way under the hand (a finite
+            velocity-loop stiffness) still moves at force / damping; 0 turns it off.
+        tracking_error_max_m: the followed position never leads or lags the
+            handle by more than this (anti wind-up against a limit or a stop).
     """
 
     mass_kg: float = 1.0
@@ -34,6 +40,8 @@ class AdmittanceParams:
     damping_nm_s_per_rad: float = 0.5
     deadband_n: float = 0.1
     deadband_nm: float = 0.005
+    tracking_gain_per_s: float = 30.0
+    tracking_error_max_m: float = 0.005
 
 
 @dataclass(frozen=True, slots=True)
@@ -89,6 +97,9 @@ class HapticsParams:
     safety: SafetyParams = SafetyParams()
 
 
+_MAY_BE_ZERO = ("deadband_n", "deadband_nm", "ramp_s", "tracking_gain_per_s")
+
+
 def _section(cls: type, data: Any, where: str) -> Any:
     if data is None:
         return cls()
@@ -111,7 +122,7 @@ def _section(cls: type, data: Any, where: str) -> Any:
             values[key] = raw
         else:
             value = _number(raw, f"{where}.{key}")
-            if value < 0 or (value == 0 and key not in ("deadband_n", "deadband_nm", "ramp_s")):
+            if value < 0 or (value == 0 and key not in _MAY_BE_ZERO):
                 raise ConfigError(f"{where}.{key} must be > 0, got {raw!r}")
             values[key] = value
     obj = cls(**values)

@@ -1,0 +1,255 @@
+"""The device node: the haptic rig as an actor, with the haptic loop in its cycle.
+
+:class:`DeviceNode` opens the rig (:func:`~visurf.drivers.canopen.open_device`,
+the simulated rig with its scripted hand for backend ``sim``), installs a
+:class:`~visurf.drivers.haptics.HapticLoop` as the master's in-cycle hook,
+enables the drives and then, at the cycle rate (latest value wins: the
+master hands each sample into the event loop with ``call_soon_threadsafe``
+through a :class:`~visurf.drivers.canopen.LatestValue`), publishes
+
+============================  =========================================  ==============
+topic                         message                                    what
+============================  =========================================  ==============
+``/device/pose``              :class:`~visurf.messages.Pose`             tool pose
+``/device/twist``             :class:`~visurf.messages.Twist`            tool velocity
+``/device/wrench``            :class:`~visurf.messages.Wrench`           measured hand wrench
+``/device/force``             :class:`~visurf.messages.ForceCommand`     rendered contact force
+``/device/status``            :class:`~visurf.messages.DeviceStatus`     state, reason, rate
+============================  =========================================  ==============
+
+and subscribes ``/tool/contact`` (:class:`~visurf.messages.Contact`): each
+contact goes to the loop with the tool's stiffness (``/<tool>/stiffness_n_per_m``)
+and the form's hardness (``/forms/<id>/hardness_n``) read from the system's
+parameters, so the force the user feels and the point where the form yields
+agree, and a hardness changed at run time is felt at once.
+
+Stamps are the cycle's SYNC time on the monotonic clock, which is the
+:class:`~visurf.actors.WallClock`'s time: a device runs in real time only.
+
+On a fault (heartbeat lost, EMCY, drive fault, stuck sensor, non-finite
+input, loop overruns) the drives are quick-stopped in the cycle that saw it;
+the node then publishes the ``fault`` status with the reason, keeps
+:attr:`DeviceNode.error` (a :class:`~visurf.errors.SafetyStopError`), stops
+publishing the pose (so no tool deforms a form after the fault: every form
+keeps its last good state) and is no longer :attr:`~DeviceNode.working`.
+
+A launch file declares the node in its ``[device]`` section (see
+:mod:`visurf.actors._launch_spec`)::
+
+    [device]
+    rig = "../rig.yaml"            # relative to the launch file
+    hand = {kind = "force", keyframes = [{t_s = 0.0, force_n = [0, 0, 0]},
+                                         {t_s = 1.0, force_n = [0, 0, -2]}]}
+    haptics = {admittance = {damping_n_s_per_m = 30.0}}   # optional overrides
+    settle_s = 0.5                 # keep running this long after the hand's script
+    events = [{t_s = 1.0, tool_actor = "hand", tool = {kind = "curving", radius_m = 0.03}}]
+
+It replaces ``[[scripted]]`` as the pose source. The run is done when the
+hand's script has played and ``settle_s`` has passed (a device without a
+scripted hand runs until stopped or ``system.duration_s``).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+from collections.abc import Sequence
+from typing import Any
+
+from visurf.actors import CONTACT_TOPIC, POSE_TOPIC, WRENCH_TOPIC, Actor, OverflowPolicy, QoS
+from visurf.actors._form_actor import hardness_param
+from visurf.actors._scripted import SelectEvent
+from visurf.actors._tool_actor import stiffness_param
+from visurf.drivers.canopen import CanopenMaster, DeviceSample, RigConfig, open_device
+from visurf.drivers.haptics._loop import HapticLoop
+from visurf.drivers.haptics._params import HapticsParams
+from visurf.errors import ActorError, SafetyStopError
+from visurf.messages import Contact, DeviceStatus, ForceCommand, SelectTool
+
+logger = logging.getLogger(__name__)
+
+TWIST_TOPIC = "/device/twist"
+STATUS_TOPIC = "/device/status"
+FORCE_TOPIC = "/device/force"
+
+
+class DeviceNode(Actor):
+    """The haptic device as a node of the actor system.
+
+    Args:
+        name: node name.
+        rig: the validated rig.
+        params: the haptic loop's parameters (default: the built-in defaults).
+        hand: the simulated rig's scripted hand (backend ``sim`` only).
+        run_s: the node is :attr:`working` until this much rig time (from the
+            first SYNC) has passed; None: until stopped or faulted.
+        events: timed tool switches, on the rig's time.
+        notifier_cycle_s: receive timeout of the driver's Notifier threads, s.
+        enable: enable the drives on start (False: they stay disabled, the
+            node only measures).
+
+    Raises:
+        ValueError: a hand for a backend that is not ``sim``.
+    """
+
+    def __init__(
+        self,
+        name: str,
+        rig: RigConfig,
+        params: HapticsParams | None = None,
+        *,
+        hand: Any = None,
+        run_s: float | None = None,
+        events: Sequence[SelectEvent] = (),
+        notifier_cycle_s: float = 0.05,
+        enable: bool = True,
+    ) -> None:
+        super().__init__(name, mailbox_capacity=16, overflow=OverflowPolicy.REJECT)
+        if hand is not None and rig.backend != "sim":
+            raise ValueError(
+                f"{name}: a scripted hand needs the sim backend (rig.backend is {rig.backend!r})"
+            )
+        self.rig = rig
+        self.params = params or HapticsParams()
+        self.hand = hand
+        self.run_s = run_s
+        self.events = tuple(sorted(events, key=lambda e: e.t_s))
+        self.notifier_cycle_s = notifier_cycle_s
+        self.enable_drives = enable
+        self.master: CanopenMaster | None = None
+        self.loop = HapticLoop(self.params, rig.cycle_s, self._trip)
+        self.error: SafetyStopError | None = None
+        self.status: DeviceStatus | None = None
+        self.samples = 0
+        self.done = False
+        self._stack: contextlib.AsyncExitStack | None = None
+        self._next_event = 0
+
+    # -- lifecycle --------------------------------------------------------------------
+
+    async def on_start(self) -> None:
+        """Open and boot the rig, enable the drives, start publishing (once).
+
+        Raises (the actor fails; nothing stays open):
+            ConfigError, CanBusError, NodeTimeoutError: the rig did not come up.
+            SafetyStopError, DriveFaultError: the drives could not be enabled.
+        """
+        self.subscribe(CONTACT_TOPIC, Contact, self._on_contact, QoS.latest())
+        if self.master is not None:
+            return  # a restart: the device is still open and publishing
+        stack = contextlib.AsyncExitStack()
+        try:
+            options: dict[str, Any] = {}
+            if self.rig.backend == "sim":
+                options["hand"] = self.hand
+            master = await stack.enter_async_context(
+                open_device(
+                    self.rig,
+                    on_cycle=self.loop.on_cycle,
+                    notifier_cycle_s=self.notifier_cycle_s,
+                    **options,
+                )
+            )
+            stream = master.subscribe()
+            stack.callback(master.unsubscribe, stream)
+            if self.enable_drives:
+                await master.enable()
+        except BaseException:
+            await stack.aclose()
+            raise
+        self.master, self._stack = master, stack
+        logger.info("%s: rig %s up at %.0f Hz", self.name, self.rig.source, self.rig.cycle_hz)
+        self.system.add_task(self._pump(stream), name=f"{self.name}:samples", daemon=True)
+
+    async def on_stop(self) -> None:
+        """Quick-stop the drives if moving and close the rig. Raises nothing it can avoid."""
+        stack, self._stack = self._stack, None
+        if stack is not None:
+            await stack.aclose()
+        self.done = True
+
+    @property
+    def working(self) -> bool:
+        """True while the hand's script (plus settle time) runs and no fault stopped it."""
+        return not self.done
+
+    def _trip(self, reason: str) -> None:
+        """Quick-stop now, from the clock thread (the control law faulted)."""
+        master = self.master
+        if master is not None:
+            master.engine.trip(SafetyStopError(reason))
+
+    def check(self) -> None:
+        """Raise the fault that stopped the device, if any.
+
+        Raises:
+            SafetyStopError: naming the reason.
+        """
+        if self.error is not None:
+            raise self.error
+
+    # -- event-loop side ------------------------------------------------------------------
+
+    def _param(self, name: str) -> float | None:
+        try:
+            return float(self.system.params.get(name))
+        except (KeyError, TypeError, ValueError):
+            return None
+
+    def _on_contact(self, contact: Contact) -> None:
+        hardness = self._param(hardness_param(contact.form_id)) if contact.form_id else None
+        self.loop.set_contact(
+            contact,
+            stiffness_n_per_m=self._param(stiffness_param(contact.tool)),
+            hardness_n=hardness,
+        )
+
+    async def _pump(self, stream: Any) -> None:
+        async for sample in stream:
+            await self._on_sample(sample)
+
+    async def _on_sample(self, sample: DeviceSample) -> None:
+        master = self.master
+        if master is None:
+            return
+        self.samples += 1
+        status = master.status()
+        self.status = status
+        stopped = status.state in ("fault", "quick_stop")
+        if stopped and self.error is None:
+            reason = status.reason or status.state
+            self.loop.fault(reason)
+            self.loop.record_fault(sample.cycle, reason)
+            self.error = SafetyStopError(f"{self.name}: quick stop: {reason}")
+            self.done = True
+            logger.error("%s: %s", self.name, self.error)
+        if not self.done:
+            t_s = sample.cycle * self.rig.cycle_s
+            await self._fire_events(t_s)
+            self.publish(POSE_TOPIC, sample.pose())
+            self.publish(TWIST_TOPIC, sample.twist())
+            self.publish(WRENCH_TOPIC, sample.wrench())
+            out = self.loop.last_output
+            force = out.contact_force_n if out is not None else (0.0, 0.0, 0.0)
+            self.publish(FORCE_TOPIC, ForceCommand(sample.stamp_s, force))
+            if self.run_s is not None and t_s >= self.run_s:
+                self.done = True
+                logger.info("%s: the hand's script is done (%.2f s)", self.name, t_s)
+        self.publish(STATUS_TOPIC, status)
+
+    async def _fire_events(self, t_s: float) -> None:
+        while self._next_event < len(self.events) and self.events[self._next_event].t_s <= t_s:
+            ev = self.events[self._next_event]
+            self._next_event += 1
+            try:
+                await self.system.actor(ev.tool_actor).tell(SelectTool(t_s, dict(ev.tool)))
+            except (KeyError, ActorError) as err:
+                logger.warning("%s: cannot switch tool of %s: %s", self.name, ev.tool_actor, err)
+
+    async def receive(self, message: Any) -> Any:
+        """The node takes no mailbox messages.
+
+        Raises:
+            TypeError: always, naming the message.
+        """
+        raise TypeError(f"device node {self.name!r} takes no {type(message).__name__} messages")
