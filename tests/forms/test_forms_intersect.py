@@ -177,3 +177,38 @@ def test_grazing_segment_over_a_graph_surface_finds_every_crossing_in_order() ->
     for hit in hits:
         np.testing.assert_allclose(start + hit.line_s * (end - start), hit.point, atol=1e-10)
         np.testing.assert_allclose(surface.evaluate(*hit.params), hit.point, atol=1e-10)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3, 4])
+def test_unclamped_rational_curves_cross_where_the_distance_changes_sign(seed: int) -> None:
+    from forms_helpers import random_curve
+
+    curve = random_curve(seed, 1 + seed % 4, 9, dim=2, clamped=False, rational=seed % 2 == 1)
+    start, end = np.array([-1.5, -0.2]), np.array([1.5, 0.3])
+    hits = intersect_curve_segment(curve, start, end)
+    lo, hi = curve.domain
+    pts = curve.evaluate(np.linspace(lo, hi, 200001))
+    d = end - start
+    normal = np.array([-d[1], d[0]])
+    along = (pts - start) @ d / (d @ d)
+    signed = (pts - start) @ normal
+    flips = np.flatnonzero(np.diff(np.sign(signed)))
+    inside = [i for i in flips if 0.0 <= along[i] <= 1.0]
+    assert len(hits) == len(inside)
+    for hit in hits:
+        assert abs((np.array(hit.point) - start) @ normal) < 1e-10
+        np.testing.assert_allclose(curve.evaluate(hit.params[0]), hit.point, atol=1e-12)
+
+
+def test_rational_surface_crossings_lie_on_the_line_and_the_surface() -> None:
+    patch = flat_patch(7, 6, (3, 2))
+    rng = np.random.default_rng(8)
+    net = patch.control_points.copy()
+    net[..., 2] = rng.uniform(-0.1, 0.1, net.shape[:2])
+    surface = patch.with_control_points(net, rng.uniform(0.5, 2.0, patch.shape))
+    for px, py in rng.uniform(-0.45, 0.45, (10, 2)):
+        hits = intersect_surface_ray(surface, [px, py, 1.0], [0.0, 0.0, -1.0])
+        assert len(hits) == 1
+        np.testing.assert_allclose(hits[0].point[:2], [px, py], atol=1e-10)
+        np.testing.assert_allclose(surface.evaluate(*hits[0].params), hits[0].point, atol=1e-10)
+        assert hits[0].line_s == pytest.approx(1.0 - hits[0].point[2], abs=1e-10)

@@ -186,3 +186,40 @@ def test_bad_queries_are_rejected_with_the_value() -> None:
         curve.closest_point(np.zeros((2, 2, 2)))
     with pytest.raises(ValueError):  # still a ValueError for generic callers
         curve.closest_point([1.0])
+
+
+def test_unclamped_surface_projection_matches_dense_sampling() -> None:
+    from forms_helpers import random_surface
+
+    surface = random_surface(21, (3, 2), (7, 6), clamped=False)
+    rng = np.random.default_rng(21)
+    queries = rng.uniform(-1.2, 1.2, (60, 3))
+    proj = surface.closest_point(queries)
+    assert np.all(proj.distances <= dense_surface_distances(surface, queries) + SLACK)
+
+
+def test_warm_up_compiles_the_single_point_paths() -> None:
+    # in a fresh interpreter, so nothing else in this test run has compiled them
+    import subprocess
+    import sys
+
+    script = """
+from visurf.forms import _isect_kernels, _isect_surface_kernels, _kernels, _proj_kernels
+_kernels.warm_up()
+kernels = (
+    _proj_kernels.project_curve_points,
+    _proj_kernels.project_surface_points,
+    _proj_kernels.block_spheres,
+    _isect_kernels.curve_line_crossings,
+    _isect_surface_kernels.surface_line_crossings,
+    _kernels.surface_ders1,
+    _kernels.surface_ders2,
+    _kernels.curve_ders,
+)
+missing = [k.__name__ for k in kernels if not k.signatures]
+print(",".join(missing))
+"""
+    done = subprocess.run(
+        [sys.executable, "-c", script], capture_output=True, text=True, timeout=300, check=True
+    )
+    assert done.stdout.strip() == "", f"not compiled by warm_up: {done.stdout}"
