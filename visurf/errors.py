@@ -21,6 +21,7 @@ expects those keeps working::
     ├── RecordingError                (ValueError)  unreadable or truncated recording
     ├── ExportError                   (ValueError)  unknown export format, unwritable path
     ├── DisplayError                                   no usable vispy / OpenGL backend (viz)
+    ├── UsageError                    (ValueError)  command-line options that cannot be honoured
     └── DeviceError
         ├── CanBusError                              python-can / canopen failures, wrapped
         ├── NodeTimeoutError          (TimeoutError) SDO / NMT / state machine waits
@@ -137,3 +138,9 @@ class ToolSpecError(ConfigError, DeformationError):
 
 class DisplayError(VisurfError):
     """No usable vispy / OpenGL backend (headless EGL or a desktop window)."""
+
+
+class UsageError(VisurfError, ValueError):
+    """A command-line request that cannot be carried out as asked (options that
+    contradict each other, an output the command cannot write, a window with no
+    display). ``visurf`` prints it as one line and exits 2."""

@@ -43,7 +43,7 @@ from visurf.cli._args import add_command, add_resolution, image_size
 from visurf.cli._export import export_all, resolve_formats
 from visurf.cli._progress import bar
 from visurf.cli._render import DEFAULT_SIZE, render_messages, with_tool_selections
-from visurf.errors import ActorError
+from visurf.errors import ActorError, UsageError
 from visurf.exports._mesh import DEFAULT_RESOLUTION
 from visurf.messages import Contact, DeformRequest, DeviceStatus, ForceCommand, FormState, Pose
 
@@ -228,7 +228,6 @@ def run_demo(
         KeyboardInterrupt: if the run was stopped (Ctrl-C); the recording so far stays.
         ActorError: if supervision stopped the system after a failure, or the
             run did not finish within the launch file's ``duration_s``.
-        ValueError: if the process file does not replay to the final form.
     """
     from visurf.actors import export_process
     from visurf.forms import save_form
@@ -271,9 +270,6 @@ def run_demo(
             export_all(state.form, resolve_formats(formats), out, fid, resolution=resolution)
         )
     result.total_s = time.perf_counter() - start
-    if not all(result.replay_matches.values()):
-        bad = ", ".join(f for f, ok in result.replay_matches.items() if not ok)
-        raise ValueError(f"the process file of {bad} does not replay to the final form")
     return result
 
 
@@ -367,9 +363,9 @@ def run(args: argparse.Namespace) -> int:
     from visurf.viz import display_available
 
     if args.out.exists() and not args.out.is_dir():
-        raise ValueError(f"--out {os.fspath(args.out)!r} is a file; give a folder")
+        raise UsageError(f"--out {os.fspath(args.out)!r} is a file; give a folder")
     if args.window and not display_available():
-        raise ValueError(
+        raise UsageError(
             "--window needs a display (DISPLAY / WAYLAND_DISPLAY unset); "
             "run without it to write the files headless"
         )
@@ -384,4 +380,7 @@ def run(args: argparse.Namespace) -> int:
             spec, args.out, size=args.size, gif=not args.no_gif, resolution=args.resolution
         )
     print(format_summary(spec, result))
+    if not all(result.replay_matches.values()):
+        print("visurf demo: error: a process file does not replay to its final form")
+        return 1
     return 0

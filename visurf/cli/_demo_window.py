@@ -28,7 +28,7 @@ def run_with_window(spec: LaunchSpec, out: Path, *, resolution: int) -> DemoResu
 
     Raises:
         DisplayError: without a display or a GUI toolkit (nothing has run then).
-        KeyboardInterrupt / ActorError / ValueError: as :func:`run_demo` raises them.
+        KeyboardInterrupt / ActorError: as :func:`run_demo` raises them.
     """
     from vispy import app
 

@@ -20,6 +20,7 @@ from typing import Any
 
 from visurf.cli._args import add_command, add_resolution
 from visurf.cli._progress import track
+from visurf.errors import RecordingError, UsageError
 from visurf.exports import EXPORT_FORMATS, ExportFormat, export_form, find_format
 from visurf.exports._mesh import DEFAULT_RESOLUTION
 
@@ -32,8 +33,8 @@ def load_export_form(path: Path, form_id: str | None = None) -> Any:
 
     Raises:
         FileNotFoundError: if ``path`` does not exist.
-        ValueError: for an unreadable file, or a recording without that form
-            (or with several forms and no ``form_id``).
+        FormatError / RecordingError: for an unreadable file, or a recording
+            without that form (or with several forms and no ``form_id``).
     """
     if not path.is_file():
         raise FileNotFoundError(f"no such file: {str(path)!r}")
@@ -46,13 +47,13 @@ def load_export_form(path: Path, form_id: str | None = None) -> Any:
     _first, last, _reader = recorded_form_states(path)
     if form_id is None:
         if len(last) != 1:
-            raise ValueError(
+            raise RecordingError(
                 f"{path}: the recording has {len(last)} forms ({', '.join(sorted(last)) or 'none'}); "
                 "choose one with --form ID"
             )
         return next(iter(last.values())).form
     if form_id not in last:
-        raise ValueError(
+        raise RecordingError(
             f"{path}: no form {form_id!r} recorded; recorded forms: {', '.join(sorted(last)) or 'none'}"
         )
     return last[form_id].form
@@ -118,17 +119,17 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
 
 def run(args: argparse.Namespace) -> int:
     if args.out is not None and args.out_dir is not None:
-        raise ValueError("give -o/--out (one file) or --out-dir (a folder), not both")
+        raise UsageError("give -o/--out (one file) or --out-dir (a folder), not both")
     if not args.format and args.out is None:
-        raise ValueError("say which format: --format FMT (or -o FILE with a known extension)")
+        raise UsageError("say which format: --format FMT (or -o FILE with a known extension)")
     formats = (
         resolve_formats(args.format) if args.format else [find_format(args.out)]  # by extension
     )
     if args.out is not None and len(formats) != 1:
-        raise ValueError(f"-o names one file, but {len(formats)} formats were asked for")
+        raise UsageError(f"-o names one file, but {len(formats)} formats were asked for")
     folder = args.out_dir if args.out_dir is not None else args.input.parent
     if not folder.is_dir():
-        raise ValueError(f"output folder {os.fspath(folder)!r} does not exist; create it first")
+        raise UsageError(f"output folder {os.fspath(folder)!r} does not exist; create it first")
     form = load_export_form(args.input, args.form)
     if args.out is not None:
         written = [export_form(form, args.out, formats[0].name, resolution=args.resolution)]

@@ -18,6 +18,7 @@ from typing import Any
 
 from visurf.cli._args import add_command, image_size, int_at_least
 from visurf.cli._progress import bar
+from visurf.errors import RecordingError, UsageError
 from visurf.messages import DeformRequest, FormState, SelectTool
 
 #: Default image size, pixels.
@@ -66,7 +67,7 @@ def load_view_messages(path: Path, form_id: str | None = None) -> list[object]:
     Raises:
         FileNotFoundError: if ``path`` does not exist.
         FormatError / RecordingError: for a file that cannot be read.
-        ValueError: if ``form_id`` names no recorded form.
+        RecordingError: if ``form_id`` names no recorded form.
     """
     if not path.is_file():
         raise FileNotFoundError(f"no such file: {str(path)!r}")
@@ -81,7 +82,7 @@ def load_view_messages(path: Path, form_id: str | None = None) -> list[object]:
     ids = {m.form_id for m in messages if isinstance(m, FormState)}
     if form_id is not None:
         if form_id not in ids:
-            raise ValueError(
+            raise RecordingError(
                 f"{path}: no form {form_id!r} recorded; recorded forms: {', '.join(sorted(ids)) or 'none'}"
             )
         messages = [m for m in messages if not isinstance(m, FormState) or m.form_id == form_id]
@@ -110,7 +111,8 @@ def render_messages(
         fps: GIF frame rate.
 
     Raises:
-        ValueError: for an extension other than .png / .gif, or messages with no form state.
+        UsageError: for an extension other than .png / .gif.
+        RecordingError: for messages with no form state.
     """
     from visurf.viz import ViewModel
 
@@ -119,11 +121,11 @@ def render_messages(
     if suffix == ".png":
         model.consume_all(messages)
         if not model.forms:
-            raise ValueError("nothing to render: no form state in the input")
+            raise RecordingError("nothing to render: the recording holds no form state")
         written: Path = renderer.render_png(model, out, angles_deg=angles_deg)
         return written
     if suffix != ".gif":
-        raise ValueError(f"--out {str(out)!r}: the image must end in .png or .gif")
+        raise UsageError(f"--out {str(out)!r}: the image must end in .png or .gif")
     thinned = thin_states(messages, max_frames)
     n_frames = sum(1 for m in thinned if isinstance(m, FormState))
     with bar(n_frames, "rendering frames", "frame") as progress:
@@ -176,11 +178,11 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
 def run(args: argparse.Namespace) -> int:
     out: Path = args.out
     if out.suffix.lower() not in (".png", ".gif"):
-        raise ValueError(f"--out {os.fspath(out)!r}: the image must end in .png or .gif")
+        raise UsageError(f"--out {os.fspath(out)!r}: the image must end in .png or .gif")
     if (args.elevation is None) != (args.azimuth is None):
-        raise ValueError("give both --elevation and --azimuth, or neither")
+        raise UsageError("give both --elevation and --azimuth, or neither")
     if out.suffix.lower() == ".gif" and args.input.suffix.lower() != ".mcap":
-        raise ValueError("an animation (.gif) needs a recording (.mcap) as input")
+        raise UsageError("an animation (.gif) needs a recording (.mcap) as input")
     messages = load_view_messages(args.input, args.form)
     from visurf.viz import OffscreenRenderer
 
