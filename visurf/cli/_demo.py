@@ -18,7 +18,8 @@ default ``./visurf-out/``):
 and prints a summary: steps, loop rate achieved, largest force, files.
 
 With a display it opens the viewer window instead and shows the job live
-(``--headless`` keeps to files); ``--window`` insists on the window.
+(``--headless`` keeps to files; with a display but no GUI toolkit installed it
+says so and works headless); ``--window`` insists on the window.
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ import importlib.util
 import logging
 import math
 import os
+import sys
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
@@ -43,7 +45,7 @@ from visurf.cli._args import add_command, add_resolution, image_size
 from visurf.cli._export import export_all, resolve_formats
 from visurf.cli._progress import bar
 from visurf.cli._render import DEFAULT_SIZE, render_messages, with_tool_selections
-from visurf.errors import ActorError, UsageError
+from visurf.errors import ActorError, DisplayError, UsageError
 from visurf.exports._mesh import DEFAULT_RESOLUTION
 from visurf.messages import Contact, DeformRequest, DeviceStatus, ForceCommand, FormState, Pose
 
@@ -371,11 +373,18 @@ def run(args: argparse.Namespace) -> int:
         )
     with demo_config(args.config) as path:
         spec = load_launch(path)
+    result = None
     if args.window or (display_available() and not args.headless):
         from visurf.cli._demo_window import run_with_window
 
-        result = run_with_window(spec, args.out, resolution=args.resolution)
-    else:
+        try:
+            result = run_with_window(spec, args.out, resolution=args.resolution)
+        except DisplayError as err:
+            if args.window:
+                raise
+            # a display but no GUI toolkit (a fresh clone installs none): do the job headless
+            print(f"visurf demo: no window ({err}); writing the files headless", file=sys.stderr)
+    if result is None:
         result = run_demo(
             spec, args.out, size=args.size, gif=not args.no_gif, resolution=args.resolution
         )
