@@ -109,9 +109,10 @@ def _bezier_ops(form: BSplineCurve | BSplineSurface, axis: int) -> FloatArray:
     return ops  # type: ignore[no-any-return]
 
 
-def _patch_boxes(surface: BSplineSurface) -> tuple[FloatArray, FloatArray]:
-    """Boxes of every span patch's control points, shape (n_u-p, n_v-q, 6), and of all.
+def _patch_boxes(surface: BSplineSurface) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Boxes of the span patches' control points, of groups of them, and of the whole net.
 
+    Shapes (n_u - p, n_v - q, 6), (G_u, G_v, 6) and (6,), as (min xyz, max xyz).
     Kept with the value: a form is immutable, so they never go stale.
     """
     found = surface._memo.get("patch_boxes")
@@ -119,11 +120,18 @@ def _patch_boxes(surface: BSplineSurface) -> tuple[FloatArray, FloatArray]:
         (p, q), cpw = surface.degree, surface.homogeneous
         pts = cpw[..., :-1] / cpw[..., -1:]
         win = np.lib.stride_tricks.sliding_window_view(pts, (p + 1, q + 1), axis=(0, 1))
-        boxes = np.ascontiguousarray(
-            np.concatenate((win.min(axis=(3, 4)), win.max(axis=(3, 4))), axis=2)
+        lows, highs = win.min(axis=(3, 4)), win.max(axis=(3, 4))
+        boxes = np.ascontiguousarray(np.concatenate((lows, highs), axis=2))
+        g = _isect_surface_kernels.GROUP
+        nsu, nsv = boxes.shape[:2]
+        pad = [(0, -nsu % g), (0, -nsv % g), (0, 0)]
+        gl = np.pad(lows, pad, mode="edge").reshape(-(-nsu // g), g, -(-nsv // g), g, -1)
+        gh = np.pad(highs, pad, mode="edge").reshape(gl.shape)
+        groups = np.ascontiguousarray(
+            np.concatenate((gl.min(axis=(1, 3)), gh.max(axis=(1, 3))), axis=2)
         )
         bounds = np.concatenate((pts.min(axis=(0, 1)), pts.max(axis=(0, 1))))
-        found = (boxes, bounds)
+        found = (boxes, groups, bounds)
         surface._memo["patch_boxes"] = found
     return found  # type: ignore[no-any-return]
 
@@ -137,7 +145,7 @@ def _surface_crossings(
     cap = 4 * (n_u + n_v) * max(surface.degree) + 64
     out = np.empty((cap, 6))
     (p, q), (ku, kv) = surface.degree, surface.knots
-    boxes, bounds = _patch_boxes(surface)
+    boxes, groups, bounds = _patch_boxes(surface)
     count = _isect_surface_kernels.surface_line_crossings(
         p,
         q,
@@ -149,6 +157,7 @@ def _surface_crossings(
         direction,
         s_max,
         boxes,
+        groups,
         bounds,
         _bezier_ops(surface, 0),
         _bezier_ops(surface, 1),

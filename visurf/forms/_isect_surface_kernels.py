@@ -19,6 +19,8 @@ from visurf.forms._types import FloatArray
 
 #: Subdivision depth of a surface Bezier patch (per direction) before Newton takes over.
 SURFACE_LEAF_DEPTH = 2
+#: Span patches per side of the groups whose boxes are tested first.
+GROUP = 4
 #: Newton iterations for a surface crossing.
 SURFACE_NEWTON_ITERS = 30
 
@@ -239,6 +241,7 @@ def surface_line_crossings(
     direction: FloatArray,
     s_max: float,
     boxes_in: FloatArray,
+    groups: FloatArray,
     bounds: FloatArray,
     ops_u: FloatArray,
     ops_v: FloatArray,
@@ -251,6 +254,8 @@ def surface_line_crossings(
         boxes_in: bounding boxes of each span patch's control points, shape
             (n_u - p, n_v - q, 6) as (min xyz, max xyz), indexed by
             (span_u - p, span_v - q); a slab test against them culls first.
+        groups: boxes of GROUP x GROUP blocks of those, shape
+            (ceil((n_u - p) / GROUP), ceil((n_v - q) / GROUP), 6).
         bounds: the box of the whole control net, shape (6,).
         ops_u, ops_v: Bezier extraction operators per span in u and v.
         origin, direction: O and d, shape (3,); s is measured in units of |d|.
@@ -306,80 +311,86 @@ def surface_line_crossings(
     box = np.empty(4)
     net = np.empty((p + 1, q + 1, 4))
     count = 0
-    for su in range(p, n_u):
-        if not knots_u[su] < knots_u[su + 1]:
-            continue
-        for sv in range(q, n_v):
-            if not knots_v[sv] < knots_v[sv + 1]:
+    ngu, ngv = groups.shape[0], groups.shape[1]
+    for gu in range(ngu):
+        for gv in range(ngv):
+            # a group of GROUP x GROUP span patches is skipped with one slab test
+            if not _segment_meets_box(groups[gu, gv], origin, direction, inv_direction, s_max, tol):
                 continue
-            if not _segment_meets_box(
-                boxes_in[su - p, sv - q], origin, direction, inv_direction, s_max, tol
-            ):
-                continue
-            local = cpw[su - p : su + 1, sv - q : sv + 1]
-            if not _patch_straddles(local, origin, n1, n2, direction, s_max, tol, tol_s):
-                continue
-            # Bezier form of the span patch: Ou @ local @ Ov^T per coordinate
-            opu = ops_u[su - p]
-            opv = ops_v[sv - q]
-            for k in range(p + 1):
-                for j in range(q + 1):
-                    for c in range(4):
-                        acc = 0.0
-                        for i in range(p + 1):
-                            acc += opu[k, i] * local[i, j, c]
-                        tmp[k, j, c] = acc
-            for k in range(p + 1):
-                for m in range(q + 1):
-                    for c in range(4):
-                        acc = 0.0
+            for su in range(p + gu * GROUP, min(p + (gu + 1) * GROUP, n_u)):
+                if not knots_u[su] < knots_u[su + 1]:
+                    continue
+                for sv in range(q + gv * GROUP, min(q + (gv + 1) * GROUP, n_v)):
+                    if not knots_v[sv] < knots_v[sv + 1]:
+                        continue
+                    if not _segment_meets_box(
+                        boxes_in[su - p, sv - q], origin, direction, inv_direction, s_max, tol
+                    ):
+                        continue
+                    local = cpw[su - p : su + 1, sv - q : sv + 1]
+                    if not _patch_straddles(local, origin, n1, n2, direction, s_max, tol, tol_s):
+                        continue
+                    # Bezier form of the span patch: Ou @ local @ Ov^T per coordinate
+                    opu = ops_u[su - p]
+                    opv = ops_v[sv - q]
+                    for k in range(p + 1):
                         for j in range(q + 1):
-                            acc += opv[m, j] * tmp[k, j, c]
-                        stack[0, k, m, c] = acc
-            boxes[0, 0] = knots_u[su]
-            boxes[0, 1] = knots_u[su + 1]
-            boxes[0, 2] = knots_v[sv]
-            boxes[0, 3] = knots_v[sv + 1]
-            depth[0] = 0
-            top = 1
-            while top > 0:
-                top -= 1
-                if depth[top] > 0 and not _patch_straddles(
-                    stack[top], origin, n1, n2, direction, s_max, tol, tol_s
-                ):
-                    continue
-                box[:] = boxes[top]
-                if depth[top] >= 2 * SURFACE_LEAF_DEPTH or top + 2 > cap:
-                    found = count < out.shape[0] and _surface_newton_line(
-                        box, domain, p, q, knots_u, knots_v, cpw, rational, origin,
-                        direction, newton_tol, result, ders, jac, work,
-                    )  # fmt: skip
-                    if found and -tol_s <= result[2] <= s_max + tol_s:
-                        out[count, :] = result
-                        out[count, 2] = min(max(result[2], 0.0), s_max)
-                        count += 1
-                    continue
-                net[:] = stack[top]
-                axis_split = depth[top] % 2
-                d_next = depth[top] + 1
-                _split_patch(net, axis_split, stack[top + 1], stack[top], split_scratch)
-                if axis_split == 0:
-                    mid = 0.5 * (box[0] + box[1])
-                    boxes[top, 0] = mid
-                    boxes[top, 1] = box[1]
-                    boxes[top + 1, 0] = box[0]
-                    boxes[top + 1, 1] = mid
-                    boxes[top, 2:] = box[2:]
-                    boxes[top + 1, 2:] = box[2:]
-                else:
-                    mid = 0.5 * (box[2] + box[3])
-                    boxes[top, :2] = box[:2]
-                    boxes[top + 1, :2] = box[:2]
-                    boxes[top, 2] = mid
-                    boxes[top, 3] = box[3]
-                    boxes[top + 1, 2] = box[2]
-                    boxes[top + 1, 3] = mid
-                depth[top] = d_next
-                depth[top + 1] = d_next
-                top += 2
+                            for c in range(4):
+                                acc = 0.0
+                                for i in range(p + 1):
+                                    acc += opu[k, i] * local[i, j, c]
+                                tmp[k, j, c] = acc
+                    for k in range(p + 1):
+                        for m in range(q + 1):
+                            for c in range(4):
+                                acc = 0.0
+                                for j in range(q + 1):
+                                    acc += opv[m, j] * tmp[k, j, c]
+                                stack[0, k, m, c] = acc
+                    boxes[0, 0] = knots_u[su]
+                    boxes[0, 1] = knots_u[su + 1]
+                    boxes[0, 2] = knots_v[sv]
+                    boxes[0, 3] = knots_v[sv + 1]
+                    depth[0] = 0
+                    top = 1
+                    while top > 0:
+                        top -= 1
+                        if depth[top] > 0 and not _patch_straddles(
+                            stack[top], origin, n1, n2, direction, s_max, tol, tol_s
+                        ):
+                            continue
+                        box[:] = boxes[top]
+                        if depth[top] >= 2 * SURFACE_LEAF_DEPTH or top + 2 > cap:
+                            found = count < out.shape[0] and _surface_newton_line(
+                                box, domain, p, q, knots_u, knots_v, cpw, rational, origin,
+                                direction, newton_tol, result, ders, jac, work,
+                            )  # fmt: skip
+                            if found and -tol_s <= result[2] <= s_max + tol_s:
+                                out[count, :] = result
+                                out[count, 2] = min(max(result[2], 0.0), s_max)
+                                count += 1
+                            continue
+                        net[:] = stack[top]
+                        axis_split = depth[top] % 2
+                        d_next = depth[top] + 1
+                        _split_patch(net, axis_split, stack[top + 1], stack[top], split_scratch)
+                        if axis_split == 0:
+                            mid = 0.5 * (box[0] + box[1])
+                            boxes[top, 0] = mid
+                            boxes[top, 1] = box[1]
+                            boxes[top + 1, 0] = box[0]
+                            boxes[top + 1, 1] = mid
+                            boxes[top, 2:] = box[2:]
+                            boxes[top + 1, 2:] = box[2:]
+                        else:
+                            mid = 0.5 * (box[2] + box[3])
+                            boxes[top, :2] = box[:2]
+                            boxes[top + 1, :2] = box[:2]
+                            boxes[top, 2] = mid
+                            boxes[top, 3] = box[3]
+                            boxes[top + 1, 2] = box[2]
+                            boxes[top + 1, 3] = mid
+                        depth[top] = d_next
+                        depth[top + 1] = d_next
+                        top += 2
     return _dedupe_rows(out, count, 2, 3, 1e-9 * max(size, 1e-300))
