@@ -205,9 +205,10 @@ def test_warm_up_compiles_the_single_point_paths() -> None:
 
     script = """
 from visurf.forms import _isect_kernels, _isect_surface_kernels, _kernels, _proj_kernels
+from visurf.forms import _proj_curve_kernels
 _kernels.warm_up()
 kernels = (
-    _proj_kernels.project_curve_points,
+    _proj_curve_kernels.project_curve_points,
     _proj_kernels.project_surface_points,
     _proj_kernels.block_spheres,
     _isect_kernels.curve_line_crossings,

@@ -1,10 +1,11 @@
 """Closest-point projection (point inversion) onto curves and surfaces.
 
-Global seeding, then bounded Newton (see ``_proj_kernels``). Each form samples
-itself once on a grid sized from its knot spans and degree (a few samples per
-non-empty span, more for forms with few spans) and keeps that grid with the
-value, so repeated queries on one form pay only the scan and Newton; a new
-form (after a deformation) samples itself again on its first query.
+Global seeding, then bounded Newton (kernels in ``_proj_kernels`` and
+``_proj_curve_kernels``). Each form samples itself once on a grid sized from
+its knot spans and degree (a few samples per non-empty span, more for forms
+with few spans) and keeps that grid with the value, so repeated queries on
+one form pay only the scan and Newton; a new form (after a deformation)
+samples itself again on its first query (~0.4 ms for a 32 x 32 bicubic).
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from visurf.errors import InvalidQueryError
-from visurf.forms import _proj_kernels
+from visurf.forms import _proj_curve_kernels, _proj_kernels
 from visurf.forms._types import ArrayLike, FloatArray
 
 if TYPE_CHECKING:
@@ -172,7 +173,7 @@ def project_curve(curve: BSplineCurve, points: ArrayLike) -> Projection:
     out_pts = np.empty((count, curve.dim))
     out_d = np.empty(count)
     out_edge = np.empty(count, dtype=np.bool_)
-    _proj_kernels.project_curve_points(
+    _proj_curve_kernels.project_curve_points(
         queries,
         curve.degree,
         curve.knots,
