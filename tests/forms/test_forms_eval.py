@@ -236,3 +236,15 @@ def test_curve_through_points_passes_through_them() -> None:
     curve = curve_through_points(pts, 3)
     proj = curve.closest_point(pts)
     np.testing.assert_allclose(proj.distances, 0.0, atol=1e-10)
+
+
+def test_point_derivatives_of_a_planar_surface_and_integer_parameters() -> None:
+    # a 2-D "surface" (a map of the plane) goes through the general kernel
+    ku = kv = [0, 0, 0.5, 1, 1]
+    net = np.random.default_rng(3).uniform(-1, 1, (3, 3, 2))
+    planar = BSplineSurface((1, 1), (ku, kv), net)
+    first = planar.point_derivatives(0.25, 0.75)
+    ders = planar.derivatives(np.array([0.25]), np.array([0.75]), 1)[0]
+    np.testing.assert_allclose(first, [ders[0, 0], ders[1, 0], ders[0, 1]], atol=TOL)
+    patch = random_surface(5, (2, 2), (4, 4))
+    np.testing.assert_allclose(patch.point_derivatives(1, 0), patch.point_derivatives(1.0, 0.0))

@@ -262,16 +262,23 @@ class BSplineSurface:
         """S, S_u and S_v at one (u, v) through the compiled kernel.
 
         Returns:
-            Shape (3, 3): rows S, S_u, S_v. Requires dim == 3.
+            Shape (3, dim): rows S, S_u, S_v.
 
         Raises:
             ParameterDomainError: if (u, v) is outside the domain.
         """
         (u0, u1), (v0, v1) = self.domain
-        uu = domain_scalar(u, u0, u1, what="u")
-        vv = domain_scalar(v, v0, v1, what="v")
-        out = np.empty((3, 3))
+        uu, vv = float(u), float(v)  # floats only: an int would compile a new kernel
+        if not u0 <= uu <= u1:  # the full check (round-off clamp, NaN) only off the fast path
+            uu = domain_scalar(uu, u0, u1, what="u")
+        if not v0 <= vv <= v1:
+            vv = domain_scalar(vv, v0, v1, what="v")
         (p, q), (ku, kv) = self._degree, self._knots
+        if self._cpw.shape[2] != 4:  # the 3-D kernel is unrolled for (x, y, z, w)
+            rows = np.empty((6, self.dim))
+            _kernels.surface_ders2(uu, vv, p, q, ku, kv, self._cpw, self.is_rational, rows)
+            return rows[:3].copy()
+        out = np.empty((3, 3))
         _kernels.surface_ders1(uu, vv, p, q, ku, kv, self._cpw, self.is_rational, out)
         return out
 
