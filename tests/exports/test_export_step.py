@@ -6,6 +6,7 @@ position, not bit-exact (the .3dm and IGES tests check that).
 
 from __future__ import annotations
 
+import importlib.util
 import sys
 from pathlib import Path
 
@@ -18,7 +19,11 @@ from visurf.errors import ExportError
 from visurf.exports import export_form
 from visurf.forms import BSplineCurve, BSplineSurface
 
+# make test installs the 'step' extra, so CI runs these; a user without it skips them.
+needs_occ = pytest.mark.skipif(importlib.util.find_spec("OCP") is None, reason=SKIP_REASON)
 
+
+@needs_occ
 def test_surface_read_back_evaluates_like_the_form(tmp_path: Path, surface: BSplineSurface):
     geom = read_surface(export_form(surface, tmp_path / "form.step"))
     assert (geom.UDegree(), geom.VDegree()) == surface.degree
@@ -35,6 +40,7 @@ def test_surface_read_back_evaluates_like_the_form(tmp_path: Path, surface: BSpl
         np.testing.assert_allclose(w, surface.weights, rtol=1e-11)
 
 
+@needs_occ
 def test_curve_read_back_evaluates_like_the_form(tmp_path: Path, curve: BSplineCurve):
     geom = read_curve(export_form(curve, tmp_path / "curve.stp"))
     assert geom.Degree() == curve.degree and geom.NbPoles() == curve.n_control
@@ -43,6 +49,7 @@ def test_curve_read_back_evaluates_like_the_form(tmp_path: Path, curve: BSplineC
     np.testing.assert_allclose(got, in_3d(curve.evaluate(t)), rtol=0, atol=TOL)
 
 
+@needs_occ
 def test_empty_end_spans_keep_the_shape(tmp_path: Path):
     curve, surface = empty_end_span_forms()
     geom = read_surface(export_form(surface, tmp_path / "s.step"))
@@ -56,8 +63,8 @@ def test_empty_end_spans_keep_the_shape(tmp_path: Path):
     np.testing.assert_allclose(got, curve.evaluate(t), rtol=0, atol=TOL)
 
 
+@needs_occ
 def test_file_is_in_metres(tmp_path: Path):
-    pytest.importorskip("OCP", reason=SKIP_REASON)
     text = export_form(SURFACES["flat-clamped"], tmp_path / "m.step").read_text()
     assert "SI_UNIT($,.METRE.)" in text and "B_SPLINE_SURFACE_WITH_KNOTS" in text
 
