@@ -6,7 +6,9 @@ the control polygon's convex hull per knot span, Bezier subdivision, Newton
 refinement, then duplicates (a crossing at a shared knot or patch edge) are
 dropped. A line touching a curve tangentially gives one crossing at the
 touching point; a curve piece lying along the line gives the ends of that
-piece.
+piece. A segment lying inside a surface has no isolated crossings and gives
+none; a ray grazing a surface tangentially is found only where Newton still
+converges (the line and the tangent plane not quite parallel).
 """
 
 from __future__ import annotations
