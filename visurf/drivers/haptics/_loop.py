@@ -27,7 +27,6 @@ the same cycle too; the loop then latches them in the controller.
 from __future__ import annotations
 
 import logging
-import time
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -89,9 +88,11 @@ class HapticLoop:
         trip: called on the clock thread with the reason when the control law
             faults; it must quick-stop the drives now (the device node passes
             ``lambda r: master.engine.trip(SafetyStopError(r))``).
-        check_timing: count a cycle as overrun when its hook starts later than
-            one period after its SYNC or cycles were skipped (off when a test
-            steps cycles by hand: a step has no deadline).
+        check_timing: count a cycle as overrun when the previous one ran past
+            the next cycle's start, so the clock skipped cycles (off when a test
+            steps cycles by hand: a step has no deadline). A cycle that merely
+            starts late, or waits the driver's 85 % of a period for a missing
+            TPDO, is jitter, not an overrun.
         ring_cycles: how many poses to keep for contact look-up.
 
     Attributes:
@@ -183,7 +184,6 @@ class HapticLoop:
 
         Never raises for bad data: a fault quick-stops through ``trip``.
         """
-        started_s = time.monotonic()
         self.cycles += 1
         t_s = sample.cycle * self.cycle_s
         self._ring.add(sample.stamp_s, t_s, sample.position_m)
@@ -200,10 +200,8 @@ class HapticLoop:
         if not self._enabled:
             self.controller.reset(t_s)  # the force ramp starts when the drives do
             self._enabled = True
-        overrun = self.check_timing and (
-            (previous is not None and sample.cycle - previous > 1)
-            or started_s - sample.stamp_s > self.cycle_s
-        )
+        # the clock skips the cycles a long one ran into: the cycle index jumps
+        overrun = self.check_timing and previous is not None and sample.cycle - previous > 1
         out = self.controller.step(
             HapticInput(
                 t_s,
