@@ -1,8 +1,9 @@
 """Fixtures for the command-line tests: one sculpted plate, made once per session.
 
-The demo's own launch file runs on a simulated clock (as fast as the machine
-goes, the same deformations every time) and leaves a recording and the form
-files the ``render`` and ``export`` commands are tested on.
+``sculpt_scripted.toml`` (the demo's three tools on the demo's plate, with
+scripted poses in place of the real-time device) runs on a simulated clock,
+as fast as the machine goes and the same every time, and leaves a recording
+and the form files the ``render`` and ``export`` commands are tested on.
 """
 
 from __future__ import annotations
@@ -14,8 +15,9 @@ from pathlib import Path
 import pytest
 
 from visurf.actors import SimClock, load_launch, make_form, run_launch
-from visurf.cli._demo import demo_config
 from visurf.forms import BSplineSurface, save_form
+
+SCRIPTED = Path(__file__).with_name("sculpt_scripted.toml")
 
 
 @dataclass(frozen=True)
@@ -33,8 +35,7 @@ class Sculpted:
 @pytest.fixture(scope="session")
 def sculpted(tmp_path_factory: pytest.TempPathFactory) -> Sculpted:
     folder = tmp_path_factory.mktemp("sculpted")
-    with demo_config() as path:
-        spec = load_launch(path)
+    spec = load_launch(SCRIPTED)
     rec = folder / "run.mcap"
     result = asyncio.run(run_launch(spec, clock=SimClock(), record_path=str(rec)))
     assert result.reason == "done" and not result.failures

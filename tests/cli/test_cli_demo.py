@@ -1,9 +1,10 @@
 """``visurf demo``: the main job end to end, in a child process as ``make demo`` runs it.
 
-The test runs the embedded demo with its script played twice as fast and
-small images (shortened settings), then checks every file it names in its
-summary: the recording, the forms, the process (replays to the final form),
-the pictures (flat before, sculpted after) and the exports.
+The test runs the embedded demo (the simulated rig over virtual CAN, the
+haptic loop, the actors) with small images and coarse meshes (shortened
+settings), then checks every file it names in its summary: the recording,
+the forms, the process (replays to the final form), the pictures (flat
+before, sculpted after) and the exports.
 """
 
 from __future__ import annotations
@@ -45,16 +46,6 @@ EXPECTED = [
 ]
 
 
-def _quick_config(folder: Path, speed: float = 2.0) -> Path:
-    """The embedded demo with every script time divided by ``speed``."""
-    with demo_config() as path:
-        text = path.read_text(encoding="utf-8")
-    quick = re.sub(r"t_s = ([0-9.]+)", lambda m: f"t_s = {float(m.group(1)) / speed:.4f}", text)
-    target = folder / "quick.toml"
-    target.write_text(quick, encoding="utf-8")
-    return target
-
-
 def _visurf(*argv: str, env: dict[str, str] | None = None) -> subprocess.Popen[str]:
     base = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
     return subprocess.Popen(
@@ -71,10 +62,7 @@ def _visurf(*argv: str, env: dict[str, str] | None = None) -> subprocess.Popen[s
 def demo_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[int, str, str, Path]:
     folder = tmp_path_factory.mktemp("demo")
     out = folder / "out"
-    proc = _visurf(
-        "demo", "--out", str(out), "--config", str(_quick_config(folder)),
-        "--size", "320x240", "--resolution", "9",
-    )  # fmt: skip
+    proc = _visurf("demo", "--out", str(out), "--size", "320x240", "--resolution", "9")
     stdout, stderr = proc.communicate(timeout=300)
     return proc.returncode, stdout, stderr, out
 
@@ -84,6 +72,8 @@ def test_demo_finishes_and_summarises(demo_run: tuple[int, str, str, Path]) -> N
     assert code == 0, stderr
     assert "Traceback" not in stderr
     assert "trowel" in stdout and "curving" in stdout and "twist" in stdout
+    assert "CANopen device, simulated rig over virtual CAN" in stdout
+    assert "device     ran to the end" in stdout
     poses = int(re.search(r"steps\s+(\d+) poses", stdout).group(1))  # type: ignore[union-attr]
     applied = int(re.search(r"(\d+) deformations applied", stdout).group(1))  # type: ignore[union-attr]
     rate = float(re.search(r"loop rate\s+([0-9.]+) Hz achieved", stdout).group(1))  # type: ignore[union-attr]
@@ -104,6 +94,8 @@ def test_recording_holds_the_run(demo_run: tuple[int, str, str, Path]) -> None:
     info = recording_info(out / "demo.mcap")
     topics = {t.topic: t.count for t in info.topics}
     assert topics["/device/pose"] > 100
+    # the device node's streams: the CANopen path, not a script
+    assert topics["/device/status"] > 100 and topics["/device/force"] > 100
     assert topics["/forms/plate/state"] > 10
     assert not info.truncated
 
@@ -187,9 +179,17 @@ def test_a_bad_config_is_named(capsys: pytest.CaptureFixture[str], tmp_path: Pat
 
 
 def test_the_users_copy_is_the_embedded_demo() -> None:
+    users = REPO / "configs" / "launch" / "demo.toml"
     with demo_config() as path:
-        embedded = path.read_text(encoding="utf-8")
-    assert (REPO / "configs" / "launch" / "demo.toml").read_text(encoding="utf-8") == embedded
-    spec = load_launch(REPO / "configs" / "launch" / "demo.toml")
-    kinds = {spec.tools[0].tool["kind"]} | {e.tool["kind"] for e in spec.scripted[0].events}
+        embedded = load_launch(path)
+        lines = path.read_text(encoding="utf-8").splitlines()
+    copy = users.read_text(encoding="utf-8").splitlines()
+    # the same file but for the relative path to the rig, which is the same rig
+    assert [a for a, b in zip(lines, copy, strict=True) if a != b] == [
+        a for a in lines if a.startswith("rig = ")
+    ]
+    spec = load_launch(users)
+    assert spec.device is not None and embedded.device is not None
+    assert Path(spec.device.rig) == Path(embedded.device.rig)
+    kinds = {spec.tools[0].tool["kind"]} | {e.tool["kind"] for e in spec.device.events}
     assert kinds == {"trowel", "curving", "twist"}

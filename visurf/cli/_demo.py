@@ -62,6 +62,9 @@ DEMO_FORMATS = ("3dm", "iges", "step", "obj", "stl", "ply")
 
 RECORDING_NAME = "demo.mcap"
 
+#: GIL switch interval while the live system runs, seconds (Python's default: 5 ms).
+GIL_SWITCH_S = 0.0005
+
 
 @contextlib.contextmanager
 def demo_config(path: Path | None = None) -> Iterator[Path]:
@@ -90,6 +93,9 @@ class DemoStats:
             when a device node publishes one, else the contact's resisting force.
         device_cycle_hz: the device's own measured cycle rate (DeviceStatus),
             None when the poses come from a script.
+        device_state: the device's last reported state ("" without a device).
+        device_reason: why it is in that state (a fault's reason), "" when nominal.
+        skipped_cycles: cycles the device skipped after stalls.
         requests: deform requests the forms handled.
         states: form states published after the initial ones (changes applied).
         contacts: poses at which the tool touched a form.
@@ -100,6 +106,9 @@ class DemoStats:
     last_pose_s: float = 0.0
     max_force_n: float = 0.0
     device_cycle_hz: float | None = None
+    device_state: str = ""
+    device_reason: str = ""
+    skipped_cycles: int = 0
     requests: int = 0
     states: int = 0
     contacts: int = 0
@@ -120,6 +129,9 @@ class DemoStats:
         elif isinstance(msg, DeviceStatus):
             if msg.cycle_hz > 0:
                 self.device_cycle_hz = float(msg.cycle_hz)
+            if self.device_reason == "" or msg.reason:  # keep a fault's reason once seen
+                self.device_state, self.device_reason = msg.state, msg.reason
+            self.skipped_cycles = max(self.skipped_cycles, msg.skipped_cycles)
         elif isinstance(msg, DeformRequest):
             self.requests += 1
         elif isinstance(msg, FormState) and msg.version > 0:
@@ -166,7 +178,38 @@ def _script_length_s(spec: LaunchSpec) -> float | None:
 
 
 def _pose_source(spec: LaunchSpec) -> str:
-    return "scripted hand" if spec.scripted else "device"
+    if spec.device is None:
+        return "scripted poses" if spec.scripted else "none"
+    backend, hz = _rig_summary(spec.device.rig)
+    where = "simulated rig over virtual CAN" if backend == "sim" else "the rig"
+    return f"CANopen device, {where}, {hz:.0f} Hz cycle"
+
+
+def _rig_summary(path: str) -> tuple[str, float]:
+    from visurf.drivers.canopen import load_rig
+
+    rig = load_rig(path)
+    return rig.backend, float(rig.cycle_hz)
+
+
+def _asked_hz(spec: LaunchSpec) -> list[float]:
+    if spec.device is not None:
+        return [_rig_summary(spec.device.rig)[1]]
+    return [sc.rate_hz for sc in spec.scripted]
+
+
+def _event_tools(spec: LaunchSpec) -> set[str]:
+    events = [e for s in spec.scripted for e in s.events]
+    if spec.device is not None:
+        events.extend(spec.device.events)
+    return {str(e.tool["kind"]) for e in events}
+
+
+def device_fault(stats: DemoStats) -> str | None:
+    """The device's fault reason, if it quick-stopped during the run."""
+    if stats.device_state in ("fault", "quick_stop") and stats.device_reason:
+        return stats.device_reason
+    return None
 
 
 async def _live(
@@ -240,7 +283,15 @@ def run_demo(
     result = DemoResult(out=out, stats=DemoStats())
     initial = {f.id: make_form(f, spec.source) for f in spec.forms}
     recording = out / RECORDING_NAME
-    launch = asyncio.run(_live(spec, recording, result.stats, tap, on_system, handle_sigint))
+    switch_s = sys.getswitchinterval()
+    # The haptic loop's clock thread needs the GIL every cycle (4 ms at 250 Hz)
+    # while deformations compute on the event loop's thread; Python's default
+    # 5 ms switch interval lets one deformation hold it past a cycle.
+    sys.setswitchinterval(min(switch_s, GIL_SWITCH_S))
+    try:
+        launch = asyncio.run(_live(spec, recording, result.stats, tap, on_system, handle_sigint))
+    finally:
+        sys.setswitchinterval(switch_s)
     result.run_s = time.perf_counter() - start
     if launch.reason == "stopped":
         raise KeyboardInterrupt
@@ -308,7 +359,7 @@ def format_summary(spec: LaunchSpec, result: DemoResult) -> str:
     s = result.stats
     tools = sorted({t.tool["kind"] for t in spec.tools} | _event_tools(spec))
     rate = "--" if s.loop_rate_hz is None else f"{s.loop_rate_hz:.0f} Hz"
-    asked = [f"{sc.rate_hz:.0f} Hz" for sc in spec.scripted]
+    asked = [f"{hz:.0f} Hz" for hz in _asked_hz(spec)]
     lines = [
         f"visurf demo: {', '.join(result.versions) or 'no form'} sculpted with "
         f"{', '.join(tools)} (pose source: {_pose_source(spec)}, {spec.clock} clock)",
@@ -317,6 +368,10 @@ def format_summary(spec: LaunchSpec, result: DemoResult) -> str:
         f"  loop rate  {rate} achieved" + (f" ({', '.join(asked)} asked)" if asked else ""),
         f"  max force  {s.max_force_n:.2f} N",
     ]
+    if s.device_state:
+        fault = device_fault(s)
+        state = f"QUICK STOP: {fault}" if fault else "ran to the end"
+        lines.append(f"  device     {state} ({s.skipped_cycles} cycles skipped)")
     for fid, ok in sorted(result.replay_matches.items()):
         verdict = "replays to the final form bit for bit" if ok else "DOES NOT replay to it"
         lines.append(f"  process    {fid}: version {result.versions[fid]}; {verdict}")
@@ -327,10 +382,6 @@ def format_summary(spec: LaunchSpec, result: DemoResult) -> str:
         lines.append("    " + "  ".join(names[i : i + 4]))
     lines.extend(f"  note: {n}" for n in result.notes)
     return "\n".join(lines)
-
-
-def _event_tools(spec: LaunchSpec) -> set[str]:
-    return {str(e.tool["kind"]) for s in spec.scripted for e in s.events}
 
 
 def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -389,6 +440,12 @@ def run(args: argparse.Namespace) -> int:
             spec, args.out, size=args.size, gif=not args.no_gif, resolution=args.resolution
         )
     print(format_summary(spec, result))
+    fault = device_fault(result.stats)
+    if fault is not None:
+        print(
+            f"visurf demo: error: the device quick-stopped ({fault}); the files show the form as it was"
+        )
+        return 1
     if not all(result.replay_matches.values()):
         print("visurf demo: error: a process file does not replay to its final form")
         return 1

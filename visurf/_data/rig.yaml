@@ -1,0 +1,136 @@
+# The demo's rig (`visurf demo`): configs/rig.yaml, the same six CiA 402 drives
+# in CSV mode and 6-axis force/torque sensor on one classic CAN bus at
+# 1 Mbit/s, with the cycle at 250 Hz instead of 500 Hz. The demo runs the
+# simulated rig, the haptic loop and every deformation in one Python process
+# on what may be a busy 2-core machine; at 250 Hz the loop keeps its period
+# there (at 500 Hz a burst of deformations can starve it into an overrun
+# quick stop). A real rig runs at configs/rig.yaml's 500 Hz.
+#
+# Bus load at 250 Hz (nominal frame lengths, see visurf/drivers/canopen/_busload.py):
+#   SYNC 47 + 6 RPDO x 95 + 6 TPDO x 95 + 2 sensor TPDO x 95 = 1377 bit/cycle
+#   = 344,250 bit/s, + 7 heartbeats x 55 bit x 10 Hz = 348,100 bit/s
+#   = 34.8 % of 1 Mbit/s (ceiling 70 %).
+rig:
+  backend: sim              # sim: in-process simulated rig on the bus; canopen: real hardware
+  cycle_hz: 250             # SYNC and control cycle (configs/rig.yaml: 500)
+  mode: csv                 # csv (target_velocity) or csp (target_position)
+  bus_load_ceiling: 0.70    # refuse a PDO configuration above this fraction of the bit rate
+  bit_stuffing: none        # none (nominal frame length) or worst_case
+  boot_timeout_s: 2.0       # boot-up / NMT state waits
+  sdo_timeout_s: 0.3        # SDO response timeout
+  state_timeout_s: 0.5      # CiA 402 transition timeout
+  heartbeat_producer_ms: 100
+  heartbeat_consumer_ms: 350
+  pdo_miss_limit: 50        # consecutive cycles without a node's TPDO -> fault
+
+buses:
+  can0:
+    interface: virtual      # python-can interface: virtual, socketcan (vcan0 / can0), pcan, ...
+    channel: visurf-can0
+    bitrate: 1000000
+
+defaults:
+  drive:
+    eds: eds/drive.eds
+    rpdo:
+      - [controlword, target_velocity]          # 6 bytes, taken at the next SYNC
+    tpdo:
+      - [statusword, position_actual_value]     # 6 bytes, sent on every SYNC
+  ft_sensor:
+    eds: eds/ft_sensor.eds
+    tpdo:
+      - [force_x, force_y, force_z]             # 3 x INTEGER16
+      - [torque_x, torque_y, torque_z]
+
+nodes:
+  axis_x:
+    role: drive
+    bus: can0
+    node_id: 1
+    joint: &linear
+      kind: linear
+      axis: x
+      direction: 1
+      position_counts_per_unit: 10000000       # counts per metre (0.1 um)
+      velocity_counts_per_unit_per_s: 1000000  # counts per m/s
+      position_min: -0.15                      # m
+      position_max: 0.15
+      velocity_max: 0.5                        # m/s
+      accel_max: 10.0                          # m/s^2
+  axis_y:
+    role: drive
+    bus: can0
+    node_id: 2
+    joint: {<<: *linear, axis: y}
+  axis_z:
+    role: drive
+    bus: can0
+    node_id: 3
+    joint: {<<: *linear, axis: z, direction: -1}
+  axis_rx:
+    role: drive
+    bus: can0
+    node_id: 4
+    joint: &rotary
+      kind: rotary
+      axis: x
+      direction: 1
+      position_counts_per_unit: 1000000        # counts per radian
+      velocity_counts_per_unit_per_s: 1000000  # counts per rad/s
+      position_min: -1.0                       # rad
+      position_max: 1.0
+      velocity_max: 3.0                        # rad/s
+      accel_max: 60.0                          # rad/s^2
+  axis_ry:
+    role: drive
+    bus: can0
+    node_id: 5
+    joint: {<<: *rotary, axis: y}
+  axis_rz:
+    role: drive
+    bus: can0
+    node_id: 6
+    joint: {<<: *rotary, axis: z}
+  ft_sensor:
+    role: ft_sensor
+    bus: can0
+    node_id: 7
+    force_n_per_count: 0.01                    # +-327 N range
+    torque_nm_per_count: 0.0005                # +-16 N.m range
+    frame: tool                                # the sensor rotates with the handle
+
+sim:
+  seed: 1
+  handle_mass_kg: 0.8
+  handle_inertia_kg_m2: 0.002
+  velocity_loop_gain_per_s: 150.0
+  force_noise_n: 0.02
+  torque_noise_nm: 0.0005
+
+# The haptic loop (visurf/drivers/haptics), run inside the cycle above. A launch
+# file's [device] section may override single keys (device.haptics).
+haptics:
+  admittance:                   # M dv/dt + D v = F_hand + F_contact
+    mass_kg: 1.0                # virtual mass of the handle (linear axes)
+    damping_n_s_per_m: 40.0     # free-air speed = force / damping (2 N -> 50 mm/s)
+    inertia_kg_m2: 0.01         # virtual inertia (rotary axes)
+    damping_nm_s_per_rad: 0.5
+    deadband_n: 0.1             # hand forces below this are sensor offset / noise
+    deadband_nm: 0.005
+    tracking_gain_per_s: 30.0   # follow the mass-damper's position too (0: off); makes up
+                                # for the drives' velocity loop giving way under the hand
+    tracking_error_max_m: 0.005
+  contact:                      # defaults; a contact carries its tool's stiffness and
+    stiffness_n_per_m: 2000.0   # its form's hardness (/<tool>/stiffness_n_per_m,
+    hardness_n: 8.0             # /forms/<id>/hardness_n) when they are set
+    max_age_s: 0.05             # an older contact counts as no contact
+  safety:
+    force_max_n: 20.0           # clamp of the rendered contact force
+    ramp_s: 0.2                 # rendered forces ramp in over this after enabling
+    velocity_max_m_per_s: 0.3   # below the joints' velocity_max
+    angular_velocity_max_rad_per_s: 2.0
+    workspace_min_m: [-0.14, -0.14, -0.14]   # inside the joints' position limits
+    workspace_max_m: [0.14, 0.14, 0.14]
+    overrun_limit: 5            # consecutive late or skipped cycles -> quick stop
+    wrench_max_n: 300.0         # inside the sensor's +-327 N range
+    stuck_cycles: 100           # identical wrench readings in a row -> stuck sensor
