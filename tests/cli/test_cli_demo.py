@@ -193,3 +193,18 @@ def test_the_users_copy_is_the_embedded_demo() -> None:
     assert Path(spec.device.rig) == Path(embedded.device.rig)
     kinds = {spec.tools[0].tool["kind"]} | {e.tool["kind"] for e in spec.device.events}
     assert kinds == {"trowel", "curving", "twist"}
+
+
+def test_the_demo_rig_is_configs_rig_at_250_hz() -> None:
+    data = REPO / "visurf" / "_data"
+
+    def body(path: Path) -> list[str]:
+        lines = path.read_text(encoding="utf-8").splitlines()
+        return [ln for ln in lines[lines.index("rig:") :] if not ln.startswith("  cycle_hz:")]
+
+    assert body(data / "rig.yaml") == body(REPO / "configs" / "rig.yaml")
+    for eds in ("drive.eds", "ft_sensor.eds"):
+        assert (data / "eds" / eds).read_bytes() == (REPO / "configs" / "eds" / eds).read_bytes()
+    from visurf.drivers.canopen import load_rig
+
+    assert load_rig(data / "rig.yaml").cycle_hz == 250

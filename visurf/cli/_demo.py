@@ -1,9 +1,13 @@
 """``visurf demo``: the main job - the whole system sculpting a plate, with every output.
 
 It runs the embedded launch file (``visurf/_data/demo.toml``, the same as
-``configs/launch/demo.toml``): a scripted hand presses a trowel, a curving
-tool and a twisting tool into a B-spline plate through the tool and form
-actors, in real time. Then it writes, into the output folder (``--out``,
+``configs/launch/demo.toml``), in real time: a scripted force hand on the
+simulated rig (CiA 402 drives and a force/torque sensor speaking CANopen on
+a virtual CAN bus) moves the handle; the CANopen master, the haptic loop in
+its cycle and the device node publish the pose; the tool actor presses a
+trowel, then a curving tool, then a twisting tool into a B-spline plate and
+the form actor deforms it, while the contact force goes back to the hand.
+Then it writes, into the output folder (``--out``,
 default ``./visurf-out/``):
 
 * ``demo.mcap``: the recording of every topic;
