@@ -18,7 +18,7 @@ import sys
 import tempfile
 from typing import Any
 
-SUITES: tuple[str, ...] = ("geometry", "actors", "drivers", "deform", "viz")
+SUITES: tuple[str, ...] = ("geometry", "actors", "drivers", "deform", "viz", "haptics")
 
 
 def _print_table(result: dict[str, Any]) -> None:

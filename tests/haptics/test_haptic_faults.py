@@ -133,7 +133,12 @@ FAULTS: dict[str, tuple[Callable[[ClosedLoop], None], str, Callable[[ClosedLoop,
 @pytest.mark.parametrize("fault", list(FAULTS))
 async def test_fault_quick_stops_within_one_cycle_and_keeps_the_form(fault: str) -> None:
     inject, reason, check_wire = FAULTS[fault]
-    params = with_safety(load_haptics(CONFIGS / "rig.yaml"), stuck_cycles=STUCK_CYCLES)
+    # only the overrun case may trip on overruns: a loaded machine's hiccup must not
+    # pre-empt the fault under test
+    overruns = 5 if fault == "overrun" else 10_000
+    params = with_safety(
+        load_haptics(CONFIGS / "rig.yaml"), stuck_cycles=STUCK_CYCLES, overrun_limit=overruns
+    )
     async with closed_loop(PUSH, params=params) as rig:
         await rig.until(INJECT_AT_S)
         assert rig.node.status is not None and rig.node.status.state == "enabled"

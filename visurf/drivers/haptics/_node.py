@@ -53,6 +53,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import sys
 from collections.abc import Sequence
 from typing import Any
 
@@ -87,6 +88,11 @@ class DeviceNode(Actor):
         notifier_cycle_s: receive timeout of the driver's Notifier threads, s.
         enable: enable the drives on start (False: they stay disabled, the
             node only measures).
+        switch_interval_s: while the node runs, the interpreter's thread
+            switch interval (``sys.setswitchinterval``; restored on stop). The
+            cycle thread needs the GIL every cycle; with the default 5 ms a busy
+            event loop (a tool colliding 500 times a second) can hold it past a
+            2 ms cycle, and the clock skips cycles. None leaves it alone.
 
     Raises:
         ValueError: a hand for a backend that is not ``sim``.
@@ -103,6 +109,7 @@ class DeviceNode(Actor):
         events: Sequence[SelectEvent] = (),
         notifier_cycle_s: float = 0.05,
         enable: bool = True,
+        switch_interval_s: float | None = 0.0005,
     ) -> None:
         super().__init__(name, mailbox_capacity=16, overflow=OverflowPolicy.REJECT)
         if hand is not None and rig.backend != "sim":
@@ -116,6 +123,7 @@ class DeviceNode(Actor):
         self.events = tuple(sorted(events, key=lambda e: e.t_s))
         self.notifier_cycle_s = notifier_cycle_s
         self.enable_drives = enable
+        self.switch_interval_s = switch_interval_s
         self.master: CanopenMaster | None = None
         self.loop = HapticLoop(self.params, rig.cycle_s, self._trip)
         self.error: SafetyStopError | None = None
@@ -138,6 +146,9 @@ class DeviceNode(Actor):
         if self.master is not None:
             return  # a restart: the device is still open and publishing
         stack = contextlib.AsyncExitStack()
+        if self.switch_interval_s is not None:
+            stack.callback(sys.setswitchinterval, sys.getswitchinterval())
+            sys.setswitchinterval(self.switch_interval_s)
         try:
             options: dict[str, Any] = {}
             if self.rig.backend == "sim":

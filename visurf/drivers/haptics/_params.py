@@ -71,7 +71,9 @@ class SafetyParams:
         angular_velocity_max_rad_per_s: angular speed limit of the command.
         workspace_min_m: lower corner of the allowed workspace box.
         workspace_max_m: upper corner of the allowed workspace box.
-        overrun_limit: this many consecutive overrun cycles is a fault.
+        overrun_limit: this many consecutive overrun cycles (each one late enough
+            that the clock skipped cycles before it) is a fault; a shared machine
+            skips single cycles now and then, so the limit is about sustained overload.
         wrench_max_n: a measured hand force above this is a sensor fault.
         stuck_cycles: this many bit-identical wrench readings in a row is a
             stuck sensor (a live sensor always shows some noise).
@@ -83,7 +85,7 @@ class SafetyParams:
     angular_velocity_max_rad_per_s: float = 2.0
     workspace_min_m: Vec3 = (-0.14, -0.14, -0.14)
     workspace_max_m: Vec3 = (0.14, 0.14, 0.14)
-    overrun_limit: int = 5
+    overrun_limit: int = 20
     wrench_max_n: float = 300.0
     stuck_cycles: int = 100
 

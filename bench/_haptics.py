@@ -1,0 +1,280 @@
+"""Haptic loop benchmark: ``python -m bench haptics [--seconds S] [--json OUT.json]``.
+
+Cases ``loop_500hz`` and ``loop_250hz`` run the whole closed loop for 30 s each
+(``--seconds`` shortens, ``--quick`` runs 5 s): the simulated rig of
+configs/rig.yaml on a virtual bus, the master's cycle (SYNC -> TPDOs ->
+control law with the latest contact from the tool actor -> RPDOs), the
+device node publishing the device topics, a trowel tool actor colliding with
+a 32x32 bicubic plate and a form actor deforming it. The scripted hand
+presses the handle into the plate at spot after spot (harder than its 3 N
+hardness, so the plate yields) and lifts it between presses.
+
+Figures:
+
+* ``cycles_complete_fraction``: cycles whose TPDOs all arrived and whose RPDOs
+  went out before the next SYNC, over all cycles due (skipped ones included).
+* ``period_error_p50_s`` / ``_p99_s``: ``|t[k+1] - t[k] - period|`` between
+  consecutive cycle starts.
+* ``latency_p50_s`` / ``_p99_s``: on the wire (a sniffer bus on the channel,
+  frame send times), from the force/torque sensor's last TPDO of a cycle to
+  the first RPDO carrying the velocity command computed from it.
+* ``cpu_fraction``: process CPU time / wall time (rig, master, actors; both
+  cores count, so up to 2.0 on this machine).
+* ``contacts_per_s``, ``deformations``: the tool actor's work meanwhile.
+
+Peer, same run (``min(seconds, 10)`` s): the same control law run on the event
+loop instead of in the cycle (each sample handed to asyncio, the command set
+with ``set_velocity_command`` for the next cycle's RPDOs), as a design that
+clocks the law with asyncio would. ``ratio_vs_event_loop_latency_p50`` is the
+peer's latency / ViSurf's (larger is better for ViSurf).
+
+Floor, same run: the drivers suite's idle clock (a thread that only sleeps to
+the same deadlines), ``idle_clock_*``; on a shared VM it bounds what any
+in-process loop can reach.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import itertools
+import time
+import uuid
+from array import array
+from pathlib import Path
+from typing import Any
+
+import can
+
+from bench._drivers import _idle_clock
+from visurf.actors import ActorSystem, FormActor, ToolActor, WallClock
+from visurf.actors._tool_actor import WarmUp
+from visurf.drivers.canopen import RigConfig, TrajectoryHand, load_rig
+from visurf.drivers.haptics import DeviceNode, load_haptics
+from visurf.forms import flat_patch
+
+RIG = Path(__file__).resolve().parents[1] / "configs" / "rig.yaml"
+DEFAULT_SECONDS = 30.0
+CASES = (("loop_500hz", 500.0), ("loop_250hz", 250.0))
+SYNC_ID = 0x080
+SURFACE_Z_M = -0.01
+
+
+def _pct(values: list[float], q: float) -> float:
+    s = sorted(values)
+    return s[min(len(s) - 1, round(q * (len(s) - 1)))] if s else float("nan")
+
+
+def _hand(seconds: float) -> TrajectoryHand:
+    """Presses at spots on a 5 x 5 grid, 1.2 s each: over the spot, down 15 mm past the
+    surface (the 200 N/m grip then pulls with up to 6 N), back up."""
+    spots = [(0.02 * (i % 5 - 2), 0.02 * (i // 5 % 5 - 2)) for i in range(int(seconds / 1.2) + 2)]
+    points: list[tuple[float, tuple[float, float, float]]] = [(0.0, (0.0, 0.0, 0.0))]
+    t = 0.3
+    for x, y in spots:
+        points += [
+            (t, (x, y, 0.0)),
+            (t + 0.3, (x, y, 0.0)),
+            (t + 0.7, (x, y, SURFACE_Z_M - 0.015)),
+            (t + 0.9, (x, y, SURFACE_Z_M - 0.015)),
+        ]
+        t += 1.2
+    return TrajectoryHand(tuple(points), stiffness_n_per_m=200.0, max_force_n=6.0)
+
+
+class _Wire:
+    """Sensor-frame-to-RPDO latencies from a sniffer bus, drained as the run goes."""
+
+    def __init__(self, rig: RigConfig) -> None:
+        self.bus = can.Bus(interface="virtual", channel=rig.buses[0].channel)
+        sensor = rig.sensor.node_id
+        self.sensor_ids = {0x180 + sensor, 0x280 + sensor}
+        self.rpdo_ids = {0x200 + d.node_id for d in rig.drives}
+        self.latencies: list[float] = []
+        self.recording = False
+        self._sensor_ts: float | None = None
+        self._rpdo_seen = True
+
+    def drain(self) -> None:
+        while (msg := self.bus.recv(0.0)) is not None:
+            cid = msg.arbitration_id
+            if cid == SYNC_ID:
+                self._sensor_ts, self._rpdo_seen = None, False
+            elif cid in self.sensor_ids:
+                self._sensor_ts = msg.timestamp
+            elif cid in self.rpdo_ids and not self._rpdo_seen:
+                self._rpdo_seen = True
+                if self.recording and self._sensor_ts is not None:
+                    self.latencies.append(msg.timestamp - self._sensor_ts)
+
+
+async def _drain(wire: _Wire, stop: asyncio.Event) -> None:
+    while not stop.is_set():
+        wire.drain()
+        await asyncio.sleep(0.05)
+
+
+async def _measure(node: DeviceNode, wire: _Wire, seconds: float) -> dict[str, Any]:
+    master = node.master
+    assert master is not None
+    engine, clock = master.engine, master.clock
+    clock.starts_s = starts = array("d")
+    done0, total0, skipped0 = engine.cycles_complete, engine.cycles_total, clock.skipped
+    contacts0 = node.loop.cycles
+    wire.drain()
+    wire.latencies.clear()
+    wire.recording = True
+    wall0, cpu0 = time.perf_counter(), time.process_time()
+    await asyncio.sleep(seconds)
+    wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
+    wire.drain()
+    wire.recording = False
+    clock.starts_s = None
+    done = engine.cycles_complete - done0
+    total = engine.cycles_total - total0 + clock.skipped - skipped0
+    errors = [abs(b - a - master.rig.cycle_s) for a, b in itertools.pairwise(starts)]
+    return {
+        "complete": done / total if total else 0.0,
+        "p50": _pct(errors, 0.5),
+        "p99": _pct(errors, 0.99),
+        "latency_p50": _pct(wire.latencies, 0.5),
+        "latency_p99": _pct(wire.latencies, 0.99),
+        "cpu": cpu / wall,
+        "wall": wall,
+        "cycles": total,
+        "skipped": clock.skipped - skipped0,
+        "hook_cycles": node.loop.cycles - contacts0,
+    }
+
+
+async def _event_loop_peer(
+    system: ActorSystem, node: DeviceNode, wire: _Wire, seconds: float
+) -> dict[str, Any]:
+    """The same law, run on the event loop; its command goes out with a later cycle's RPDOs."""
+    master = node.master
+    assert master is not None
+    loop = node.loop
+    stream = master.subscribe()
+    master.set_on_cycle(None)
+    loop.check_timing = False  # the event loop skips samples: that is not the cycle overrunning
+
+    async def run_law() -> None:
+        async for sample in stream:
+            command = loop.on_cycle(sample)
+            if command is not None:
+                master.set_velocity_command(command)
+
+    task = system.add_task(run_law(), "bench:event-loop-law", daemon=True)
+    try:
+        figures = await _measure_peer(wire, seconds)
+    finally:
+        master.unsubscribe(stream)
+        await task
+        loop.check_timing = True
+        master.set_on_cycle(loop.on_cycle)
+    return figures
+
+
+async def _measure_peer(wire: _Wire, seconds: float) -> dict[str, Any]:
+    # The command computed from cycle k's sample leaves with cycle k+1's RPDOs at
+    # the earliest, so its latency runs from cycle k's sensor frame to them.
+    latencies: list[float] = []
+    last_sensor: float | None = None
+    previous_sensor: float | None = None
+    rpdo_seen = True
+    wire.drain()
+    end = time.perf_counter() + seconds
+    while time.perf_counter() < end:
+        await asyncio.sleep(0.05)
+        while (msg := wire.bus.recv(0.0)) is not None:
+            cid = msg.arbitration_id
+            if cid == SYNC_ID:
+                previous_sensor, last_sensor, rpdo_seen = last_sensor, None, False
+            elif cid in wire.sensor_ids:
+                last_sensor = msg.timestamp
+            elif cid in wire.rpdo_ids and not rpdo_seen:
+                rpdo_seen = True
+                if previous_sensor is not None:
+                    latencies.append(msg.timestamp - previous_sensor)
+    return {"latency_p50": _pct(latencies, 0.5), "latency_p99": _pct(latencies, 0.99)}
+
+
+async def _run_case(rig: RigConfig, seconds: float, peer_seconds: float) -> dict[str, Any]:
+    params = load_haptics(RIG)
+    wire = _Wire(rig)
+    stop = asyncio.Event()
+    try:
+        async with ActorSystem(clock=WallClock()) as system:
+            plate = flat_patch(32, 32, size_m=(0.2, 0.2), center_m=(0.0, 0.0, SURFACE_Z_M))
+            form = FormActor("plate", plate, hardness_n=3.0)
+            system.spawn(form)
+            tool = ToolActor(
+                "hand",
+                {"kind": "trowel", "length_m": 0.03, "width_m": 0.03},
+                ["plate"],
+                stiffness_n_per_m=2000.0,
+            )
+            system.spawn(tool)
+            await system.wait_idle()
+            await tool.ask(WarmUp(), timeout_s=120.0)
+            node = DeviceNode("device", rig, params, hand=_hand(seconds + peer_seconds + 2.0))
+            system.spawn(node)
+            while node.status is None or node.status.state != "enabled":
+                if node.error is not None:
+                    raise node.error
+                await asyncio.sleep(0.01)
+            system.add_task(_drain(wire, stop), "bench:wire", daemon=True)
+            contacts0 = _published(system, "/tool/contact")
+            figures = await _measure(node, wire, seconds)
+            contacts = _published(system, "/tool/contact") - contacts0
+            deformations = form.version
+            stop.set()
+            await asyncio.sleep(0.1)
+            peer = await _event_loop_peer(system, node, wire, peer_seconds)
+            fault = str(node.error) if node.error else ""
+            system.stop()
+        idle = await asyncio.to_thread(_idle_clock, rig.cycle_s, peer_seconds)
+    finally:
+        wire.bus.shutdown()
+    out: dict[str, Any] = {
+        "cycles_complete_fraction": figures["complete"],
+        "period_error_p50_s": figures["p50"],
+        "period_error_p99_s": figures["p99"],
+        "latency_p50_s": figures["latency_p50"],
+        "latency_p99_s": figures["latency_p99"],
+        "cpu_fraction": figures["cpu"],
+        "cycles": figures["cycles"],
+        "skipped_cycles": figures["skipped"],
+        "contacts_per_s": contacts / figures["wall"],
+        "deformations": deformations,
+        "seconds": figures["wall"],
+        "event_loop_latency_p50_s": peer["latency_p50"],
+        "event_loop_latency_p99_s": peer["latency_p99"],
+        "ratio_vs_event_loop_latency_p50": peer["latency_p50"] / figures["latency_p50"]
+        if figures["latency_p50"] > 0
+        else float("nan"),
+        "idle_clock_late_p99_s": idle["p99"],
+        "idle_clock_late_over_half_period_fraction": idle["over_half_period"],
+    }
+    if fault:
+        out["fault"] = fault
+    return out
+
+
+def _published(system: ActorSystem, topic: str) -> int:
+    return next((t.published for t in system.bus.topics() if t.name == topic), 0)
+
+
+def run(args: argparse.Namespace) -> dict[str, Any]:
+    seconds = getattr(args, "seconds", None) or (
+        5.0 if getattr(args, "quick", False) else DEFAULT_SECONDS
+    )
+    peer_seconds = min(seconds, 10.0)
+    base = load_rig(RIG)
+    cases: dict[str, Any] = {}
+    for name, hz in CASES:
+        rig = base.replace(cycle_hz=hz).with_bus(
+            "can0", interface="virtual", channel=f"bench-{uuid.uuid4().hex[:8]}"
+        )
+        cases[name] = asyncio.run(_run_case(rig, seconds, peer_seconds))
+    return {"suite": "haptics", "cases": cases}
