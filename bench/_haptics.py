@@ -46,7 +46,7 @@ from typing import Any
 
 import can
 
-from bench._drivers import _idle_clock
+from bench._drivers import _idle_clock, _pct
 from visurf.actors import ActorSystem, FormActor, ToolActor, WallClock
 from visurf.actors._tool_actor import WarmUp
 from visurf.drivers.canopen import RigConfig, TrajectoryHand, load_rig
@@ -58,11 +58,6 @@ DEFAULT_SECONDS = 30.0
 CASES = (("loop_500hz", 500.0), ("loop_250hz", 250.0))
 SYNC_ID = 0x080
 SURFACE_Z_M = -0.01
-
-
-def _pct(values: list[float], q: float) -> float:
-    s = sorted(values)
-    return s[min(len(s) - 1, round(q * (len(s) - 1)))] if s else float("nan")
 
 
 def _hand(seconds: float) -> TrajectoryHand:
@@ -83,7 +78,12 @@ def _hand(seconds: float) -> TrajectoryHand:
 
 
 class _Wire:
-    """Sensor-frame-to-RPDO latencies from a sniffer bus, drained as the run goes."""
+    """Sensor-frame-to-RPDO latencies from a sniffer bus, drained as the run goes.
+
+    With ``lag`` 0 the command of cycle k leaves with cycle k's RPDOs (the law in
+    the cycle); with ``lag`` 1 it leaves with cycle k+1's at the earliest (the
+    law on the event loop), so the latency runs from the previous cycle's frame.
+    """
 
     def __init__(self, rig: RigConfig) -> None:
         self.bus = can.Bus(interface="virtual", channel=rig.buses[0].channel)
@@ -92,20 +92,23 @@ class _Wire:
         self.rpdo_ids = {0x200 + d.node_id for d in rig.drives}
         self.latencies: list[float] = []
         self.recording = False
-        self._sensor_ts: float | None = None
+        self.lag = 0
+        self._sensor_ts: list[float | None] = [None, None]  # this cycle's, the previous one's
         self._rpdo_seen = True
 
     def drain(self) -> None:
         while (msg := self.bus.recv(0.0)) is not None:
             cid = msg.arbitration_id
             if cid == SYNC_ID:
-                self._sensor_ts, self._rpdo_seen = None, False
+                self._sensor_ts = [None, self._sensor_ts[0]]
+                self._rpdo_seen = False
             elif cid in self.sensor_ids:
-                self._sensor_ts = msg.timestamp
+                self._sensor_ts[0] = msg.timestamp
             elif cid in self.rpdo_ids and not self._rpdo_seen:
                 self._rpdo_seen = True
-                if self.recording and self._sensor_ts is not None:
-                    self.latencies.append(msg.timestamp - self._sensor_ts)
+                cause = self._sensor_ts[self.lag]
+                if self.recording and cause is not None:
+                    self.latencies.append(msg.timestamp - cause)
 
 
 async def _drain(wire: _Wire, stop: asyncio.Event) -> None:
@@ -176,27 +179,13 @@ async def _event_loop_peer(
 
 
 async def _measure_peer(wire: _Wire, seconds: float) -> dict[str, Any]:
-    # The command computed from cycle k's sample leaves with cycle k+1's RPDOs at
-    # the earliest, so its latency runs from cycle k's sensor frame to them.
-    latencies: list[float] = []
-    last_sensor: float | None = None
-    previous_sensor: float | None = None
-    rpdo_seen = True
     wire.drain()
-    end = time.perf_counter() + seconds
-    while time.perf_counter() < end:
-        await asyncio.sleep(0.05)
-        while (msg := wire.bus.recv(0.0)) is not None:
-            cid = msg.arbitration_id
-            if cid == SYNC_ID:
-                previous_sensor, last_sensor, rpdo_seen = last_sensor, None, False
-            elif cid in wire.sensor_ids:
-                last_sensor = msg.timestamp
-            elif cid in wire.rpdo_ids and not rpdo_seen:
-                rpdo_seen = True
-                if previous_sensor is not None:
-                    latencies.append(msg.timestamp - previous_sensor)
-    return {"latency_p50": _pct(latencies, 0.5), "latency_p99": _pct(latencies, 0.99)}
+    wire.latencies.clear()
+    wire.lag, wire.recording = 1, True
+    await asyncio.sleep(seconds)
+    wire.drain()
+    wire.lag, wire.recording = 0, False
+    return {"latency_p50": _pct(wire.latencies, 0.5), "latency_p99": _pct(wire.latencies, 0.99)}
 
 
 async def _run_case(rig: RigConfig, seconds: float, peer_seconds: float) -> dict[str, Any]:
@@ -228,9 +217,8 @@ async def _run_case(rig: RigConfig, seconds: float, peer_seconds: float) -> dict
             figures = await _measure(node, wire, seconds)
             contacts = _published(system, "/tool/contact") - contacts0
             deformations = form.version
-            stop.set()
-            await asyncio.sleep(0.1)
             peer = await _event_loop_peer(system, node, wire, peer_seconds)
+            stop.set()
             fault = str(node.error) if node.error else ""
             system.stop()
         idle = await asyncio.to_thread(_idle_clock, rig.cycle_s, peer_seconds)
