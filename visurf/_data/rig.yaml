@@ -131,6 +131,6 @@ haptics:
     angular_velocity_max_rad_per_s: 2.0
     workspace_min_m: [-0.14, -0.14, -0.14]   # inside the joints' position limits
     workspace_max_m: [0.14, 0.14, 0.14]
-    overrun_limit: 5            # consecutive late or skipped cycles -> quick stop
+    overrun_limit: 20           # this many cycles in a row after skipped ones -> quick stop
     wrench_max_n: 300.0         # inside the sensor's +-327 N range
     stuck_cycles: 100           # identical wrench readings in a row -> stuck sensor

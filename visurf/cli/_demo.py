@@ -66,9 +66,6 @@ DEMO_FORMATS = ("3dm", "iges", "step", "obj", "stl", "ply")
 
 RECORDING_NAME = "demo.mcap"
 
-#: GIL switch interval while the live system runs, seconds (Python's default: 5 ms).
-GIL_SWITCH_S = 0.0005
-
 
 @contextlib.contextmanager
 def demo_config(path: Path | None = None) -> Iterator[Path]:
@@ -287,15 +284,7 @@ def run_demo(
     result = DemoResult(out=out, stats=DemoStats())
     initial = {f.id: make_form(f, spec.source) for f in spec.forms}
     recording = out / RECORDING_NAME
-    switch_s = sys.getswitchinterval()
-    # The haptic loop's clock thread needs the GIL every cycle (4 ms at 250 Hz)
-    # while deformations compute on the event loop's thread; Python's default
-    # 5 ms switch interval lets one deformation hold it past a cycle.
-    sys.setswitchinterval(min(switch_s, GIL_SWITCH_S))
-    try:
-        launch = asyncio.run(_live(spec, recording, result.stats, tap, on_system, handle_sigint))
-    finally:
-        sys.setswitchinterval(switch_s)
+    launch = asyncio.run(_live(spec, recording, result.stats, tap, on_system, handle_sigint))
     result.run_s = time.perf_counter() - start
     if launch.reason == "stopped":
         raise KeyboardInterrupt
