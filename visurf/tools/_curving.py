@@ -51,7 +51,7 @@ from visurf.tools._collide import (
 )
 from visurf.tools._conform import conform_curve_region, conform_region, snap_box, widened_box
 from visurf.tools._curve_contact import curve_face_contact, penetrated_interval, sample_curve_face
-from visurf.tools._protocol import ContactInfo, DeformResult, Locus
+from visurf.tools._protocol import ContactInfo, DeformResult, Locus, SpecValue
 from visurf.tools._trowel import check_length
 
 logger = logging.getLogger(__name__)
@@ -137,7 +137,7 @@ def check_fit_params(blend: object, min_movable: object) -> tuple[float, int]:
     return b, min_movable
 
 
-class CurvingTool:
+class CurvingTool(SpecValue):
     """A spherical or cylindrical face; the pushed region takes its radius.
 
     Args:
@@ -207,12 +207,6 @@ class CurvingTool:
             "min_movable": self._min_movable,
             "continuity": self._continuity,
         }
-
-    def __eq__(self, other: object) -> bool:
-        return isinstance(other, CurvingTool) and self.spec() == other.spec()
-
-    def __hash__(self) -> int:
-        return hash(tuple(self.spec().items()))
 
     def __repr__(self) -> str:
         return f"CurvingTool(radius_m={self._radius_m}, face={self._face!r})"

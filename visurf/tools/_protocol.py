@@ -118,3 +118,23 @@ class Tool(Protocol):
         :class:`visurf.errors.DeformationError`, never a half-applied change.
         """
         ...
+
+
+class SpecValue:
+    """Value semantics for a tool from its :meth:`spec`: equal specs, equal tools.
+
+    ``spec()`` carries ``"kind"``, so tools of different kinds never compare
+    equal; the hash agrees with equality. Mix in before ``object`` (no slots).
+    """
+
+    __slots__ = ()
+
+    def spec(self) -> dict[str, Any]:  # pragma: no cover - every tool overrides it
+        """The tool's JSON-safe parameters, ``"kind"`` included."""
+        raise NotImplementedError
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, SpecValue) and self.spec() == other.spec()
+
+    def __hash__(self) -> int:
+        return hash(tuple(self.spec().items()))

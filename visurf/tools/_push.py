@@ -42,7 +42,7 @@ from visurf.forms import BSplineCurve, BSplineSurface
 from visurf.forms._types import FloatArray
 from visurf.tools._ddm import push_nearest, push_weighted
 from visurf.tools._formops import Form, check_form
-from visurf.tools._protocol import ContactInfo, DeformResult, Locus
+from visurf.tools._protocol import ContactInfo, DeformResult, Locus, SpecValue
 from visurf.tools._rddm import regional_push
 from visurf.tools._region import DEFAULT_MIN_MOVABLE
 from visurf.tools._variations import swell
@@ -75,7 +75,7 @@ def _snap(bound: float, knots: FloatArray, reach: float) -> float:
     return float(knots[i]) if gap[i] <= reach else bound
 
 
-class PushTool:
+class PushTool(SpecValue):
     """RDDM push with a spherical tip (kind ``"push"``).
 
     Args:
@@ -130,12 +130,6 @@ class PushTool:
             "min_movable": self.min_movable,
             "method": self.method,
         }
-
-    def __eq__(self, other: object) -> bool:
-        return isinstance(other, PushTool) and self.spec() == other.spec()
-
-    def __hash__(self) -> int:
-        return hash(tuple(self.spec().items()))
 
     def __repr__(self) -> str:
         params = ", ".join(f"{k}={v!r}" for k, v in self.spec().items() if k != "kind")

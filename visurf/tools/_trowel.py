@@ -78,7 +78,7 @@ from visurf.tools._collide import (
 )
 from visurf.tools._conform import snap_box
 from visurf.tools._curve_contact import blade_curve_hit, blade_segment_2d, curve_contact
-from visurf.tools._protocol import ContactInfo, DeformResult, Locus
+from visurf.tools._protocol import ContactInfo, DeformResult, Locus, SpecValue
 
 logger = logging.getLogger(__name__)
 
@@ -108,7 +108,7 @@ def check_length(name: str, value: object) -> float:
     return _positive(name, value)
 
 
-class TrowelTool:
+class TrowelTool(SpecValue):
     """A flat blade; the region it pushes becomes flat (see the module docstring).
 
     Args:
@@ -168,12 +168,6 @@ class TrowelTool:
             "confine": self._confine,
             "margin": self._margin,
         }
-
-    def __eq__(self, other: object) -> bool:
-        return isinstance(other, TrowelTool) and self.spec() == other.spec()
-
-    def __hash__(self) -> int:
-        return hash(tuple(self.spec().items()))
 
     def __repr__(self) -> str:
         return (

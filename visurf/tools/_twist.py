@@ -53,7 +53,7 @@ from visurf.tools._curving import (
     check_resolution,
     check_surface,
 )
-from visurf.tools._protocol import ContactInfo, DeformResult, Locus
+from visurf.tools._protocol import ContactInfo, DeformResult, Locus, SpecValue
 from visurf.tools._trowel import check_length
 
 logger = logging.getLogger(__name__)
@@ -70,7 +70,7 @@ def _smooth_drop(s: FloatArray, width: float) -> FloatArray:
     return 1.0 - t * t * (3.0 - 2.0 * t)
 
 
-class TwistTool:
+class TwistTool(SpecValue):
     """A grip that twists the region's cross-sections about its axis (see the module docstring).
 
     Args:
@@ -131,12 +131,6 @@ class TwistTool:
             "min_movable": self._min_movable,
             "continuity": self._continuity,
         }
-
-    def __eq__(self, other: object) -> bool:
-        return isinstance(other, TwistTool) and self.spec() == other.spec()
-
-    def __hash__(self) -> int:
-        return hash(tuple(self.spec().items()))
 
     def __repr__(self) -> str:
         return f"TwistTool(length_m={self._length_m}, width_m={self._width_m})"
