@@ -2,15 +2,14 @@
 
 from __future__ import annotations
 
-import json
 import math
 
 import numpy as np
 import pytest
+from tools_helpers import assert_spec_round_trips
 
 from visurf.errors import DeformationError
 from visurf.forms import BSplineCurve, BSplineSurface, flat_patch, uniform_clamped_knots
-from visurf.tools import default_registry
 from visurf.tools._curving import CurvingTool
 from visurf.tools._protocol import Locus
 
@@ -164,12 +163,7 @@ def test_spec_round_trips_through_json() -> None:
     tool = CurvingTool(
         radius_m=0.07, face="cylinder", length_m=0.25, blend=0.4, resolution=0.3, min_movable=6
     )
-    spec = json.loads(json.dumps(tool.spec()))
-    assert spec["kind"] == "curving"
-    rebuilt = CurvingTool(**{k: v for k, v in spec.items() if k != "kind"})
-    assert rebuilt == tool and rebuilt.spec() == tool.spec()
-    # the registry builds it from the spec by its lazy import path
-    assert default_registry().make(spec) == tool
+    assert_spec_round_trips(tool, "curving")
 
 
 @pytest.mark.parametrize(

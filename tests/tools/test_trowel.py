@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-import json
 import math
 
 import numpy as np
 import pytest
+from tools_helpers import assert_spec_round_trips
 
 from visurf.forms import BSplineCurve, BSplineSurface, curve_through_points, flat_patch
-from visurf.tools import default_registry
 from visurf.tools._protocol import Locus
 from visurf.tools._trowel import TrowelTool
 
@@ -303,12 +302,7 @@ def test_surface_stroke_stays_flat_and_reuses_knots(confine: str) -> None:
 
 def test_spec_round_trips_through_json() -> None:
     tool = TrowelTool(length_m=0.4, width_m=0.1, confine="strict", margin=0.2)
-    spec = json.loads(json.dumps(tool.spec()))
-    assert spec["kind"] == "trowel"
-    rebuilt = TrowelTool(**{k: v for k, v in spec.items() if k != "kind"})
-    assert rebuilt == tool and rebuilt.spec() == tool.spec()
-    # the registry builds it from the spec by its lazy import path
-    assert default_registry().make(spec) == tool
+    assert_spec_round_trips(tool, "trowel")
 
 
 @pytest.mark.parametrize(

@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-import json
 import math
 
 import numpy as np
 import pytest
+from tools_helpers import assert_spec_round_trips
 
 from visurf.forms import BSplineSurface, flat_patch
-from visurf.tools import default_registry
 from visurf.tools._protocol import Locus
 from visurf.tools._twist import TwistTool
 
@@ -122,12 +121,7 @@ def test_collide_reports_grip_penetration(plate: BSplineSurface) -> None:
 
 def test_spec_round_trips_through_json() -> None:
     tool = TwistTool(length_m=0.25, width_m=0.08, reach_m=0.02, blend=0.3, resolution=0.25)
-    spec = json.loads(json.dumps(tool.spec()))
-    assert spec["kind"] == "twist"
-    rebuilt = TwistTool(**{k: v for k, v in spec.items() if k != "kind"})
-    assert rebuilt == tool and rebuilt.spec() == tool.spec()
-    # the registry builds it from the spec by its lazy import path
-    assert default_registry().make(spec) == tool
+    assert_spec_round_trips(tool, "twist")
 
 
 @pytest.mark.parametrize(
