@@ -102,3 +102,25 @@ async def test_the_handle_stops_at_the_surface_below_the_hardness_and_deforms_it
         center = float(rig.form.form.evaluate(np.array(0.5), np.array(0.5))[2])
         assert center < SURFACE_Z_M - 0.003
         assert abs(center - handle_z) < HARDNESS_N / STIFFNESS_N_PER_M + 1e-3
+
+
+async def test_hardness_is_controllable_while_the_hand_rests_on_the_form() -> None:
+    # Resting with ~1.8 N on a 3 N plate; the designer softens it to 1 N: now the
+    # same push is above the hardness, the plate yields and the hand feels 1 N.
+    hand = TrajectoryHand(
+        ((0.0, Z0), (0.4, Z0), (1.2, (0.0, 0.0, -0.02))),
+        stiffness_n_per_m=200.0,
+        damping_n_s_per_m=0.0,
+        max_force_n=6.0,
+    )
+    async with closed_loop(hand) as rig:
+        await rig.until(2.0)
+        assert rig.form.version == 0
+        z_rest = rig.trace[-1].sample.position_m[2]
+        rig.system.params.set("/forms/plate/hardness_n", 1.0)
+        await rig.until(3.0)
+        yielding = [r for r in rig.rows(2.4, 3.0) if r.out is not None]
+        rendered = [float(np.linalg.norm(r.out.contact_force_n)) for r in yielding]  # type: ignore[union-attr]
+        assert np.mean(np.abs(np.array(rendered) - 1.0) < 0.02) > 0.9
+        assert rig.form.version > 0
+        assert rig.trace[-1].sample.position_m[2] < z_rest - 0.002  # the hand pushed on in
