@@ -140,9 +140,12 @@ class DemoStats:
 
     @property
     def loop_rate_hz(self) -> float | None:
-        """The rate achieved: the device's cycle rate, else poses per second."""
-        if self.device_cycle_hz is not None:
-            return self.device_cycle_hz
+        """The loop rate achieved: the device's measured cycle rate, else :attr:`poses_per_s`."""
+        return self.device_cycle_hz if self.device_cycle_hz is not None else self.poses_per_s
+
+    @property
+    def poses_per_s(self) -> float | None:
+        """Poses the tools got per second (latest value wins: a busy tool skips some)."""
         if self.first_pose_s is None or self.poses < 2 or self.last_pose_s <= self.first_pose_s:
             return None
         return (self.poses - 1) / (self.last_pose_s - self.first_pose_s)
@@ -364,7 +367,10 @@ def format_summary(spec: LaunchSpec, result: DemoResult) -> str:
     if s.device_state:
         fault = device_fault(s)
         state = f"QUICK STOP: {fault}" if fault else "ran to the end"
-        lines.append(f"  device     {state} ({s.skipped_cycles} cycles skipped)")
+        pps = "--" if s.poses_per_s is None else f"{s.poses_per_s:.0f}"
+        lines.append(
+            f"  device     {state} ({s.skipped_cycles} cycles skipped; {pps} poses/s to the tools)"
+        )
     for fid, ok in sorted(result.replay_matches.items()):
         verdict = "replays to the final form bit for bit" if ok else "DOES NOT replay to it"
         lines.append(f"  process    {fid}: version {result.versions[fid]}; {verdict}")
