@@ -161,14 +161,17 @@ class DeviceNode(Actor):
                     **options,
                 )
             )
+            # before enabling: the loop may need to quick-stop from its first enabled cycle
+            self.master = master
             stream = master.subscribe()
             stack.callback(master.unsubscribe, stream)
             if self.enable_drives:
                 await master.enable()
         except BaseException:
+            self.master = None
             await stack.aclose()
             raise
-        self.master, self._stack = master, stack
+        self._stack = stack
         logger.info("%s: rig %s up at %.0f Hz", self.name, self.rig.source, self.rig.cycle_hz)
         self.system.add_task(self._pump(stream), name=f"{self.name}:samples", daemon=True)
 
