@@ -17,6 +17,7 @@ from typing import Any
 
 from visurf.actors import ActorSystem, LaunchSpec
 from visurf.cli._demo import DemoResult, run_demo
+from visurf.cli._render import ToolSelections
 
 logger = logging.getLogger(__name__)
 
@@ -40,6 +41,14 @@ def run_with_window(spec: LaunchSpec, out: Path, *, resolution: int) -> DemoResu
     hardness = spec.forms[0].hardness_n if spec.forms else None
     viewer = Viewer(view, ViewModel(hardness_n=hardness))  # its Timer lives on it
     systems: list[tuple[ActorSystem, Any]] = []
+    selections = ToolSelections()
+
+    def show(_topic: str, msg: object) -> None:  # on the job's thread; post is thread-safe
+        select = selections.before(msg)
+        if select is not None:
+            viewer.post(select)
+        viewer.post(msg)
+
     outcome: dict[str, Any] = {}
 
     def keep_system(system: ActorSystem) -> None:
@@ -54,7 +63,7 @@ def run_with_window(spec: LaunchSpec, out: Path, *, resolution: int) -> DemoResu
                 out,
                 resolution=resolution,
                 render=False,
-                tap=lambda _topic, msg: viewer.post(msg),
+                tap=show,
                 on_system=keep_system,
                 handle_sigint=False,
             )

@@ -28,18 +28,33 @@ DEFAULT_SIZE = (800, 600)
 DEFAULT_FRAMES = 40
 
 
-def with_tool_selections(messages: Iterable[object]) -> Iterator[object]:
-    """Yield ``messages``, with a SelectTool before each DeformRequest that uses a new tool.
+class ToolSelections:
+    """Restores tool switches for a viewer from the deform requests that follow them.
 
-    A tool switch is told to the tool actor, not published, so recordings
-    carry it only in the spec of the deform requests that follow; this
-    restores it for the viewer.
+    A tool switch is told to the tool actor, not published, so a recording
+    (or a bus tap) carries it only in the spec of the deform requests that
+    follow; :meth:`before` gives the SelectTool to show ahead of a request
+    that uses a new tool.
     """
-    current: dict[str, Any] | None = None
+
+    def __init__(self) -> None:
+        self._current: dict[str, Any] | None = None
+
+    def before(self, msg: object) -> SelectTool | None:
+        """The SelectTool to show before ``msg``, or None."""
+        if isinstance(msg, DeformRequest) and msg.tool != self._current:
+            self._current = dict(msg.tool)
+            return SelectTool(msg.stamp_s, dict(self._current))
+        return None
+
+
+def with_tool_selections(messages: Iterable[object]) -> Iterator[object]:
+    """Yield ``messages``, with a SelectTool before each DeformRequest that uses a new tool."""
+    selections = ToolSelections()
     for msg in messages:
-        if isinstance(msg, DeformRequest) and msg.tool != current:
-            current = dict(msg.tool)
-            yield SelectTool(msg.stamp_s, dict(current))
+        select = selections.before(msg)
+        if select is not None:
+            yield select
         yield msg
 
 
