@@ -21,6 +21,32 @@ from visurf.forms._types import FloatArray
 
 
 @njit(cache=True, nogil=True)
+def _along(
+    axes: FloatArray, row: int, point: FloatArray, origin: FloatArray, start: float
+) -> float:
+    """``start + axes[row] . (point - origin)``: a world point's coordinate along a tool axis."""
+    s = start
+    for c in range(3):
+        s += axes[row, c] * (point[c] - origin[c])
+    return s
+
+
+@njit(cache=True, nogil=True)
+def _plane_jacobian(ders: FloatArray, axes: FloatArray) -> tuple[float, float, float, float]:
+    """``(a11, a12, a21, a22)``: d(x, y)/d(u, v) in the tool plane from S_u, S_v (rows 1, 2)."""
+    a11 = 0.0
+    a12 = 0.0
+    a21 = 0.0
+    a22 = 0.0
+    for c in range(3):
+        a11 += axes[0, c] * ders[1, c]
+        a12 += axes[0, c] * ders[2, c]
+        a21 += axes[1, c] * ders[1, c]
+        a22 += axes[1, c] * ders[2, c]
+    return a11, a12, a21, a22
+
+
+@njit(cache=True, nogil=True)
 def _net_seed(
     cpw: FloatArray,
     ku: FloatArray,
@@ -91,20 +117,9 @@ def _solve_probe(
     res = np.inf
     for _ in range(max_iter):
         surface_ders1(u, v, p, q, ku, kv, cpw, rational, ders)
-        rx = -px
-        ry = -py
-        a11 = 0.0
-        a12 = 0.0
-        a21 = 0.0
-        a22 = 0.0
-        for c in range(3):
-            d = ders[0, c] - origin[c]
-            rx += axes[0, c] * d
-            ry += axes[1, c] * d
-            a11 += axes[0, c] * ders[1, c]
-            a12 += axes[0, c] * ders[2, c]
-            a21 += axes[1, c] * ders[1, c]
-            a22 += axes[1, c] * ders[2, c]
+        rx = _along(axes, 0, ders[0], origin, -px)
+        ry = _along(axes, 1, ders[0], origin, -py)
+        a11, a12, a21, a22 = _plane_jacobian(ders, axes)
         res = math.sqrt(rx * rx + ry * ry)
         if res <= 0.01 * accept:
             break
@@ -121,18 +136,12 @@ def _solve_probe(
         v = nv
     else:
         surface_ders1(u, v, p, q, ku, kv, cpw, rational, ders)
-        rx = -px
-        ry = -py
-        for c in range(3):
-            d = ders[0, c] - origin[c]
-            rx += axes[0, c] * d
-            ry += axes[1, c] * d
+        rx = _along(axes, 0, ders[0], origin, -px)
+        ry = _along(axes, 1, ders[0], origin, -py)
         res = math.sqrt(rx * rx + ry * ry)
     if not res <= accept:
         return False
-    z = 0.0
-    for c in range(3):
-        z += axes[2, c] * (ders[0, c] - origin[c])
+    z = _along(axes, 2, ders[0], origin, 0.0)
     nx = ders[1, 1] * ders[2, 2] - ders[1, 2] * ders[2, 1]
     ny = ders[1, 2] * ders[2, 0] - ders[1, 0] * ders[2, 2]
     nz = ders[1, 0] * ders[2, 1] - ders[1, 1] * ders[2, 0]
@@ -191,11 +200,8 @@ def probe_grid(
         have = True
         u = seed[0]
         v = seed[1]
-        last_x = 0.0
-        last_y = 0.0
-        for c in range(3):
-            last_x += axes[0, c] * (ders[0, c] - origin[c])
-            last_y += axes[1, c] * (ders[0, c] - origin[c])
+        last_x = _along(axes, 0, ders[0], origin, 0.0)
+        last_y = _along(axes, 1, ders[0], origin, 0.0)
     for a in range(xs.shape[0]):
         for k in range(ys.shape[0]):
             b = k if a % 2 == 0 else ys.shape[0] - 1 - k
@@ -229,15 +235,7 @@ def _predict(
     ders: FloatArray, axes: FloatArray, u: float, v: float, dx: float, dy: float
 ) -> tuple[float, float]:
     """(u, v) moved by the inverse in-plane Jacobian at ``ders`` applied to (dx, dy)."""
-    a11 = 0.0
-    a12 = 0.0
-    a21 = 0.0
-    a22 = 0.0
-    for c in range(3):
-        a11 += axes[0, c] * ders[1, c]
-        a12 += axes[0, c] * ders[2, c]
-        a21 += axes[1, c] * ders[1, c]
-        a22 += axes[1, c] * ders[2, c]
+    a11, a12, a21, a22 = _plane_jacobian(ders, axes)
     det = a11 * a22 - a12 * a21
     if det == 0.0 or not math.isfinite(det):
         return u, v
