@@ -219,3 +219,58 @@ def test_params_from_rig_file_section_are_validated():
         haptics_params_from_mapping({"admittance": {"mass_kg": 0}})
     with pytest.raises(ConfigError, match=r"haptics\.safety\.overrun_limit must be an integer"):
         haptics_params_from_mapping({"safety": {"overrun_limit": 2.5}})
+
+
+def test_a_yielding_form_is_felt_at_its_hardness_even_when_a_deformation_clears_the_contact():
+    # The tool actor's deformation pushes the form out of the tool: the next
+    # contact reports (almost) no penetration, or none at all. The plastic yield
+    # memory keeps the force at the hardness while the hand pushes on.
+    params, ctrl = make(ramp_s=0.0)
+    k, hardness = params.contact.stiffness_n_per_m, params.contact.hardness_n
+    z = -2.0 * hardness / k  # deep enough to yield
+    out = ctrl.step(
+        HapticInput(
+            0.0, (0.0, 0.0, z), (0.0, 0.0, -12.0), contact=ContactSample(0.0, -z, UP, (0.0, 0.0, z))
+        )
+    )
+    assert out.contact_force_n[2] == pytest.approx(hardness)
+    forces = []
+    for i in range(1, 20):
+        z -= 1e-4  # the hand pushes on
+        t = i * CYCLE_S
+        # every other cycle the deformation has cleared the contact
+        after = None if i % 2 else ContactSample(t, 0.0, UP, (0.0, 0.0, z))
+        forces.append(
+            ctrl.step(
+                HapticInput(t, (0.0, 0.0, z), (0.0, 0.0, -12.0 - 1e-3 * i), contact=after)
+            ).contact_force_n[2]
+        )
+    assert forces == pytest.approx([hardness] * len(forces))
+    # pulling back past the plastic surface ends the memory: no force in the air
+    t = 20 * CYCLE_S  # the memory is still fresh: it is the retreat that ends it
+    free = ctrl.step(HapticInput(t, (0.0, 0.0, z + 2 * hardness / k), (0.0, 0.0, 1.0)))
+    assert free.contact_force_n == (0.0, 0.0, 0.0)
+
+
+def test_position_tracking_makes_up_for_a_compliant_drive():
+    # The drive's velocity loop gives way under the hand: v = v_cmd + F / (m K)
+    # (the simulated rig: m K = 120 N s/m). Without tracking the handle runs
+    # 33 % faster than F / D; with it, at F / D.
+    def run(gain):
+        params = HapticsParams(
+            admittance=replace(HapticsParams().admittance, tracking_gain_per_s=gain)
+        )
+        ctrl = AdmittanceController(params, CYCLE_S)
+        z, v, force = -0.1, 0.0, 2.0  # up from below: stays inside the workspace
+        for k in range(500):
+            out = ctrl.step(
+                HapticInput(k * CYCLE_S, (0.0, 0.0, z), (0.0, 0.0, force + 1e-4 * (k % 3)))
+            )
+            v += (out.linear_m_per_s[2] + force / 120.0 - v) * 0.3  # first-order drive loop
+            z += v * CYCLE_S
+        return v, params.admittance.damping_n_s_per_m
+
+    v_plain, damping = run(0.0)
+    v_tracked, _ = run(30.0)
+    assert v_plain == pytest.approx(2.0 / damping + 2.0 / 120.0, rel=0.02)
+    assert v_tracked == pytest.approx(2.0 / damping, rel=0.02)
