@@ -17,6 +17,7 @@ from visurf.forms._proj_kernels import (
     MAX_SEEDS,
     NOISE_REL,
     STEP_TOL_REL,
+    _point_dist2,
     _push_seed,
     _size,
 )
@@ -43,10 +44,7 @@ def _curve_newton(
     """
     dim = q.shape[0]
     curve_ders_into(t, degree, knots, cpw, 2, rational, ders, work)
-    f = 0.0
-    for c in range(dim):
-        r = ders[0, c] - q[c]
-        f += r * r
+    f = _point_dist2(ders, q)
     tol = STEP_TOL_REL * (hi - lo)
     noise = 2.0 * NOISE_REL * _size(ders[0], q)
     for _ in range(MAX_NEWTON):
@@ -69,10 +67,7 @@ def _curve_newton(
         for _ in range(MAX_HALVINGS):
             tn = min(max(t + step, lo), hi)
             curve_ders_into(tn, degree, knots, cpw, 2, rational, trial, work)
-            fn = 0.0
-            for c in range(dim):
-                r = trial[0, c] - q[c]
-                fn += r * r
+            fn = _point_dist2(trial, q)
             if fn <= f + noise * np.sqrt(f):
                 accepted = True
                 break

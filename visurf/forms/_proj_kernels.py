@@ -64,7 +64,8 @@ def _size(point: FloatArray, q: FloatArray) -> float:
 
 
 @njit(cache=True, nogil=True)
-def _surface_f(ders: FloatArray, q: FloatArray) -> float:
+def _point_dist2(ders: FloatArray, q: FloatArray) -> float:
+    """Squared distance from the point row ``ders[0]`` of a derivative block to ``q``."""
     f = 0.0
     for c in range(q.shape[0]):
         r = ders[0, c] - q[c]
@@ -97,7 +98,7 @@ def _surface_newton(
     u0, u1, v0, v1 = bounds[0], bounds[1], bounds[2], bounds[3]
     dim = q.shape[0]
     surface_ders2_into(u, v, degree_u, degree_v, knots_u, knots_v, cpw, rational, ders, work)
-    f = _surface_f(ders, q)
+    f = _point_dist2(ders, q)
     tol_u = STEP_TOL_REL * (u1 - u0)
     tol_v = STEP_TOL_REL * (v1 - v0)
     noise = 2.0 * NOISE_REL * _size(ders[0], q)
@@ -154,7 +155,7 @@ def _surface_newton(
             surface_ders2_into(
                 un, vn, degree_u, degree_v, knots_u, knots_v, cpw, rational, trial, work
             )
-            fn = _surface_f(trial, q)
+            fn = _point_dist2(trial, q)
             if fn <= f + noise * np.sqrt(f):
                 accepted = True
                 break
