@@ -1,11 +1,70 @@
-"""Validation helpers shared by curves and surfaces."""
+"""Validation helpers and the value core shared by curves and surfaces."""
 
 from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any, TypeVar
 
 import numpy as np
 
 from visurf.errors import InvalidFormError
 from visurf.forms._types import ArrayLike, FloatArray
+
+_T = TypeVar("_T")
+
+#: Entries a form's shared basis cache holds before it is cleared.
+BASIS_CACHE_LIMIT = 32
+
+
+class SplineForm:
+    """What a curve and a surface share: their arrays, caches and rational flag.
+
+    Subclasses set every slot in their ``_init``; the arrays are read-only.
+    """
+
+    __slots__ = ("_cache", "_cpw", "_ctrl", "_degree", "_knots", "_memo", "_weights")
+
+    _ctrl: FloatArray
+    _weights: FloatArray | None
+    _cpw: FloatArray
+    _cache: dict[Any, Any]
+    _memo: dict[str, Any]
+
+    @property
+    def control_points(self) -> FloatArray:
+        """Control points (read-only): shape (n, dim) on a curve, (n_u, n_v, dim) on a surface."""
+        return self._ctrl
+
+    @property
+    def weights(self) -> FloatArray | None:
+        """Weights (read-only), one per control point, or None for a polynomial form."""
+        return self._weights
+
+    @property
+    def homogeneous(self) -> FloatArray:
+        """Weighted control points (w P, w): the control points' shape with dim + 1."""
+        return self._cpw
+
+    @property
+    def is_rational(self) -> bool:
+        """Whether the form has weights."""
+        return self._weights is not None
+
+    def _same_weights(self, other: SplineForm) -> bool:
+        """Whether both are polynomial, or both rational with equal weights."""
+        if self._weights is None or other._weights is None:
+            return self._weights is None and other._weights is None
+        return bool(np.array_equal(self._weights, other._weights))
+
+    def _cached_basis(self, key: Any, build: Callable[[], _T]) -> _T:
+        """``self._cache[key]``, built by ``build()`` (and frozen by it) on a miss."""
+        found = self._cache.get(key)
+        if found is None:
+            found = build()
+            if len(self._cache) > BASIS_CACHE_LIMIT:
+                self._cache.clear()
+            self._cache[key] = found
+        return found  # type: ignore[no-any-return]
 
 
 def frozen(arr: FloatArray) -> FloatArray:

@@ -18,12 +18,18 @@ from visurf.forms._basis import (
     find_spans,
     validate_knots,
 )
-from visurf.forms._common import check_points, check_weights, frozen, rational_derivatives_1d
+from visurf.forms._common import (
+    SplineForm,
+    check_points,
+    check_weights,
+    frozen,
+    rational_derivatives_1d,
+)
 from visurf.forms._knots import insert_knot, refine_knots
 from visurf.forms._types import ArrayLike, FloatArray, IntArray
 
 
-class BSplineCurve:
+class BSplineCurve(SplineForm):
     """An immutable non-uniform B-spline (or NURBS) curve.
 
     ``C(t) = sum_i N_{i,p}(t) w_i P_i / sum_i N_{i,p}(t) w_i`` on the domain
@@ -40,7 +46,7 @@ class BSplineCurve:
         TypeError: if ``degree`` is not an int.
     """
 
-    __slots__ = ("_cache", "_cpw", "_ctrl", "_degree", "_knots", "_memo", "_weights")
+    __slots__ = ()
 
     def __init__(
         self,
@@ -106,26 +112,6 @@ class BSplineCurve:
     def knots(self) -> FloatArray:
         """The knot vector (read-only), shape (n + p + 1,)."""
         return self._knots
-
-    @property
-    def control_points(self) -> FloatArray:
-        """Control points (read-only), shape (n, dim)."""
-        return self._ctrl
-
-    @property
-    def weights(self) -> FloatArray | None:
-        """Weights (read-only), shape (n,), or None for a polynomial curve."""
-        return self._weights
-
-    @property
-    def homogeneous(self) -> FloatArray:
-        """Weighted control points (w P, w), shape (n, dim + 1)."""
-        return self._cpw
-
-    @property
-    def is_rational(self) -> bool:
-        """Whether the curve has weights."""
-        return self._weights is not None
 
     @property
     def dim(self) -> int:
@@ -223,14 +209,10 @@ class BSplineCurve:
     def basis_matrices(self, t: ArrayLike, order: int = 0) -> FloatArray:
         """Dense basis matrices at ``t`` (cached per knot vector), shape (order+1, N, n)."""
         ts = self._params(t)
-        key = ("basis", order, ts.tobytes())
-        mats = self._cache.get(key)
-        if mats is None:
-            mats = frozen(basis_matrix(ts, self._knots, self._degree, self.n_control, order))
-            if len(self._cache) > 32:
-                self._cache.clear()
-            self._cache[key] = mats
-        return mats
+        return self._cached_basis(
+            ("basis", order, ts.tobytes()),
+            lambda: frozen(basis_matrix(ts, self._knots, self._degree, self.n_control, order)),
+        )
 
     def evaluate_many(self, t: ArrayLike) -> FloatArray:
         """Tessellate through cached basis matrices (fast when t repeats), shape (N, dim)."""
@@ -310,14 +292,7 @@ class BSplineCurve:
             self._degree == other._degree
             and np.array_equal(self._knots, other._knots)
             and np.array_equal(self._ctrl, other._ctrl)
-            and (
-                (self._weights is None and other._weights is None)
-                or (
-                    self._weights is not None
-                    and other._weights is not None
-                    and np.array_equal(self._weights, other._weights)
-                )
-            )
+            and self._same_weights(other)
         )
 
     def __hash__(self) -> int:

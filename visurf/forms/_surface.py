@@ -18,7 +18,13 @@ from visurf.forms._basis import (
     find_spans,
     validate_knots,
 )
-from visurf.forms._common import check_points, check_weights, frozen, rational_derivatives_2d
+from visurf.forms._common import (
+    SplineForm,
+    check_points,
+    check_weights,
+    frozen,
+    rational_derivatives_2d,
+)
 from visurf.forms._knots import insert_knot, refine_knots
 from visurf.forms._types import ArrayLike, FloatArray, IntArray
 
@@ -35,7 +41,7 @@ def _check_direction(direction: str) -> int:
     return 0 if direction == "u" else 1
 
 
-class BSplineSurface:
+class BSplineSurface(SplineForm):
     """An immutable tensor-product B-spline (or NURBS) surface.
 
     ``S(u, v) = sum_ij N_i,p(u) N_j,q(v) w_ij P_ij / sum_ij N_i,p(u) N_j,q(v) w_ij``
@@ -53,7 +59,7 @@ class BSplineSurface:
         TypeError: if a degree is not an int.
     """
 
-    __slots__ = ("_cache", "_cpw", "_ctrl", "_degree", "_knots", "_memo", "_weights")
+    __slots__ = ()
 
     def __init__(
         self,
@@ -123,26 +129,6 @@ class BSplineSurface:
     def knots(self) -> tuple[FloatArray, FloatArray]:
         """``(knots_u, knots_v)``, read-only."""
         return self._knots
-
-    @property
-    def control_points(self) -> FloatArray:
-        """Control net (read-only), shape (n_u, n_v, dim)."""
-        return self._ctrl
-
-    @property
-    def weights(self) -> FloatArray | None:
-        """Weights (read-only), shape (n_u, n_v), or None."""
-        return self._weights
-
-    @property
-    def homogeneous(self) -> FloatArray:
-        """Weighted net (w P, w), shape (n_u, n_v, dim + 1)."""
-        return self._cpw
-
-    @property
-    def is_rational(self) -> bool:
-        """Whether the surface has weights."""
-        return self._weights is not None
 
     @property
     def dim(self) -> int:
@@ -327,17 +313,13 @@ class BSplineSurface:
         (p, q), (ku, kv), (n_u, n_v) = self._degree, self._knots, self.shape
         uu = domain_params(us, ku, p, n_u, what="us")
         vv = domain_params(vs, kv, q, n_v, what="vs")
-        key = ("grid", order, uu.tobytes(), vv.tobytes())
-        mats = self._cache.get(key)
-        if mats is None:
-            mats = (
+        return self._cached_basis(
+            ("grid", order, uu.tobytes(), vv.tobytes()),
+            lambda: (
                 frozen(basis_matrix(uu, ku, p, n_u, order)),
                 frozen(basis_matrix(vv, kv, q, n_v, order)),
-            )
-            if len(self._cache) > 32:
-                self._cache.clear()
-            self._cache[key] = mats
-        return mats
+            ),
+        )
 
     def evaluate_grid(self, us: ArrayLike, vs: ArrayLike) -> FloatArray:
         """Points on the grid us x vs through cached basis matrices.
@@ -504,17 +486,12 @@ class BSplineSurface:
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, BSplineSurface):
             return NotImplemented
-        same_w = (self._weights is None and other._weights is None) or (
-            self._weights is not None
-            and other._weights is not None
-            and np.array_equal(self._weights, other._weights)
-        )
         return (
             self._degree == other._degree
             and np.array_equal(self._knots[0], other._knots[0])
             and np.array_equal(self._knots[1], other._knots[1])
             and np.array_equal(self._ctrl, other._ctrl)
-            and same_w
+            and self._same_weights(other)
         )
 
     def __hash__(self) -> int:
