@@ -283,3 +283,24 @@ class RestoreFormRequest:
     stamp_s: float
     form_id: str
     path: str
+
+
+@dataclass(frozen=True, slots=True)
+class DeformUnchanged:
+    """A form actor applied a deform request that did not change the form.
+
+    The answer to a request that neither changed the form (no new
+    :class:`FormState`) nor was refused (no :class:`DeformRejected`), so the
+    sender knows the request is settled.
+
+    Attributes:
+        stamp_s: time of the request, seconds.
+        form_id: the form.
+        seq: the request's sequence number.
+        version: the form's (unchanged) version.
+    """
+
+    stamp_s: float
+    form_id: str
+    seq: int
+    version: int

@@ -17,6 +17,7 @@ from visurf.actors import (
     ToolActor,
     form_rejected_topic,
     form_state_topic,
+    form_unchanged_topic,
     hardness_param,
     stiffness_param,
 )
@@ -26,6 +27,7 @@ from visurf.messages import (
     Contact,
     DeformRejected,
     DeformRequest,
+    DeformUnchanged,
     FormState,
     Pose,
     RedoRequest,
@@ -34,7 +36,7 @@ from visurf.messages import (
     SelectTool,
     UndoRequest,
 )
-from visurf.tools import Locus, default_registry
+from visurf.tools import DeformResult, Locus, default_registry
 
 PUSH = {"kind": "push"}
 
@@ -207,3 +209,48 @@ async def test_warm_up_primes_tools_without_touching_forms(system: ActorSystem) 
     assert pairs == 2  # push and trowel, against the one form
     await system.wait_idle()
     assert form.version == 0 and contacts.pending() == 0
+
+
+class _IdleFirstPush:
+    """A push tool whose first ``idle`` deforms change nothing (like a twist at 0 rad)."""
+
+    kind = "idle_first_push"
+
+    def __init__(self, idle: int = 1) -> None:
+        self._push = default_registry().make(PUSH)
+        self._left = idle
+        self._idle = idle
+
+    def spec(self) -> dict[str, Any]:
+        return {"kind": self.kind, "idle": self._idle}
+
+    def collide(self, form: Any, locus: Locus) -> Any:
+        return self._push.collide(form, locus)
+
+    def deform(self, form: Any, locus: Locus) -> Any:
+        if self._left > 0:
+            self._left -= 1
+            return DeformResult(form, (), False)
+        return self._push.deform(form, locus)
+
+
+async def test_a_request_that_changes_nothing_is_settled_and_later_pushes_deform(
+    system: ActorSystem,
+) -> None:
+    registry = default_registry()
+    registry.register(_IdleFirstPush.kind, _IdleFirstPush)
+    system.params.preset(hardness_param("plate"), 2.0)
+    form = FormActor("plate", plate(), registry=registry)
+    hand = ToolActor("hand", {"kind": _IdleFirstPush.kind}, ["plate"], registry=registry)
+    unchanged = system.bus.subscribe(form_unchanged_topic("plate"), DeformUnchanged, qos=QoS(8))
+    system.spawn(form)
+    system.spawn(hand)
+    await system.wait_idle()
+    system.bus.publish(POSE_TOPIC, Pose(0.0, (0.0, 0.0, 0.001)))  # yields, but the tool idles
+    await system.wait_idle()
+    assert form.version == 0 and "plate" not in hand.awaiting
+    answer = unchanged.pop()
+    assert (answer.form_id, answer.seq, answer.version) == ("plate", 1, 0)
+    system.bus.publish(POSE_TOPIC, Pose(0.1, (0.0, 0.0, 0.001)))  # the next push deforms
+    await system.wait_idle()
+    assert form.version == 1

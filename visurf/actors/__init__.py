@@ -16,6 +16,7 @@ from visurf.actors._form_actor import (
     form_deform_topic,
     form_rejected_topic,
     form_state_topic,
+    form_unchanged_topic,
     hardness_param,
 )
 from visurf.actors._introspect import NodeInfo, SystemInfo, TopicInfo, format_info, introspect
@@ -97,6 +98,7 @@ __all__ = [
     "form_deform_topic",
     "form_rejected_topic",
     "form_state_topic",
+    "form_unchanged_topic",
     "format_info",
     "format_recording_info",
     "hardness_param",

@@ -27,6 +27,7 @@ from visurf.errors import DeformationError, FormatError
 from visurf.messages import (
     DeformRejected,
     DeformRequest,
+    DeformUnchanged,
     FormState,
     RedoRequest,
     RestoreFormRequest,
@@ -55,6 +56,11 @@ def form_state_topic(form_id: str) -> str:
 def form_rejected_topic(form_id: str) -> str:
     """The topic on which form ``form_id`` reports refused deform requests."""
     return f"/forms/{form_id}/rejected"
+
+
+def form_unchanged_topic(form_id: str) -> str:
+    """The topic on which form ``form_id`` answers requests that changed nothing."""
+    return f"/forms/{form_id}/unchanged"
 
 
 def form_deform_topic(form_id: str) -> str:
@@ -186,6 +192,11 @@ class FormActor(Actor):
             # a bad tool spec or a deformation that cannot be applied: the form stays
             return self._reject(req, f"{type(err).__name__}: {err}")
         if not result.changed:
+            # Settle the request for its sender: no new state will come for it.
+            self.publish(
+                form_unchanged_topic(self.form_id),
+                DeformUnchanged(req.stamp_s, self.form_id, req.seq, self.version),
+            )
             return self.snapshot()
         self.history.push(result.form)
         return self._changed(tuple(result.region))

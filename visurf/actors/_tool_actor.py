@@ -33,11 +33,20 @@ from visurf.actors._form_actor import (
     form_actor_name,
     form_rejected_topic,
     form_state_topic,
+    form_unchanged_topic,
     hardness_param,
 )
 from visurf.actors._topics import CONTACT_TOPIC, POSE_TOPIC, QoS
 from visurf.errors import ActorError, MailboxFullError
-from visurf.messages import Contact, DeformRejected, DeformRequest, FormState, Pose, SelectTool
+from visurf.messages import (
+    Contact,
+    DeformRejected,
+    DeformRequest,
+    DeformUnchanged,
+    FormState,
+    Pose,
+    SelectTool,
+)
 from visurf.tools._protocol import Locus
 
 logger = logging.getLogger(__name__)
@@ -127,6 +136,7 @@ class ToolActor(Actor):
                 form_state_topic(fid), FormState, self._on_state, QoS.latest(last_on_subscribe=True)
             )
             self.subscribe(form_rejected_topic(fid), DeformRejected, self._on_rejected, QoS(64))
+            self.subscribe(form_unchanged_topic(fid), DeformUnchanged, self._on_unchanged, QoS(64))
 
     def _on_state(self, state: FormState) -> None:
         self.snapshots[state.form_id] = state
@@ -135,6 +145,9 @@ class ToolActor(Actor):
             del self.awaiting[state.form_id]
 
     def _on_rejected(self, msg: DeformRejected) -> None:
+        self.awaiting.pop(msg.form_id, None)
+
+    def _on_unchanged(self, msg: DeformUnchanged) -> None:
         self.awaiting.pop(msg.form_id, None)
 
     def _hardness(self, form_id: str) -> float:
