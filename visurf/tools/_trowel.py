@@ -90,22 +90,18 @@ Confine = Literal["paper", "strict"]
 CONFINES = ("paper", "strict")
 
 
-def _positive(name: str, value: object) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise TypeError(f"{name} must be a number, got {type(value).__name__}")
-    out = float(value)
-    if not math.isfinite(out) or out <= 0.0:
-        raise ValueError(f"{name} must be a positive finite length in metres, got {value!r}")
-    return out
-
-
 def check_length(name: str, value: object) -> float:
     """Validate a tool size: a positive finite number of metres.
 
     Raises:
         TypeError: for a non-number; ValueError: for a non-positive or non-finite one.
     """
-    return _positive(name, value)
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise TypeError(f"{name} must be a number, got {type(value).__name__}")
+    out = float(value)
+    if not math.isfinite(out) or out <= 0.0:
+        raise ValueError(f"{name} must be a positive finite length in metres, got {value!r}")
+    return out
 
 
 class TrowelTool(SpecValue):
