@@ -131,3 +131,13 @@ def test_bad_files_are_rejected(tmp_path: Path) -> None:
     future.write_text(json.dumps(data), encoding="utf-8")
     with pytest.raises(FormatError, match=r"future.json.*99"):
         load_form(future)
+
+
+def test_saved_files_are_readable_by_others_not_private(tmp_path):
+    import stat
+
+    from visurf.forms import flat_patch, save_form
+
+    path = save_form(tmp_path / "plate.json", flat_patch(4, 4))
+    assert stat.S_IMODE(path.stat().st_mode) == 0o644  # mkstemp alone would give 0600
+    assert [p.name for p in tmp_path.iterdir()] == ["plate.json"]  # no temporary left

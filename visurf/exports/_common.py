@@ -2,24 +2,19 @@
 
 from __future__ import annotations
 
-import contextlib
 import logging
 import os
-import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
+from visurf import _atomic
 from visurf.errors import ExportError
 from visurf.forms import BSplineCurve, BSplineSurface
 from visurf.forms._types import FloatArray
 
 logger = logging.getLogger(__name__)
-
-#: Permissions of a written file. ``mkstemp`` makes its file private (0600);
-#: an exported model is meant to be shared, so it gets the usual 0644.
-EXPORT_FILE_MODE = 0o644
 
 
 def write_atomically(
@@ -49,35 +44,18 @@ def write_atomically(
     if target.is_dir():
         raise ExportError(f"cannot write {what} file {target}: it is a folder; give a file name")
     try:
-        fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".part", dir=folder)
+        _atomic.write_atomically(target, write)
     except OSError as err:
-        raise ExportError(
-            f"cannot write {what} file {target}: folder {folder} is not writable "
-            f"({err.strerror or err}); choose a path in a folder that exists and you may write to"
-        ) from err
-    os.close(fd)
-    tmp = Path(tmp_name)
-    try:
-        write(tmp)
-        with open(tmp, "rb") as fh:
-            os.fsync(fh.fileno())
-        os.chmod(tmp, EXPORT_FILE_MODE)
-        os.replace(tmp, target)
-    except OSError as err:
-        _discard(tmp)
+        if not folder.is_dir() or not os.access(folder, os.W_OK):
+            raise ExportError(
+                f"cannot write {what} file {target}: folder {folder} is not writable "
+                f"({err.strerror or err}); choose a path in a folder that exists and you may write to"
+            ) from err
         raise ExportError(
             f"cannot write {what} file {target}: {err.strerror or err}; check the path and free space"
         ) from err
-    except BaseException:
-        _discard(tmp)
-        raise
     logger.info("wrote %s file %s", what, target)
     return target
-
-
-def _discard(tmp: Path) -> None:
-    with contextlib.suppress(FileNotFoundError):
-        tmp.unlink()
 
 
 def points_3d(points: FloatArray, *, what: str) -> FloatArray:

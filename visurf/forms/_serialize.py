@@ -22,10 +22,10 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from visurf._atomic import write_json_atomically
 from visurf.errors import FormatError, InvalidFormError
 
 if TYPE_CHECKING:
@@ -121,19 +121,7 @@ def form_from_dict(data: Any) -> BSplineCurve | BSplineSurface:
 
 def write_json_atomic(path: str | os.PathLike[str], payload: Any) -> Path:
     """Write JSON to ``path`` through a temporary file and a rename (no torn file)."""
-    target = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=target.parent or ".", prefix=f".{target.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            json.dump(payload, fh, allow_nan=False)
-            fh.write("\n")
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, target)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return target
+    return write_json_atomically(path, payload)
 
 
 def save_form(path: str | os.PathLike[str], form: BSplineCurve | BSplineSurface) -> Path:
