@@ -17,6 +17,12 @@ def wavy_surface() -> BSplineSurface:
     return flat.with_control_points(net)
 
 
+@pytest.fixture(scope="module")
+def plate() -> BSplineSurface:
+    """A flat 1 m bicubic plate in z = 0, parameters (u, v) = (x + 0.5, y + 0.5)."""
+    return flat_patch(16, 16)
+
+
 @pytest.fixture
 def flat_surface() -> BSplineSurface:
     """A flat bicubic 12x12 patch, 1 m x 1 m in z = 0 (linear parametrisation)."""

@@ -6,21 +6,15 @@ import math
 
 import numpy as np
 import pytest
-from tools_helpers import assert_spec_round_trips
+from tools_helpers import assert_spec_round_trips, changed_outside
 
 from visurf.errors import DeformationError
-from visurf.forms import BSplineCurve, BSplineSurface, flat_patch, uniform_clamped_knots
+from visurf.forms import BSplineCurve, BSplineSurface, uniform_clamped_knots
 from visurf.tools._curving import CurvingTool
 from visurf.tools._protocol import Locus
 
 #: Relative tolerance on the fitted radius of the pressed region's centre part.
 RADIUS_REL_TOL = 0.02
-
-
-@pytest.fixture(scope="module")
-def plate() -> BSplineSurface:
-    """A flat 1 m bicubic plate in z = 0, parameters (u, v) = (x + 0.5, y + 0.5)."""
-    return flat_patch(16, 16)
 
 
 def fit_sphere(points: np.ndarray) -> tuple[np.ndarray, float]:
@@ -41,16 +35,6 @@ def fit_circle(points: np.ndarray) -> float:
 def footprint_radius(r: float, depth: float) -> float:
     """Radius of the circle where a sphere of radius r pressed to ``depth`` meets the plane."""
     return math.sqrt(2 * r * depth - depth * depth)
-
-
-def changed_outside(
-    old: BSplineSurface, new: BSplineSurface, region: tuple[tuple[float, float], ...]
-) -> float:
-    g = np.linspace(0.0, 1.0, 151)
-    uu, vv = np.meshgrid(g, g, indexing="ij")
-    (u0, u1), (v0, v1) = region
-    out = (uu < u0) | (uu > u1) | (vv < v0) | (vv > v1)
-    return float(np.abs(new.evaluate(uu[out], vv[out]) - old.evaluate(uu[out], vv[out])).max())
 
 
 def changed_area(old: BSplineSurface, new: BSplineSurface) -> float:

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from tools_helpers import assert_spec_round_trips
+from tools_helpers import assert_spec_round_trips, changed_outside
 
 from visurf.forms import BSplineCurve, BSplineSurface, curve_through_points, flat_patch
 from visurf.tools._protocol import Locus
@@ -220,7 +220,7 @@ class TestSurface:
             i_lo = int(np.flatnonzero(k == lo)[-1])
             i_hi = int(np.flatnonzero(k == hi)[0])
             assert r0 == k[i_lo - p] and r1 == k[i_hi + p]
-        assert surface_change_outside(s, result.form, result.region) <= LOCAL_ABS
+        assert changed_outside(s, result.form, result.region, samples=201) <= LOCAL_ABS
 
     def test_strict_confined_to_box_and_flat_inside_margin(self) -> None:
         s = bump_surface()
@@ -228,7 +228,7 @@ class TestSurface:
         box = tool.pushed_region(s, self.LOCUS)
         result = tool.deform(s, self.LOCUS)
         assert box is not None and result.region == box
-        assert surface_change_outside(s, result.form, box) <= LOCAL_ABS
+        assert changed_outside(s, result.form, box, samples=201) <= LOCAL_ABS
         (a, b), (c, d) = box
         ma, mc = 0.1 * (b - a), 0.1 * (d - c)
         uu, vv = np.meshgrid(
@@ -244,16 +244,6 @@ class TestSurface:
         result = tool.deform(s, above)
         assert not result.changed and result.form is s
         assert tool.pushed_region(s, above) is None
-
-
-def surface_change_outside(
-    old: BSplineSurface, new: BSplineSurface, region: tuple[tuple[float, float], ...]
-) -> float:
-    g = np.linspace(0.0, 1.0, 201)
-    uu, vv = np.meshgrid(g, g, indexing="ij")
-    (u0, u1), (v0, v1) = region
-    out = (uu < u0) | (uu > u1) | (vv < v0) | (vv > v1)
-    return float(np.abs(new.evaluate(uu[out], vv[out]) - old.evaluate(uu[out], vv[out])).max())
 
 
 def test_curve_blade_missing_leaves_form() -> None:

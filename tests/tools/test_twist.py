@@ -6,21 +6,15 @@ import math
 
 import numpy as np
 import pytest
-from tools_helpers import assert_spec_round_trips
+from tools_helpers import assert_spec_round_trips, changed_outside
 
-from visurf.forms import BSplineSurface, flat_patch
+from visurf.forms import BSplineSurface
 from visurf.tools._protocol import Locus
 from visurf.tools._twist import TwistTool
 
 #: Tolerance on a measured cross-section angle, radians.
 ANGLE_TOL_RAD = 0.01
 LENGTH, WIDTH = 0.3, 0.2
-
-
-@pytest.fixture(scope="module")
-def plate() -> BSplineSurface:
-    """A flat 1 m bicubic plate in z = 0, parameters (u, v) = (x + 0.5, y + 0.5)."""
-    return flat_patch(16, 16)
 
 
 def rolled(angle: float, position: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> Locus:
@@ -37,16 +31,6 @@ def section_angle(form: BSplineSurface, x: float, centre_y: float = 0.0) -> floa
     if direction[0] < 0:
         direction = -direction
     return math.atan2(direction[1], direction[0])
-
-
-def changed_outside(
-    old: BSplineSurface, new: BSplineSurface, region: tuple[tuple[float, float], ...]
-) -> float:
-    g = np.linspace(0.0, 1.0, 151)
-    uu, vv = np.meshgrid(g, g, indexing="ij")
-    (u0, u1), (v0, v1) = region
-    out = (uu < u0) | (uu > u1) | (vv < v0) | (vv > v1)
-    return float(np.abs(new.evaluate(uu[out], vv[out]) - old.evaluate(uu[out], vv[out])).max())
 
 
 @pytest.mark.parametrize("angle", [0.3, -0.2])

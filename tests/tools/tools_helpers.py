@@ -5,6 +5,9 @@ from __future__ import annotations
 import json
 from typing import Any
 
+import numpy as np
+
+from visurf.forms import BSplineSurface
 from visurf.tools import default_registry
 
 
@@ -16,3 +19,17 @@ def assert_spec_round_trips(tool: Any, kind: str) -> None:
     assert rebuilt == tool and rebuilt.spec() == tool.spec()
     # the registry builds it from the spec by its lazy import path
     assert default_registry().make(spec) == tool
+
+
+def changed_outside(
+    old: BSplineSurface,
+    new: BSplineSurface,
+    region: tuple[tuple[float, float], ...],
+    samples: int = 151,
+) -> float:
+    """Largest move (m) of a point outside ``region`` on a ``samples``^2 grid of the unit domain."""
+    g = np.linspace(0.0, 1.0, samples)
+    uu, vv = np.meshgrid(g, g, indexing="ij")
+    (u0, u1), (v0, v1) = region
+    out = (uu < u0) | (uu > u1) | (vv < v0) | (vv > v1)
+    return float(np.abs(new.evaluate(uu[out], vv[out]) - old.evaluate(uu[out], vv[out])).max())
