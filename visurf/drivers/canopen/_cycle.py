@@ -176,15 +176,18 @@ class CycleEngine:
         """The latest decoded drive states."""
         return list(self._states)
 
-    def quick_stop(self, reason: str) -> None:
-        """Quick-stop every drive on command; the cause is kept as the reason."""
+    def quick_stop(self, reason: str, *, planned: bool = False) -> None:
+        """Quick-stop every drive on command; the cause is kept as the reason.
+
+        ``planned`` marks an orderly stop (shutdown), logged at INFO, not WARNING.
+        """
         with self._lock:
             self.command = None
             self.controlwords = [int(Command.QUICK_STOP)] * len(self.drives)
             if self.fault is None:
                 self.state = "quick_stop"
                 self.reason = reason
-        logger.warning("quick stop: %s", reason)
+        logger.log(logging.INFO if planned else logging.WARNING, "quick stop: %s", reason)
 
     def trip(self, error: DeviceError) -> None:
         """Record the first fault and quick-stop every drive."""

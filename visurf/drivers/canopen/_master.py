@@ -274,7 +274,7 @@ class CanopenMaster:
     async def stop(self) -> None:
         """Quick-stop the drives if moving, then stop the clock and close."""
         if self._engine is not None and self._clock.running and self._engine.state == "enabled":
-            self._engine.quick_stop("master stopping")
+            self._engine.quick_stop("master stopping", planned=True)
             await self._cycles(3)
         await asyncio.to_thread(self.close)
 
