@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -9,6 +10,7 @@ import pytest
 from PIL import Image
 
 from visurf.cli import main
+from visurf.forms import BSplineSurface
 
 
 def run_cli(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str, str]:
@@ -60,3 +62,15 @@ def even_share(img: np.ndarray, tol: float = 6.0) -> float:
     mask = surface_mask(img) & ~highlight_mask(img)
     brightness = img[mask].astype(float).mean(axis=1)
     return float((np.abs(brightness - np.median(brightness)) <= tol).mean())
+
+
+@dataclass(frozen=True)
+class Sculpted:
+    """The outputs of one sculpting run."""
+
+    recording: Path
+    initial_path: Path
+    final_path: Path
+    initial: BSplineSurface
+    final: BSplineSurface
+    versions: int

@@ -9,27 +9,15 @@ and the form files the ``render`` and ``export`` commands are tested on.
 from __future__ import annotations
 
 import asyncio
-from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
+from cli_helpers import Sculpted
 
 from visurf.actors import SimClock, load_launch, make_form, run_launch
-from visurf.forms import BSplineSurface, save_form
+from visurf.forms import save_form
 
 SCRIPTED = Path(__file__).with_name("sculpt_scripted.toml")
-
-
-@dataclass(frozen=True)
-class Sculpted:
-    """The outputs of one sculpting run."""
-
-    recording: Path
-    initial_path: Path
-    final_path: Path
-    initial: BSplineSurface
-    final: BSplineSurface
-    versions: int
 
 
 @pytest.fixture(scope="session")

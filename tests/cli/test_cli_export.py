@@ -14,8 +14,7 @@ import numpy as np
 import pytest
 import rhino3dm
 import trimesh
-from cli_helpers import assert_one_line_error, run_cli
-from conftest import Sculpted
+from cli_helpers import Sculpted, assert_one_line_error, run_cli
 
 from visurf.cli import EXIT_USAGE
 from visurf.exports import EXPORT_FORMATS

@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from cli_helpers import (
+    Sculpted,
     assert_one_line_error,
     even_share,
     highlight_mask,
@@ -14,7 +15,6 @@ from cli_helpers import (
     run_cli,
     surface_mask,
 )
-from conftest import Sculpted
 from PIL import Image
 
 from visurf.cli import EXIT_USAGE
