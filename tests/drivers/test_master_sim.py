@@ -289,6 +289,42 @@ async def test_sdo_works_while_the_clock_reads_the_bus_and_after_it_stops(
     assert clocked.step().complete
 
 
+async def test_the_simulator_answers_sync_in_the_clock_thread_until_the_clock_stops(
+    clocked: CanopenMaster,
+) -> None:
+    import threading
+
+    sim = clocked.backend.sim  # type: ignore[attr-defined]
+    stepped_on: list[str] = []
+
+    class RecordingHand:
+        def wrench(self, t_s: float, q: Any, qdot: Any) -> tuple[Any, Any]:
+            stepped_on.append(threading.current_thread().name)
+            return (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
+
+    sim.hand = RecordingHand()
+    stream = clocked.subscribe()
+    samples = []
+    async for sample in stream:
+        samples.append(sample)
+        if len(samples) == 20:
+            break
+    clocked.unsubscribe(stream)
+    # lockstep: the rig's frames are serviced by the cycle thread, its Notifiers paused
+    assert sim.lockstep
+    assert all(network.notifier is None for network in sim.networks.values())
+    assert set(stepped_on) == {"visurf-cycle"}
+    assert samples[-1].complete
+    # SDO is answered at the next SYNC
+    assert await clocked.sdo_read("axis_z", 0x1017) == clocked.rig.heartbeat_producer_ms
+    clocked.stop_clock()  # the rig's Notifier threads take its buses back
+    assert not sim.lockstep
+    stepped_on.clear()
+    assert await clocked.sdo_read("ft_sensor", 0x1017) == clocked.rig.heartbeat_producer_ms
+    assert clocked.step().complete
+    assert stepped_on and "visurf-cycle" not in stepped_on
+
+
 async def test_the_hook_runs_in_the_clock_thread(clocked: CanopenMaster) -> None:
     import threading
 

@@ -8,7 +8,8 @@ frame that arrives after its cycle's deadline is used in the next cycle.
 While the clock runs on a one-bus rig, the cycle thread reads the bus itself
 (``direct_receive``) and calls the same TPDO callbacks, handing every other
 frame to canopen; the Notifier thread is paused meanwhile (see
-:meth:`CanopenMaster.start_clock`).
+:meth:`CanopenMaster.start_clock`). With a simulated backend in lockstep the
+cycle thread also services the device side right after SYNC (:attr:`CycleEngine.service`).
 """
 
 from __future__ import annotations
@@ -111,6 +112,10 @@ class CycleEngine:
         #: While True the cycle thread reads the (single) bus itself instead of
         #: waiting for the Notifier thread: one thread hand-off less per cycle.
         self.direct_receive = False
+        #: Called on the cycle thread right after SYNC goes out, before the TPDOs
+        #: are awaited: a simulated device side in lockstep answers there (see
+        #: ``SimRig.start_lockstep``). None (hardware, and the default): nothing.
+        self.service: Callable[[], None] | None = None
         self._tpdo_callbacks: dict[int, FrameCallback] = {}
         for link in self.links:
             for layout in link.tx:
@@ -235,6 +240,8 @@ class CycleEngine:
                 network.send_message(_od.SYNC_ID, b"")
         except (can.CanError, OSError, RuntimeError) as err:
             self.trip(CanBusError(f"cannot send SYNC: {err}"))
+        if self.service is not None:
+            self._run_service()
         if wait_s is None:
             wait_s = start_s + WAIT_FRACTION * period - time.monotonic()
         if self.direct_receive:
@@ -271,6 +278,16 @@ class CycleEngine:
         if complete and (time.monotonic() < start_s + period or wait_s > period):
             self.cycles_complete += 1
         return sample
+
+    def _run_service(self) -> None:
+        service = self.service
+        if service is None:
+            return
+        try:
+            service()
+        except Exception as err:
+            self.service = None
+            self.trip(DeviceError(f"the cycle service raised {type(err).__name__}: {err}"))
 
     def _receive(self, until_s: float | None) -> bool:
         """Read the bus on this thread (direct receive) until every TPDO is in.

@@ -204,8 +204,15 @@ class CanopenMaster:
         Notifier thread is paused): a cycle needs one thread hand-off less, which
         measured here halves the median cycle (1.0 -> 0.6 ms) and its CPU. Other
         frames (heartbeat, EMCY, SDO answers) are dispatched once per cycle.
+
+        A backend with ``start_lockstep()`` (the simulator; hardware has none) is
+        put in lockstep: the callable it returns runs on the clock thread right
+        after each SYNC, so the device side answers without a thread hand-off.
         """
         engine = self.engine
+        start_lockstep = getattr(self.backend, "start_lockstep", None)
+        if start_lockstep is not None and engine.service is None:
+            engine.service = start_lockstep()
         if len(self._networks) == 1:
             for network in self._networks.values():
                 if network.notifier is not None:
@@ -221,6 +228,11 @@ class CanopenMaster:
         """
         self._clock.stop()
         engine = self._engine
+        if engine is not None and engine.service is not None:
+            engine.service = None
+            stop_lockstep = getattr(self.backend, "stop_lockstep", None)
+            if stop_lockstep is not None:
+                stop_lockstep()
         if engine is not None and engine.direct_receive:
             engine.direct_receive = False
             for network in self._networks.values():

@@ -26,6 +26,14 @@ Limits, stated plainly:
 - ``virtual`` buses do not cross processes, so master and rig share a process.
 - No bus arbitration or bit timing: frames arrive in send order with Python
   thread latency, never lost unless a fault is injected.
+- Lockstep (while the master's cycle clock runs, see ``SimRig.start_lockstep``):
+  the rig's Notifier threads are paused and the master's clock thread drains
+  the rig's bus objects right after each SYNC, running the same canopen
+  handlers synchronously. The frames on the bus are unchanged, but device
+  response timing is not exercised: TPDOs are never late unless dropped, and
+  anything else (an SDO answer, an NMT command) is answered only at the next
+  SYNC, i.e. within one cycle. Stepping the master by hand (``step()``) and
+  boot use the Notifier threads as before.
 """
 
 from ._backend import SimBackend

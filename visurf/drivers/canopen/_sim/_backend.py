@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+from collections.abc import Callable
 
 from .._rigfile import RigConfig
 from ._hand import Hand
@@ -49,3 +50,11 @@ class SimBackend:
     def stop(self) -> None:
         """Close the rig (idempotent)."""
         self.sim.stop()
+
+    def start_lockstep(self) -> Callable[[], None]:
+        """Lockstep service for the master's clock thread (see :meth:`SimRig.start_lockstep`)."""
+        return self.sim.start_lockstep()
+
+    def stop_lockstep(self) -> None:
+        """Back to the rig's own Notifier threads (idempotent)."""
+        self.sim.stop_lockstep()

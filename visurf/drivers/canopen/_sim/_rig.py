@@ -7,6 +7,7 @@ import math
 import threading
 from collections.abc import Callable, Sequence
 
+import can
 import canopen
 
 from visurf.messages import Vec3
@@ -80,6 +81,7 @@ class SimRig:
         self.nodes: dict[str, SimNode] = {}
         self._sync_counts: dict[str, int] = {}
         self._lock = threading.Lock()
+        self.lockstep = False
         for config in rig.nodes:
             od = load_eds(config.eds_path, config.node_id)
             if config.role == "drive":
@@ -115,11 +117,59 @@ class SimRig:
 
     def stop(self) -> None:
         """Stop heartbeats and close the buses (idempotent)."""
+        self.lockstep = False
         for node in self.nodes.values():
             node.detach()
         for network in self.networks.values():
             close_network(network)
         self.networks.clear()
+
+    # -- lockstep service ------------------------------------------------------------
+
+    def start_lockstep(self) -> Callable[[], None]:
+        """Pause the rig's Notifier threads; frames are then serviced by :meth:`service`.
+
+        The master's clock thread calls the returned :meth:`service` right after
+        each SYNC, so a cycle needs no thread hand-off to the simulator. The rig
+        still speaks real CANopen frames on its own bus objects; only the thread
+        that reads them changes. While in lockstep, nothing answers between
+        services (an SDO answer waits for the next cycle).
+
+        Returns:
+            :meth:`service`, to be called once per cycle after SYNC.
+        """
+        for network in self.networks.values():
+            if network.notifier is not None:
+                network.notifier.stop(network.NOTIFIER_SHUTDOWN_TIMEOUT)
+                network.notifier = None
+        self.lockstep = True
+        return self.service
+
+    def stop_lockstep(self) -> None:
+        """Give the rig's buses back to Notifier threads (idempotent)."""
+        if not self.lockstep:
+            return
+        self.lockstep = False
+        for network in self.networks.values():
+            if network.bus is not None and network.notifier is None:
+                network.notifier = can.Notifier(
+                    network.bus, network.listeners, network.NOTIFIER_CYCLE
+                )
+
+    def service(self) -> None:
+        """Dispatch every frame queued on the rig's buses to its handlers, now.
+
+        Lockstep only (see :meth:`start_lockstep`); runs on the caller's thread.
+        A SYNC among the frames steps the rig and sends its TPDOs before returning.
+        """
+        if not self.lockstep:
+            return
+        for network in self.networks.values():
+            bus = network.bus
+            if bus is None:
+                continue
+            while (msg := bus.recv(0.0)) is not None:
+                network.notify(msg.arbitration_id, msg.data, msg.timestamp)
 
     def __enter__(self) -> SimRig:
         self.start()
