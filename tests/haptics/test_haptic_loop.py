@@ -124,3 +124,19 @@ async def test_hardness_is_controllable_while_the_hand_rests_on_the_form() -> No
         assert np.mean(np.abs(np.array(rendered) - 1.0) < 0.02) > 0.9
         assert rig.form.version > 0
         assert rig.trace[-1].sample.position_m[2] < z_rest - 0.002  # the hand pushed on in
+
+
+def test_the_thread_switch_interval_follows_the_backend_unless_given() -> None:
+    from haptics_rig import CONFIGS
+
+    from visurf.drivers.canopen import load_rig
+    from visurf.drivers.haptics import DeviceNode
+    from visurf.drivers.haptics._node import HARDWARE_SWITCH_INTERVAL_S
+
+    rig = load_rig(CONFIGS / "rig.yaml").replace(cycle_hz=500.0)
+    # sim: the lockstep cycle never waits on another thread, one cycle per switch
+    assert DeviceNode("device", rig).switch_interval_s == rig.cycle_s
+    hardware = rig.replace(backend="canopen")
+    assert DeviceNode("device", hardware).switch_interval_s == HARDWARE_SWITCH_INTERVAL_S
+    assert DeviceNode("device", hardware, switch_interval_s=0.001).switch_interval_s == 0.001
+    assert DeviceNode("device", rig, switch_interval_s=None).switch_interval_s is None

@@ -55,7 +55,7 @@ import contextlib
 import logging
 import sys
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, Literal
 
 from visurf.actors import CONTACT_TOPIC, POSE_TOPIC, WRENCH_TOPIC, Actor, OverflowPolicy, QoS
 from visurf.actors._form_actor import hardness_param
@@ -72,6 +72,8 @@ logger = logging.getLogger(__name__)
 TWIST_TOPIC = "/device/twist"
 STATUS_TOPIC = "/device/status"
 FORCE_TOPIC = "/device/force"
+#: The thread switch interval a node sets on hardware, s (see ``switch_interval_s``).
+HARDWARE_SWITCH_INTERVAL_S = 0.0005
 
 
 class DeviceNode(Actor):
@@ -93,6 +95,11 @@ class DeviceNode(Actor):
             cycle thread needs the GIL every cycle; with the default 5 ms a busy
             event loop (a tool colliding 500 times a second) can hold it past a
             2 ms cycle, and the clock skips cycles. None leaves it alone.
+            ``"auto"`` (default): 0.5 ms on hardware, where the cycle thread
+            waits for the TPDOs and must get the GIL back soon after; the cycle
+            period on backend ``sim``, whose lockstep cycle runs without waiting
+            on another thread, so fewer forced switches let it finish on time
+            (measured at 500 Hz: 0.5 ms 95-97 %, 2 ms 98-99 % complete cycles).
 
     Raises:
         ValueError: a hand for a backend that is not ``sim``.
@@ -109,7 +116,7 @@ class DeviceNode(Actor):
         events: Sequence[SelectEvent] = (),
         notifier_cycle_s: float = 0.05,
         enable: bool = True,
-        switch_interval_s: float | None = 0.0005,
+        switch_interval_s: float | Literal["auto"] | None = "auto",
     ) -> None:
         super().__init__(name, mailbox_capacity=16, overflow=OverflowPolicy.REJECT)
         if hand is not None and rig.backend != "sim":
@@ -123,7 +130,9 @@ class DeviceNode(Actor):
         self.events = tuple(sorted(events, key=lambda e: e.t_s))
         self.notifier_cycle_s = notifier_cycle_s
         self.enable_drives = enable
-        self.switch_interval_s = switch_interval_s
+        if switch_interval_s == "auto":
+            switch_interval_s = rig.cycle_s if rig.backend == "sim" else HARDWARE_SWITCH_INTERVAL_S
+        self.switch_interval_s: float | None = switch_interval_s
         self.master: CanopenMaster | None = None
         self.loop = HapticLoop(self.params, rig.cycle_s, self._trip)
         self.error: SafetyStopError | None = None
