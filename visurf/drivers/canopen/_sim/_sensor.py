@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import logging
+import random
 
-import numpy as np
 from canopen import objectdictionary
 
 from .. import _od
@@ -35,7 +35,10 @@ class SimSensor(SimNode):
         self.tool_frame = config.sensor_frame == "tool"
         self.force_noise_n = sim.force_noise_n
         self.torque_noise_nm = sim.torque_noise_nm
-        self.rng = np.random.default_rng(sim.seed)
+        # random.Random, not numpy: numpy's generators release the GIL while they
+        # fill, and in lockstep this runs on the cycle thread, which would then
+        # wait a whole switch interval to get the GIL back from the event loop.
+        self.rng = random.Random(sim.seed)
         self.stuck = False
 
     def stick(self, stuck: bool = True) -> None:
@@ -53,7 +56,8 @@ class SimSensor(SimNode):
             if self.tool_frame:
                 force_n = rotate_transposed(rotation, force_n)
                 torque_nm = rotate_transposed(rotation, torque_nm)
-            noise = self.rng.standard_normal(6).tolist()  # Python floats: numpy scalars are slow
+            gauss = self.rng.gauss
+            noise = [gauss(0.0, 1.0) for _ in range(6)]
             scaled = [
                 (force_n[i] + self.force_noise_n * noise[i]) / self.force_n_per_count
                 for i in range(3)
