@@ -32,7 +32,7 @@ import can
 
 from visurf.actors import ActorSystem, FormActor, ToolActor, WallClock
 from visurf.actors._tool_actor import WarmUp
-from visurf.drivers.canopen import Command, DeviceSample, RigConfig, load_rig
+from visurf.drivers.canopen import Command, DeviceSample, FastVirtualBus, RigConfig, load_rig
 from visurf.drivers.haptics import DeviceNode, HapticOutput, HapticsParams, load_haptics
 from visurf.forms import flat_patch
 
@@ -209,7 +209,7 @@ async def closed_loop(
     """Boot the closed loop with ``hand`` on the handle; yields once the drives are enabled."""
     rig = make_rig()
     params = params or load_haptics(CONFIGS / "rig.yaml")
-    sniffer = can.Bus(interface="virtual", channel=rig.buses[0].channel, receive_own_messages=False)
+    sniffer = FastVirtualBus(rig.buses[0].channel)  # no Queue lock shared with the cycle thread
     try:
         async with ActorSystem(clock=WallClock()) as system:
             plate = flat_patch(32, 32, size_m=(0.2, 0.2), center_m=(0.0, 0.0, surface_z_m))

@@ -26,9 +26,11 @@ from ._clock import CycleClock
 from ._cycle import CycleHook, DeviceCommand
 from ._eds import PdoLayout, load_eds, pdo_layouts
 from ._emcy import EmcyRecord, describe_emcy
+from ._gil import CyclePriority
 from ._master import CanopenMaster
 from ._rigfile import BusConfig, JointConfig, NodeConfig, RigConfig, SimConfig, load_rig, parse_rig
 from ._sample import DeviceSample
+from ._vbus import FastVirtualBus
 
 _SIM_NAMES = ("ForceScript", "Hand", "SimBackend", "SimRig", "TrajectoryHand")
 
@@ -50,9 +52,11 @@ __all__ = [
     "Command",
     "CycleClock",
     "CycleHook",
+    "CyclePriority",
     "DeviceCommand",
     "DeviceSample",
     "EmcyRecord",
+    "FastVirtualBus",
     "ForceScript",
     "Hand",
     "HardwareBackend",

@@ -10,6 +10,7 @@ import canopen
 from visurf.errors import CanBusError
 
 from ._rigfile import BusConfig
+from ._vbus import FastVirtualBus
 
 logger = logging.getLogger(__name__)
 
@@ -25,11 +26,12 @@ def open_network(bus: BusConfig, *, notifier_cycle_s: float) -> canopen.Network:
     Raises:
         CanBusError: python-can could not open the interface (the cause is chained).
     """
-    kwargs: dict[str, object] = {"interface": bus.interface, "channel": bus.channel}
-    if bus.interface != "virtual":
-        kwargs["bitrate"] = bus.bitrate
     try:
-        can_bus = can.Bus(**kwargs)  # type: ignore[arg-type]
+        if bus.interface == "virtual":
+            # python-can's virtual bus, with a cheaper per-receiver copy (see _vbus)
+            can_bus: can.BusABC = FastVirtualBus(channel=bus.channel)
+        else:
+            can_bus = can.Bus(interface=bus.interface, channel=bus.channel, bitrate=bus.bitrate)
     except (can.CanError, OSError, ValueError, ImportError, NotImplementedError) as err:
         raise CanBusError(
             f"cannot open bus {bus.name} (interface {bus.interface!r}, channel {bus.channel!r}): "
