@@ -30,7 +30,9 @@ from __future__ import annotations
 import argparse
 import asyncio
 import itertools
+import json
 import statistics
+import sys
 import threading
 import time
 import uuid
@@ -38,6 +40,7 @@ from array import array
 from pathlib import Path
 from typing import Any
 
+from bench._floor import late_fractions, sleep_lateness
 from visurf.drivers.canopen import CanopenMaster, DeviceSample, RigConfig, load_rig
 from visurf.drivers.canopen._realtime import make_realtime
 from visurf.drivers.canopen._sim import SimBackend, TrajectoryHand
@@ -144,18 +147,31 @@ async def _run_case(rig: RigConfig, seconds: float, peer_seconds: float) -> dict
     return figures
 
 
+async def _idle_process(period: float, seconds: float) -> dict[str, float]:
+    """The machine's floor measured alongside a run: a separate idle process (its
+    own GIL) sleeping to the same deadlines (see ``_floor``). ``over_period`` is
+    the share of deadlines it woke a whole period late: cycles even an idle
+    process would have missed."""
+    proc = await asyncio.create_subprocess_exec(
+        sys.executable,
+        "-m",
+        "bench._floor",
+        str(period),
+        str(seconds),
+        stdout=asyncio.subprocess.PIPE,
+        cwd=Path(__file__).resolve().parents[1],
+    )
+    out, _ = await proc.communicate()
+    figures: dict[str, float] = json.loads(out)
+    return figures
+
+
 def _idle_clock(period: float, seconds: float) -> dict[str, float]:
     """Lateness of a thread that only sleeps to absolute deadlines: the machine's floor."""
     late: list[float] = []
 
     def loop() -> None:
-        t0 = time.perf_counter() + period
-        for k in range(int(seconds / period)):
-            deadline = t0 + k * period
-            wait = deadline - time.perf_counter()
-            if wait > 0:
-                time.sleep(wait)
-            late.append(time.perf_counter() - deadline)
+        late.extend(sleep_lateness(period, seconds))
 
     thread = threading.Thread(target=loop, name="idle-clock")
     thread.start()
@@ -163,7 +179,7 @@ def _idle_clock(period: float, seconds: float) -> dict[str, float]:
     return {
         "p99": _pct(late, 0.99),
         "max": max(late) if late else float("nan"),
-        "over_half_period": sum(1 for x in late if x > period / 2) / max(1, len(late)),
+        "over_half_period": late_fractions(late, period)["over_half_period"],
     }
 
 

@@ -29,8 +29,11 @@ clocks the law with asyncio would. ``ratio_vs_event_loop_latency_p50`` is the
 peer's latency / ViSurf's (larger is better for ViSurf).
 
 Floor, same run: the drivers suite's idle clock (a thread that only sleeps to
-the same deadlines), ``idle_clock_*``; on a shared VM it bounds what any
-in-process loop can reach.
+the same deadlines, after the case), ``idle_clock_*``; and, during the
+measured seconds, the same in a separate idle process (``idle_process_*``;
+``idle_process_late_over_period_fraction`` is the share of deadlines that
+process woke a whole period late: cycles the host took away from any process).
+On a shared VM they bound what any in-process loop can reach.
 """
 
 from __future__ import annotations
@@ -44,12 +47,10 @@ from array import array
 from pathlib import Path
 from typing import Any
 
-import can
-
-from bench._drivers import _idle_clock, _pct
+from bench._drivers import _idle_clock, _idle_process, _pct
 from visurf.actors import ActorSystem, FormActor, ToolActor, WallClock
 from visurf.actors._tool_actor import WarmUp
-from visurf.drivers.canopen import RigConfig, TrajectoryHand, load_rig
+from visurf.drivers.canopen import FastVirtualBus, RigConfig, TrajectoryHand, load_rig
 from visurf.drivers.haptics import DeviceNode, load_haptics
 from visurf.forms import flat_patch
 
@@ -86,7 +87,8 @@ class _Wire:
     """
 
     def __init__(self, rig: RigConfig) -> None:
-        self.bus = can.Bus(interface="virtual", channel=rig.buses[0].channel)
+        # python-can's virtual bus would share a Queue lock with the cycle thread
+        self.bus = FastVirtualBus(channel=rig.buses[0].channel)
         sensor = rig.sensor.node_id
         self.sensor_ids = {0x180 + sensor, 0x280 + sensor}
         self.rpdo_ids = {0x200 + d.node_id for d in rig.drives}
@@ -128,13 +130,16 @@ async def _measure(node: DeviceNode, wire: _Wire, seconds: float) -> dict[str, A
     wire.latencies.clear()
     wire.recording = True
     wall0, cpu0 = time.perf_counter(), time.process_time()
+    floor = asyncio.create_task(_idle_process(master.rig.cycle_s, seconds))
     await asyncio.sleep(seconds)
     wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
+    done = engine.cycles_complete - done0
+    total = engine.cycles_total - total0 + clock.skipped - skipped0
+    skipped = clock.skipped - skipped0
     wire.drain()
     wire.recording = False
     clock.starts_s = None
-    done = engine.cycles_complete - done0
-    total = engine.cycles_total - total0 + clock.skipped - skipped0
+    idle = await floor
     errors = [abs(b - a - master.rig.cycle_s) for a, b in itertools.pairwise(starts)]
     return {
         "complete": done / total if total else 0.0,
@@ -145,8 +150,10 @@ async def _measure(node: DeviceNode, wire: _Wire, seconds: float) -> dict[str, A
         "cpu": cpu / wall,
         "wall": wall,
         "cycles": total,
-        "skipped": clock.skipped - skipped0,
+        "skipped": skipped,
         "hook_cycles": node.loop.cycles - contacts0,
+        "idle_over_half": idle["over_half_period"],
+        "idle_over_period": idle["over_period"],
     }
 
 
@@ -243,6 +250,8 @@ async def _run_case(rig: RigConfig, seconds: float, peer_seconds: float) -> dict
         else float("nan"),
         "idle_clock_late_p99_s": idle["p99"],
         "idle_clock_late_over_half_period_fraction": idle["over_half_period"],
+        "idle_process_late_over_half_period_fraction": figures["idle_over_half"],
+        "idle_process_late_over_period_fraction": figures["idle_over_period"],
     }
     if fault:
         out["fault"] = fault
