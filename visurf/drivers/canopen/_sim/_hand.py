@@ -10,7 +10,7 @@ from __future__ import annotations
 import bisect
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Protocol
 
 from visurf.messages import ZERO3, Vec3
@@ -65,15 +65,21 @@ class ForceScript:
     """
 
     keyframes: tuple[tuple[float, Vec3, Vec3], ...] = ()
+    # the keyframes split once: wrench() runs every cycle on the cycle thread
+    _times: tuple[float, ...] = field(init=False, repr=False, compare=False)
+    _forces: tuple[Vec3, ...] = field(init=False, repr=False, compare=False)
+    _torques: tuple[Vec3, ...] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         _check_times([k[0] for k in self.keyframes], "ForceScript keyframe")
+        object.__setattr__(self, "_times", tuple(k[0] for k in self.keyframes))
+        object.__setattr__(self, "_forces", tuple(k[1] for k in self.keyframes))
+        object.__setattr__(self, "_torques", tuple(k[2] for k in self.keyframes))
 
     def wrench(self, t_s: float, q: Sequence[float], qdot: Sequence[float]) -> tuple[Vec3, Vec3]:
-        times = [k[0] for k in self.keyframes]
         return (
-            _interpolate(times, [k[1] for k in self.keyframes], t_s),
-            _interpolate(times, [k[2] for k in self.keyframes], t_s),
+            _interpolate(self._times, self._forces, t_s),
+            _interpolate(self._times, self._torques, t_s),
         )
 
 
@@ -95,17 +101,21 @@ class TrajectoryHand:
     stiffness_n_per_m: float = 200.0
     damping_n_s_per_m: float = 5.0
     max_force_n: float = 20.0
+    _times: tuple[float, ...] = field(init=False, repr=False, compare=False)
+    _points: tuple[Vec3, ...] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if not self.waypoints:
             raise ValueError("TrajectoryHand needs at least one waypoint")
         _check_times([w[0] for w in self.waypoints], "TrajectoryHand waypoint")
+        object.__setattr__(self, "_times", tuple(w[0] for w in self.waypoints))
+        object.__setattr__(self, "_points", tuple(w[1] for w in self.waypoints))
         if self.stiffness_n_per_m <= 0 or self.max_force_n <= 0 or self.damping_n_s_per_m < 0:
             raise ValueError("TrajectoryHand stiffness and max force must be > 0, damping >= 0")
 
     def target(self, t_s: float) -> Vec3:
         """Where the hand is at ``t_s``, m."""
-        return _interpolate([w[0] for w in self.waypoints], [w[1] for w in self.waypoints], t_s)
+        return _interpolate(self._times, self._points, t_s)
 
     def wrench(self, t_s: float, q: Sequence[float], qdot: Sequence[float]) -> tuple[Vec3, Vec3]:
         target = self.target(t_s)
