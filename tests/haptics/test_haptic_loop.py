@@ -12,6 +12,7 @@ from __future__ import annotations
 import statistics
 
 import numpy as np
+import pytest
 from haptics_rig import HARDNESS_N, STIFFNESS_N_PER_M, SURFACE_Z_M, closed_loop
 
 from visurf.drivers.canopen import ForceScript, TrajectoryHand
@@ -129,24 +130,22 @@ async def test_hardness_is_controllable_while_the_hand_rests_on_the_form() -> No
 def test_the_thread_switch_interval_follows_the_backend_unless_given() -> None:
     from haptics_rig import CONFIGS
 
-    from visurf.drivers.canopen import CyclePriority, load_rig
+    from visurf.drivers.canopen import load_rig
     from visurf.drivers.haptics import DeviceNode
     from visurf.drivers.haptics._node import HARDWARE_SWITCH_INTERVAL_S
 
     rig = load_rig(CONFIGS / "rig.yaml").replace(cycle_hz=500.0)
-    # sim: the interval follows the cycle, so the cycle thread gets the GIL first
-    assert DeviceNode("device", rig).switch_interval_s == CyclePriority()
+    # sim: the lockstep cycle never waits on another thread, one cycle per switch
+    assert DeviceNode("device", rig).switch_interval_s == rig.cycle_s
     hardware = rig.replace(backend="canopen")
     assert DeviceNode("device", hardware).switch_interval_s == HARDWARE_SWITCH_INTERVAL_S
     assert DeviceNode("device", hardware, switch_interval_s=0.001).switch_interval_s == 0.001
     assert DeviceNode("device", rig, switch_interval_s=None).switch_interval_s is None
 
 
-async def test_the_node_freezes_the_gc_and_sets_the_switch_policy_only_while_it_runs() -> None:
+async def test_the_node_freezes_the_gc_and_sets_the_switch_interval_only_while_it_runs() -> None:
     import gc
     import sys
-
-    from visurf.drivers.canopen import CyclePriority
 
     original = sys.getswitchinterval()
     gc.unfreeze()
@@ -154,6 +153,6 @@ async def test_the_node_freezes_the_gc_and_sets_the_switch_policy_only_while_it_
         await rig.until(0.2)
         # what existed when the drives came up is out of the collector's way
         assert gc.get_freeze_count() > 10_000
-        assert isinstance(rig.node.switch_interval_s, CyclePriority)
+        assert sys.getswitchinterval() == pytest.approx(rig.rig.cycle_s)
     assert gc.get_freeze_count() == 0
     assert sys.getswitchinterval() == original

@@ -26,7 +26,6 @@ from ._clock import CycleClock
 from ._cycle import CycleHook, DeviceCommand
 from ._eds import PdoLayout, load_eds, pdo_layouts
 from ._emcy import EmcyRecord, describe_emcy
-from ._gil import CyclePriority
 from ._master import CanopenMaster
 from ._rigfile import BusConfig, JointConfig, NodeConfig, RigConfig, SimConfig, load_rig, parse_rig
 from ._sample import DeviceSample
@@ -52,7 +51,6 @@ __all__ = [
     "Command",
     "CycleClock",
     "CycleHook",
-    "CyclePriority",
     "DeviceCommand",
     "DeviceSample",
     "EmcyRecord",

@@ -20,7 +20,6 @@ from typing import Any, Protocol
 from visurf.errors import ConfigError
 
 from ._cycle import CycleHook
-from ._gil import CyclePriority
 from ._master import CanopenMaster
 from ._rigfile import RigConfig
 
@@ -95,7 +94,6 @@ async def open_device(
     clock: bool = True,
     notifier_cycle_s: float = 0.05,
     realtime_priority: int | None = None,
-    priority: CyclePriority | None = None,
     **backend_options: Any,
 ) -> AsyncIterator[CanopenMaster]:
     """Start the rig's backend and a booted master; stop both on exit.
@@ -107,8 +105,6 @@ async def open_device(
         notifier_cycle_s: receive timeout of every Notifier thread, s.
         realtime_priority: SCHED_FIFO priority for the driver's threads (and the
             simulator's), when permitted; None: normal scheduling.
-        priority: the cycle thread's switch-interval policy (see
-            :class:`CanopenMaster`); None: the switch interval is left alone.
         **backend_options: passed to the backend (``sim``: ``hand``).
 
     Yields:
@@ -124,7 +120,6 @@ async def open_device(
         on_cycle=on_cycle,
         notifier_cycle_s=notifier_cycle_s,
         realtime_priority=realtime_priority,
-        priority=priority,
     )
     cls = backend_class(rig.backend)
     if cls.__name__ == "SimBackend":

@@ -9,13 +9,11 @@ drift. After a stall longer than a period the clock skips the missed cycles
 from __future__ import annotations
 
 import logging
-import sys
 import threading
 import time
 from array import array
 from collections.abc import Callable
 
-from ._gil import CyclePriority
 from ._realtime import make_process_realtime
 
 logger = logging.getLogger(__name__)
@@ -37,9 +35,6 @@ class CycleClock:
         realtime_priority: on start, raise the process's threads (this one
             included) to SCHED_FIFO at this priority (1..99) when permitted; None
             leaves normal scheduling. See ``_realtime`` for why the whole process.
-        priority: switch the interpreter's switch interval with the cycle (see
-            ``_gil``): ``waiting`` before each sleep, ``running`` after each wake;
-            the interval found at start is restored at stop. None: left alone.
     """
 
     def __init__(
@@ -52,7 +47,6 @@ class CycleClock:
         record_starts: bool = False,
         spin_s: float = 0.0,
         realtime_priority: int | None = None,
-        priority: CyclePriority | None = None,
     ) -> None:
         if period_s <= 0:
             raise ValueError(f"period_s must be > 0 (got {period_s})")
@@ -64,8 +58,6 @@ class CycleClock:
         self._thread: threading.Thread | None = None
         self.spin_s = spin_s
         self.realtime_priority = realtime_priority
-        self.priority = priority
-        self._saved_switch_s: float | None = None
         self.cycles_run = 0
         self.skipped = 0
         self.starts_s: array[float] | None = array("d") if record_starts else None
@@ -84,8 +76,6 @@ class CycleClock:
         if self.running:
             raise RuntimeError("the cycle clock is already running")
         self._stop.clear()
-        if self.priority is not None:
-            self._saved_switch_s = sys.getswitchinterval()
         self._thread = threading.Thread(target=self._run, name=self._name, daemon=True)
         self._thread.start()
 
@@ -98,29 +88,21 @@ class CycleClock:
             if thread.is_alive():
                 logger.warning("cycle clock thread did not stop within %.1f s", timeout_s)
         self._thread = None
-        if self._saved_switch_s is not None:
-            sys.setswitchinterval(self._saved_switch_s)
-            self._saved_switch_s = None
 
     def _run(self) -> None:
         if self.realtime_priority is not None:
             make_process_realtime(self.realtime_priority)
         period = self.period_s
-        priority = self.priority
         t0 = time.perf_counter() + period
         k = 0
         while not self._stop.is_set():
             deadline = t0 + k * period
             now = time.perf_counter()
             wait = deadline - now - self.spin_s
-            if priority is not None:
-                priority.waiting()
             if wait > 0:
                 time.sleep(wait)
             while time.perf_counter() < deadline:
                 pass
-            if priority is not None:
-                priority.running()
             now = time.perf_counter()
             late = now - deadline
             if late >= period:

@@ -39,7 +39,6 @@ from . import _od
 from ._boot import NodeLink
 from ._cia402 import Command, State, decode_statusword
 from ._emcy import EmcyRecord
-from ._gil import CyclePriority
 from ._rigfile import RigConfig
 from ._sample import DeviceSample, Joints
 
@@ -117,9 +116,6 @@ class CycleEngine:
         #: are awaited: a simulated device side in lockstep answers there (see
         #: ``SimRig.start_lockstep``). None (hardware, and the default): nothing.
         self.service: Callable[[], None] | None = None
-        #: The clock's switch-interval policy (see ``_gil``): the cycle thread's
-        #: blocking waits for frames run under ``waiting``. None: left alone.
-        self.priority: CyclePriority | None = None
         self._tpdo_callbacks: dict[int, FrameCallback] = {}
         for link in self.links:
             for layout in link.tx:
@@ -250,12 +246,8 @@ class CycleEngine:
             wait_s = start_s + WAIT_FRACTION * period - time.monotonic()
         if self.direct_receive:
             complete = self._receive(time.monotonic() + wait_s)
-        elif self._all_in.is_set():
-            complete = True
         else:
-            self._waiting()
             complete = self._all_in.wait(max(0.0, wait_s))
-            self._running()
         with self._lock:
             frames = dict(self._frames)
             fresh = set(self._fresh)
@@ -287,14 +279,6 @@ class CycleEngine:
             self.cycles_complete += 1
         return sample
 
-    def _waiting(self) -> None:
-        if self.priority is not None:
-            self.priority.waiting()
-
-    def _running(self) -> None:
-        if self.priority is not None:
-            self.priority.running()
-
     def _run_service(self) -> None:
         service = self.service
         if service is None:
@@ -324,16 +308,11 @@ class CycleEngine:
             # past the deadline, frames already queued still count (they were on
             # the wire in time; only this thread was late), but none is awaited
             timeout = 0.0 if until_s is None else max(0.0, until_s - time.monotonic())
-            if timeout > 0:
-                self._waiting()
             try:
                 msg = bus.recv(timeout)
             except (can.CanError, OSError) as err:
                 self.trip(CanBusError(f"cannot receive from the bus: {err}"))
                 break
-            finally:
-                if timeout > 0:
-                    self._running()
             if msg is None:
                 break
             callback = callbacks.get(msg.arbitration_id)

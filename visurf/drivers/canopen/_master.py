@@ -36,7 +36,6 @@ from ._cia402 import State, drive_to
 from ._clock import CycleClock
 from ._cycle import CycleEngine, CycleHook
 from ._eds import PdoLayout, check_od, load_eds, pdo_layouts
-from ._gil import CyclePriority
 from ._network import close_network, open_network
 from ._rigfile import RigConfig
 from ._sample import DeviceSample
@@ -82,9 +81,6 @@ class CanopenMaster:
         realtime_priority: raise the process's threads (the clock and Notifier
             threads among them) to SCHED_FIFO at this priority (1..99) when
             permitted (see ``_realtime`` for why the whole process); None: off.
-        priority: while the clock runs, switch the interpreter's switch interval
-            with the cycle so the cycle thread gets the GIL first (see ``_gil``);
-            None: the switch interval is left alone.
 
     Raises:
         ConfigError: an EDS is missing or cannot carry the rig's PDO mapping.
@@ -99,10 +95,8 @@ class CanopenMaster:
         notifier_cycle_s: float = 0.05,
         record_starts: bool = False,
         realtime_priority: int | None = None,
-        priority: CyclePriority | None = None,
     ) -> None:
         self.rig = rig
-        self.priority = priority
         self.realtime_priority = realtime_priority
         self._hook = on_cycle
         self.notifier_cycle_s = notifier_cycle_s
@@ -124,7 +118,6 @@ class CanopenMaster:
             on_error=self._clock_failed,
             record_starts=record_starts,
             realtime_priority=realtime_priority,
-            priority=priority,
         )
         self._streams: tuple[LatestValue[DeviceSample], ...] = ()
         self._streams_lock = threading.Lock()
@@ -225,7 +218,6 @@ class CanopenMaster:
                 if network.notifier is not None:
                     network.notifier.stop(network.NOTIFIER_SHUTDOWN_TIMEOUT)
             engine.direct_receive = True
-        engine.priority = self.priority
         self._clock.start()
 
     def stop_clock(self, *, restart_notifier: bool = True) -> None:
@@ -236,8 +228,6 @@ class CanopenMaster:
         """
         self._clock.stop()
         engine = self._engine
-        if engine is not None:
-            engine.priority = None
         if engine is not None and engine.service is not None:
             engine.service = None
             stop_lockstep = getattr(self.backend, "stop_lockstep", None)
@@ -333,12 +323,7 @@ class CanopenMaster:
     def _clock_cycle(self, index: int, start_s: float) -> None:
         engine = self.engine
         engine.skipped_cycles = self._clock.skipped
-        sample = engine.run_cycle(index, start_s)
-        if self.priority is not None:
-            # the RPDOs are out: handing the sample to asyncio (a self-pipe write
-            # that releases the GIL) must not leave this thread waiting running_s
-            self.priority.waiting()
-        self._publish(sample)
+        self._publish(engine.run_cycle(index, start_s))
 
     def _clock_failed(self, err: BaseException) -> None:
         if self._engine is not None:

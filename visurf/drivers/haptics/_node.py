@@ -62,13 +62,7 @@ from visurf.actors import CONTACT_TOPIC, POSE_TOPIC, WRENCH_TOPIC, Actor, Overfl
 from visurf.actors._form_actor import hardness_param
 from visurf.actors._scripted import SelectEvent
 from visurf.actors._tool_actor import stiffness_param
-from visurf.drivers.canopen import (
-    CanopenMaster,
-    CyclePriority,
-    DeviceSample,
-    RigConfig,
-    open_device,
-)
+from visurf.drivers.canopen import CanopenMaster, DeviceSample, RigConfig, open_device
 from visurf.drivers.haptics._loop import HapticLoop
 from visurf.drivers.haptics._params import HapticsParams
 from visurf.errors import ActorError, SafetyStopError
@@ -101,14 +95,14 @@ class DeviceNode(Actor):
             switch interval (``sys.setswitchinterval``; restored on stop). The
             cycle thread needs the GIL every cycle; with the default 5 ms a busy
             event loop (a tool colliding 500 times a second) can hold it past a
-            2 ms cycle, and the clock skips cycles. A float: that fixed interval,
-            s. A :class:`~visurf.drivers.canopen.CyclePriority`: an interval that
-            follows the cycle (short while the cycle thread waits, long while a
-            cycle runs), so the cycle thread gets the GIL first. ``"auto"``
-            (default): ``CyclePriority()`` on backend ``sim`` (measured at 500 Hz
-            with a tool colliding: fixed 0.5 ms 95-97 %, fixed 1 ms 99.2-99.5 %,
-            the policy 99.5-99.7 % complete cycles); a fixed 0.5 ms on hardware,
-            where it is not yet measured. None leaves it alone.
+            2 ms cycle, and the clock skips cycles. None leaves it alone.
+            ``"auto"`` (default): 0.5 ms on hardware, where the cycle thread
+            waits for the TPDOs and must get the GIL back soon after; the cycle
+            period on backend ``sim``, whose lockstep cycle runs without waiting
+            on another thread, so fewer forced switches let it finish on time
+            (measured at 500 Hz before the cycle got cheaper: 0.5 ms 95-97 %,
+            2 ms 98-99 % complete cycles; since, 1 ms and 2 ms measure the same
+            in paired runs, and so did an interval switched with the cycle).
         freeze_gc: once the drives are enabled, move every object alive to the
             garbage collector's permanent generation (``gc.freeze``; undone on
             stop), so a full collection later scans only what the session made:
@@ -131,7 +125,7 @@ class DeviceNode(Actor):
         events: Sequence[SelectEvent] = (),
         notifier_cycle_s: float = 0.05,
         enable: bool = True,
-        switch_interval_s: float | CyclePriority | Literal["auto"] | None = "auto",
+        switch_interval_s: float | Literal["auto"] | None = "auto",
         freeze_gc: bool = True,
     ) -> None:
         super().__init__(name, mailbox_capacity=16, overflow=OverflowPolicy.REJECT)
@@ -147,10 +141,8 @@ class DeviceNode(Actor):
         self.notifier_cycle_s = notifier_cycle_s
         self.enable_drives = enable
         if switch_interval_s == "auto":
-            switch_interval_s = (
-                CyclePriority() if rig.backend == "sim" else HARDWARE_SWITCH_INTERVAL_S
-            )
-        self.switch_interval_s: float | CyclePriority | None = switch_interval_s
+            switch_interval_s = rig.cycle_s if rig.backend == "sim" else HARDWARE_SWITCH_INTERVAL_S
+        self.switch_interval_s: float | None = switch_interval_s
         self.freeze_gc = freeze_gc
         self.master: CanopenMaster | None = None
         self.loop = HapticLoop(self.params, rig.cycle_s, self._trip)
@@ -174,12 +166,9 @@ class DeviceNode(Actor):
         if self.master is not None:
             return  # a restart: the device is still open and publishing
         stack = contextlib.AsyncExitStack()
-        switch = self.switch_interval_s
-        priority = switch if isinstance(switch, CyclePriority) else None
-        if switch is not None:
+        if self.switch_interval_s is not None:
             stack.callback(sys.setswitchinterval, sys.getswitchinterval())
-            if not isinstance(switch, CyclePriority):
-                sys.setswitchinterval(switch)
+            sys.setswitchinterval(self.switch_interval_s)
         try:
             options: dict[str, Any] = {}
             if self.rig.backend == "sim":
@@ -189,7 +178,6 @@ class DeviceNode(Actor):
                     self.rig,
                     on_cycle=self.loop.on_cycle,
                     notifier_cycle_s=self.notifier_cycle_s,
-                    priority=priority,
                     **options,
                 )
             )

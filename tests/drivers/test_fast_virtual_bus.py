@@ -1,12 +1,9 @@
-"""The cycle thread's fast paths: the cheaper virtual bus, the switch-interval
-policy that gives the cycle the GIL first, and late reads of queued TPDOs."""
+"""The cycle thread's fast paths: the cheaper virtual bus, and late reads of
+TPDOs that were queued in time."""
 
 from __future__ import annotations
 
-import asyncio
 import queue
-import sys
-import threading
 import time
 import uuid
 from collections.abc import Iterator
@@ -17,12 +14,7 @@ from can.interfaces.virtual import VirtualBus
 
 from visurf.drivers.canopen import (
     CanopenMaster,
-    CycleClock,
-    CyclePriority,
-    DeviceSample,
     FastVirtualBus,
-    RigConfig,
-    open_device,
 )
 
 
@@ -99,52 +91,6 @@ async def test_virtual_rigs_run_on_the_fast_bus(clocked: CanopenMaster, bus_kind
     assert kinds == (
         {FastVirtualBus} if bus_kind == "virtual" else {can.interfaces.socketcan.SocketcanBus}
     )
-
-
-def test_cycle_priority_rejects_intervals_that_give_no_priority() -> None:
-    with pytest.raises(ValueError, match="must be > 0"):
-        CyclePriority(waiting_s=0.0)
-    with pytest.raises(ValueError, match="must be longer than waiting_s"):
-        CyclePriority(waiting_s=0.005, running_s=0.001)
-
-
-def test_the_clock_runs_each_cycle_under_the_long_interval_and_restores_it() -> None:
-    priority = CyclePriority(waiting_s=0.0003, running_s=0.004)
-    original = sys.getswitchinterval()
-    seen: list[float] = []
-    done = threading.Event()
-
-    def cycle(index: int, start_s: float) -> None:
-        seen.append(sys.getswitchinterval())
-        if len(seen) >= 5:
-            done.set()
-
-    clock = CycleClock(0.01, cycle, priority=priority)
-    clock.start()
-    try:
-        assert done.wait(5.0)
-    finally:
-        clock.stop()
-    assert set(seen) == {0.004}
-    assert sys.getswitchinterval() == original
-
-
-async def test_the_hook_runs_under_the_long_interval_and_stop_restores_it(rig: RigConfig) -> None:
-    priority = CyclePriority()
-    original = sys.getswitchinterval()
-    seen: list[float] = []
-    loop = asyncio.get_running_loop()
-    done = asyncio.Event()
-
-    def hook(sample: DeviceSample) -> None:
-        seen.append(sys.getswitchinterval())
-        if len(seen) == 20:
-            loop.call_soon_threadsafe(done.set)
-
-    async with open_device(rig, on_cycle=hook, notifier_cycle_s=0.02, priority=priority):
-        await asyncio.wait_for(done.wait(), 10.0)
-    assert set(seen) == {priority.running_s}
-    assert sys.getswitchinterval() == original
 
 
 async def test_tpdos_already_queued_count_when_the_cycle_thread_reads_them_late(
