@@ -41,6 +41,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import itertools
+import queue
 import time
 import uuid
 from array import array
@@ -99,7 +100,14 @@ class _Wire:
         self._rpdo_seen = True
 
     def drain(self) -> None:
-        while (msg := self.bus.recv(0.0)) is not None:
+        # straight from the bus's receive queue: BusABC.recv's filtering and
+        # logging per frame would make the instrument a load on the event loop
+        get = self.bus.queue.get_nowait
+        while True:
+            try:
+                msg = get()
+            except queue.Empty:
+                return
             cid = msg.arbitration_id
             if cid == SYNC_ID:
                 self._sensor_ts = [None, self._sensor_ts[0]]
@@ -116,7 +124,7 @@ class _Wire:
 async def _drain(wire: _Wire, stop: asyncio.Event) -> None:
     while not stop.is_set():
         wire.drain()
-        await asyncio.sleep(0.05)
+        await asyncio.sleep(0.01)  # short bursts: ~150 frames at 500 Hz
 
 
 async def _measure(node: DeviceNode, wire: _Wire, seconds: float) -> dict[str, Any]:
