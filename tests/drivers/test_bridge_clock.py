@@ -103,3 +103,47 @@ def test_realtime_request_is_validated_and_never_fatal() -> None:
     probe.join()
     assert outcome in ([True], [False])  # raised, or refused and logged: never an exception
     assert threading.get_native_id() in process_thread_ids()
+
+
+def test_the_backup_thread_runs_the_cycles_a_stalled_primary_misses(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The primary oversleeps 100 ms (its CPU not run, say); the backup, half a
+    period behind each deadline, runs those cycles: none is skipped or run twice."""
+    from visurf.drivers.canopen import _clock
+
+    period = 0.02
+    ran: list[tuple[int, str]] = []
+    done = threading.Event()
+    real_sleep = time.sleep
+    stall = {"left": 1}
+
+    def sleep(seconds: float) -> None:
+        if threading.current_thread().name == "visurf-cycle" and len(ran) >= 3 and stall["left"]:
+            stall["left"] = 0
+            seconds += 0.1
+        real_sleep(seconds)
+
+    def cycle(index: int, start_s: float) -> None:
+        ran.append((index, threading.current_thread().name))
+        if len(ran) == 15:
+            done.set()
+
+    monkeypatch.setattr(_clock.time, "sleep", sleep)
+    clock = CycleClock(period, cycle)
+    clock.start()
+    assert done.wait(10.0)
+    clock.stop()
+    indices = [i for i, _ in ran]
+    assert indices == sorted(set(indices))  # every cycle once, in order
+    assert indices[-1] - indices[0] + 1 == len(indices) + clock.skipped
+    backup = [i for i, name in ran if name == "visurf-cycle-backup"]
+    assert len(backup) >= 3 and clock.backup_cycles == len(backup)
+    assert clock.skipped <= 1  # a lone clock would have skipped ~5 cycles here
+
+
+def test_the_backup_offset_must_lie_inside_the_period() -> None:
+    with pytest.raises(ValueError, match="inside the period"):
+        CycleClock(0.002, lambda i, t: None, backup_offset_s=0.002)
+    assert CycleClock(0.002, lambda i, t: None).backup_offset_s == 0.001
+    assert CycleClock(0.002, lambda i, t: None, backup_offset_s=None).backup_offset_s is None

@@ -25,6 +25,8 @@ from visurf.errors import ConfigError, DeviceError, NodeTimeoutError
 from visurf.messages import DeviceStatus, Pose, PositionCommand, VelocityCommand, Wrench
 
 CONFIGS = Path(__file__).resolve().parents[2] / "configs"
+#: The cycle clock's threads: the primary, and its backup when the primary is late.
+CLOCK_THREADS = {"visurf-cycle", "visurf-cycle-backup"}
 
 
 def sim_of(master: CanopenMaster) -> SimRig:
@@ -313,7 +315,7 @@ async def test_the_simulator_answers_sync_in_the_clock_thread_until_the_clock_st
     # lockstep: the rig's frames are serviced by the cycle thread, its Notifiers paused
     assert sim.lockstep
     assert all(network.notifier is None for network in sim.networks.values())
-    assert set(stepped_on) == {"visurf-cycle"}
+    assert set(stepped_on) <= CLOCK_THREADS
     assert samples[-1].complete
     # SDO is answered at the next SYNC
     assert await clocked.sdo_read("axis_z", 0x1017) == clocked.rig.heartbeat_producer_ms
@@ -322,7 +324,7 @@ async def test_the_simulator_answers_sync_in_the_clock_thread_until_the_clock_st
     stepped_on.clear()
     assert await clocked.sdo_read("ft_sensor", 0x1017) == clocked.rig.heartbeat_producer_ms
     assert clocked.step().complete
-    assert stepped_on and "visurf-cycle" not in stepped_on
+    assert stepped_on and not set(stepped_on) & CLOCK_THREADS
 
 
 async def test_the_hook_runs_in_the_clock_thread(clocked: CanopenMaster) -> None:
@@ -340,7 +342,7 @@ async def test_the_hook_runs_in_the_clock_thread(clocked: CanopenMaster) -> None
     clocked.set_on_cycle(hook)
     await asyncio.wait_for(done.wait(), 5.0)
     clocked.set_on_cycle(None)
-    assert threads == {"visurf-cycle"}
+    assert threads and threads <= CLOCK_THREADS
 
 
 async def test_an_unknown_interface_is_a_can_bus_error(rig: Any) -> None:
