@@ -21,8 +21,11 @@ absolute deadlines on the event loop) for ``min(seconds, 10)`` s;
 
 Floor, same run: an idle thread sleeping to the same absolute deadlines with no
 work at all (``idle_clock_*``: lateness p99 / max and the fraction of wake-ups
-late by more than half a period). On a shared VM that floor alone can exceed
-the 0.5 % budget of missed cycles; no in-process design does better than it.
+late by more than half a period), and during the measured seconds a separate
+idle process (``idle_process_late_over_period_fraction``: deadlines it woke a
+whole period late). On a shared VM that floor alone can exceed the 0.5 %
+budget of missed cycles; the clock's backup thread (``backup_clock_cycles``
+ran when the primary was late) recovers much of it, not a stall of the whole VM.
 """
 
 from __future__ import annotations
@@ -103,13 +106,17 @@ async def _run_case(rig: RigConfig, seconds: float, peer_seconds: float) -> dict
         await master.enable(timeout_s=2.0)
         engine = master.engine
         done0, total0, skipped0 = engine.cycles_complete, engine.cycles_total, master.clock.skipped
+        backup0 = master.clock.backup_cycles
         starts = master.clock.starts_s
         n0 = len(starts) if starts is not None else 0
         del durations[:]
         wall0, cpu0 = time.perf_counter(), time.process_time()
+        floor = asyncio.create_task(_idle_process(rig.cycle_s, seconds))
         await asyncio.sleep(seconds)
         wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
         master.stop_clock()
+        backup = master.clock.backup_cycles - backup0
+        idle_process = await floor
         done = engine.cycles_complete - done0
         total = engine.cycles_total - total0 + master.clock.skipped - skipped0
         errors = _period_errors(list(starts[n0:]) if starts is not None else [], rig.cycle_s)
@@ -131,6 +138,7 @@ async def _run_case(rig: RigConfig, seconds: float, peer_seconds: float) -> dict
         "cycle_p99_s": _pct(cycle_durations, 0.99),
         "cycles": total,
         "skipped_cycles": master.clock.skipped - skipped0,
+        "backup_clock_cycles": backup,
         "seconds": wall,
         "realtime_priority": REALTIME_PRIORITY if realtime else "off",
         "asyncio_period_error_p50_s": peer["p50"],
@@ -141,6 +149,7 @@ async def _run_case(rig: RigConfig, seconds: float, peer_seconds: float) -> dict
         "idle_clock_late_p99_s": idle["p99"],
         "idle_clock_late_max_s": idle["max"],
         "idle_clock_late_over_half_period_fraction": idle["over_half_period"],
+        "idle_process_late_over_period_fraction": idle_process["over_period"],
     }
     if fault:
         figures["fault"] = fault

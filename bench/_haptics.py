@@ -18,6 +18,8 @@ Figures:
 * ``latency_p50_s`` / ``_p99_s``: on the wire (a sniffer bus on the channel,
   frame send times), from the force/torque sensor's last TPDO of a cycle to
   the first RPDO carrying the velocity command computed from it.
+* ``backup_clock_cycles``: cycles the cycle clock's backup thread ran because
+  the primary had not started them half a period after their deadline.
 * ``cpu_fraction``: process CPU time / wall time (rig, master, actors; both
   cores count, so up to 2.0 on this machine).
 * ``contacts_per_s``, ``deformations``: the tool actor's work meanwhile.
@@ -133,6 +135,7 @@ async def _measure(node: DeviceNode, wire: _Wire, seconds: float) -> dict[str, A
     engine, clock = master.engine, master.clock
     clock.starts_s = starts = array("d")
     done0, total0, skipped0 = engine.cycles_complete, engine.cycles_total, clock.skipped
+    backup0 = clock.backup_cycles
     contacts0 = node.loop.cycles
     wire.drain()
     wire.latencies.clear()
@@ -144,6 +147,7 @@ async def _measure(node: DeviceNode, wire: _Wire, seconds: float) -> dict[str, A
     done = engine.cycles_complete - done0
     total = engine.cycles_total - total0 + clock.skipped - skipped0
     skipped = clock.skipped - skipped0
+    backup = clock.backup_cycles - backup0
     wire.drain()
     wire.recording = False
     clock.starts_s = None
@@ -159,6 +163,7 @@ async def _measure(node: DeviceNode, wire: _Wire, seconds: float) -> dict[str, A
         "wall": wall,
         "cycles": total,
         "skipped": skipped,
+        "backup": backup,
         "hook_cycles": node.loop.cycles - contacts0,
         "idle_over_half": idle["over_half_period"],
         "idle_over_period": idle["over_period"],
@@ -248,6 +253,7 @@ async def _run_case(rig: RigConfig, seconds: float, peer_seconds: float) -> dict
         "cpu_fraction": figures["cpu"],
         "cycles": figures["cycles"],
         "skipped_cycles": figures["skipped"],
+        "backup_clock_cycles": figures["backup"],
         "contacts_per_s": contacts / figures["wall"],
         "deformations": deformations,
         "seconds": figures["wall"],
