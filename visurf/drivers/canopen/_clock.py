@@ -50,9 +50,9 @@ class CycleClock:
             leaves normal scheduling. See ``_realtime`` for why the whole process.
         backup_offset_s: the backup thread wakes this long after each deadline
             (``0 < offset < period_s``); None: no backup thread. Default: half
-            a period. With two or more CPUs allowed, the primary is pinned to the
-            first and the backup to the second, so one stalled CPU does not stop
-            both.
+            a period. With two or more CPUs allowed, the primary and the backup
+            are pinned to two different ones (chosen by process id, so several
+            processes' clocks spread out), so one stalled CPU does not stop both.
 
     Raises:
         ValueError: ``period_s`` is not positive, or ``backup_offset_s`` is not
@@ -195,9 +195,14 @@ class CycleClock:
 
 
 def _two_cpus() -> tuple[int, int] | None:
-    """The first two CPUs this process may run on, or None (one CPU, or no affinity API)."""
+    """Two neighbouring CPUs of those this process may run on, picked by process id
+    so that clocks of several processes do not all pile onto the first CPU; None
+    with one CPU or no affinity API."""
     getter = getattr(os, "sched_getaffinity", None)
     if getter is None:
         return None
     cpus = sorted(getter(0))
-    return (cpus[0], cpus[1]) if len(cpus) >= 2 else None
+    if len(cpus) < 2:
+        return None
+    first = os.getpid() % len(cpus)
+    return cpus[first], cpus[(first + 1) % len(cpus)]
