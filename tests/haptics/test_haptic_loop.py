@@ -132,11 +132,11 @@ def test_the_thread_switch_interval_follows_the_backend_unless_given() -> None:
 
     from visurf.drivers.canopen import load_rig
     from visurf.drivers.haptics import DeviceNode
-    from visurf.drivers.haptics._node import HARDWARE_SWITCH_INTERVAL_S
+    from visurf.drivers.haptics._node import HARDWARE_SWITCH_INTERVAL_S, SIM_SWITCH_INTERVAL_S
 
     rig = load_rig(CONFIGS / "rig.yaml").replace(cycle_hz=500.0)
-    # sim: the lockstep cycle never waits on another thread, one cycle per switch
-    assert DeviceNode("device", rig).switch_interval_s == rig.cycle_s
+    # sim: shorter than the cycle, so a busy event loop lets the clock in on time
+    assert DeviceNode("device", rig).switch_interval_s == SIM_SWITCH_INTERVAL_S < rig.cycle_s
     hardware = rig.replace(backend="canopen")
     assert DeviceNode("device", hardware).switch_interval_s == HARDWARE_SWITCH_INTERVAL_S
     assert DeviceNode("device", hardware, switch_interval_s=0.001).switch_interval_s == 0.001
@@ -153,6 +153,6 @@ async def test_the_node_freezes_the_gc_and_sets_the_switch_interval_only_while_i
         await rig.until(0.2)
         # what existed when the drives came up is out of the collector's way
         assert gc.get_freeze_count() > 10_000
-        assert sys.getswitchinterval() == pytest.approx(rig.rig.cycle_s)
+        assert sys.getswitchinterval() == pytest.approx(rig.node.switch_interval_s)
     assert gc.get_freeze_count() == 0
     assert sys.getswitchinterval() == original

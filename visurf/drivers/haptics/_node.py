@@ -75,6 +75,8 @@ STATUS_TOPIC = "/device/status"
 FORCE_TOPIC = "/device/force"
 #: The thread switch interval a node sets on hardware, s (see ``switch_interval_s``).
 HARDWARE_SWITCH_INTERVAL_S = 0.0005
+#: The thread switch interval a node sets on the simulated rig, s.
+SIM_SWITCH_INTERVAL_S = 0.001
 
 
 class DeviceNode(Actor):
@@ -97,12 +99,14 @@ class DeviceNode(Actor):
             event loop (a tool colliding 500 times a second) can hold it past a
             2 ms cycle, and the clock skips cycles. None leaves it alone.
             ``"auto"`` (default): 0.5 ms on hardware, where the cycle thread
-            waits for the TPDOs and must get the GIL back soon after; the cycle
-            period on backend ``sim``, whose lockstep cycle runs without waiting
-            on another thread, so fewer forced switches let it finish on time
-            (measured at 500 Hz before the cycle got cheaper: 0.5 ms 95-97 %,
-            2 ms 98-99 % complete cycles; since, 1 ms and 2 ms measure the same
-            in paired runs, and so did an interval switched with the cycle).
+            waits for the TPDOs and must get the GIL back soon after; 1 ms on
+            backend ``sim``, whose lockstep cycle (~0.4 ms) runs without waiting
+            on another thread. Measured at 500 Hz with the tool colliding (30 s
+            runs, one after the other): 0.5 ms 99.52/99.62 %, 1 ms 99.70/99.77 %,
+            2 ms 99.39/99.26 % complete cycles; and at 250 Hz in the demo, whose
+            event loop saturates as the form grows, an interval of one period
+            (4 ms) made nearly every cycle then wait it out: 70-76 skipped
+            cycles, against 16-40 with 1 ms.
         freeze_gc: once the drives are enabled, move every object alive to the
             garbage collector's permanent generation (``gc.freeze``; undone on
             stop), so a full collection later scans only what the session made:
@@ -141,7 +145,9 @@ class DeviceNode(Actor):
         self.notifier_cycle_s = notifier_cycle_s
         self.enable_drives = enable
         if switch_interval_s == "auto":
-            switch_interval_s = rig.cycle_s if rig.backend == "sim" else HARDWARE_SWITCH_INTERVAL_S
+            switch_interval_s = (
+                SIM_SWITCH_INTERVAL_S if rig.backend == "sim" else HARDWARE_SWITCH_INTERVAL_S
+            )
         self.switch_interval_s: float | None = switch_interval_s
         self.freeze_gc = freeze_gc
         self.master: CanopenMaster | None = None
