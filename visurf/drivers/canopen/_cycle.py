@@ -103,6 +103,7 @@ class CycleEngine:
         self.durations_s: array[float] | None = None
         #: Cycle rate measured from the cycle start times (moving average), Hz.
         self.measured_hz = rig.cycle_hz
+        self._measured_period_s = rig.cycle_s
         self._last_start_s: float | None = None
         self._previous_q: Joints | None = None
         self._previous_cycle = 0
@@ -228,9 +229,12 @@ class CycleEngine:
         """
         period = self.rig.cycle_s
         if self._last_start_s is not None and start_s > self._last_start_s:
-            # an exponential average over ~50 cycles of the start-to-start rate
-            rate = 1.0 / (start_s - self._last_start_s)
-            self.measured_hz += 0.02 * (rate - self.measured_hz)
+            # an exponential average over ~50 cycles of the start-to-start period
+            # (averaging 1/dt would over-weight the short gap after a late start)
+            self._measured_period_s += 0.02 * (
+                start_s - self._last_start_s - self._measured_period_s
+            )
+            self.measured_hz = 1.0 / self._measured_period_s
         self._last_start_s = start_s
         with self._lock:
             self._fresh.clear()
