@@ -147,3 +147,60 @@ def test_the_backup_offset_must_lie_inside_the_period() -> None:
         CycleClock(0.002, lambda i, t: None, backup_offset_s=0.002)
     assert CycleClock(0.002, lambda i, t: None).backup_offset_s == 0.001
     assert CycleClock(0.002, lambda i, t: None, backup_offset_s=None).backup_offset_s is None
+
+
+def test_every_missed_index_is_counted_whichever_thread_overran(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A long cycle on the backup while the primary keeps waking to busy cycles:
+    the indices the clock moves past are all counted as skipped."""
+    from visurf.drivers.canopen import _clock
+
+    period = 0.02
+    ran: list[tuple[int, str]] = []
+    done = threading.Event()
+    real_sleep = time.sleep
+    state = {"stall": 1, "long": 1}
+
+    def sleep(seconds: float) -> None:
+        if threading.current_thread().name == "visurf-cycle" and len(ran) >= 3 and state["stall"]:
+            state["stall"] = 0
+            seconds += 0.05  # the primary oversleeps: the backup takes the next cycle
+        real_sleep(seconds)
+
+    def cycle(index: int, start_s: float) -> None:
+        name = threading.current_thread().name
+        ran.append((index, name))
+        if name.endswith("-backup") and state["long"]:
+            state["long"] = 0
+            real_sleep(3.5 * period)  # and overruns it
+        if len(ran) == 12:
+            done.set()
+
+    class SlowToComeBack:
+        """The cycle lock; the backup, done with its long cycle, is slow to loop
+        back, so the primary (which found the lock busy meanwhile) is first."""
+
+        def __init__(self) -> None:
+            self._lock = threading.Lock()
+
+        def acquire(self, blocking: bool = True) -> bool:
+            return self._lock.acquire(blocking)
+
+        def release(self) -> None:
+            self._lock.release()
+            if threading.current_thread().name.endswith("-backup") and not state["long"]:
+                state["long"] = -1
+                real_sleep(2 * period)
+
+    monkeypatch.setattr(_clock.time, "sleep", sleep)
+    clock = CycleClock(period, cycle)
+    clock._running_cycle = SlowToComeBack()  # type: ignore[assignment]
+    clock.start()
+    assert done.wait(10.0)
+    clock.stop()
+    indices = [i for i, _ in ran]
+    assert indices == sorted(set(indices))
+    assert any(name.endswith("-backup") for _, name in ran)
+    assert clock.skipped >= 2
+    assert indices[-1] - indices[0] + 1 == len(indices) + clock.skipped

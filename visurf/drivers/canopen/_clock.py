@@ -159,9 +159,12 @@ class CycleClock:
                 k += 1  # the other thread is running cycle k (or a later one)
                 continue
             try:
-                if self._next > k:
+                due = self._next
+                if due > k:
                     continue  # the other thread ran it already
-                if not self._run_one(k, deadline, primary):
+                # due < k after this thread found the lock busy for a long cycle:
+                # the cycles since are counted as skipped from due's deadline
+                if not self._run_one(due, t0 + due * period, primary):
                     return
                 k = self._next
             finally:
