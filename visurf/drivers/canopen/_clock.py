@@ -12,7 +12,7 @@ runs the cycle when the primary has not started it by then; whichever thread
 comes first runs it, a lock keeps cycles from overlapping and each index runs
 once. Measured here with two idle threads pinned to the two vCPUs (20 s at
 500 Hz, several runs): the primary alone woke a whole period late on
-0.28-0.86 % of deadlines, both together on 0.04-0.63 %; the gain is large
+0.14-0.86 % of deadlines, both together on 0.02-0.63 %; the gain is large
 unless the host stalls the whole VM, which no thread can help.
 """
 
