@@ -106,7 +106,7 @@ class DeviceNode(Actor):
             2 ms 99.39/99.26 % complete cycles; and at 250 Hz in the demo, whose
             event loop saturates as the form grows, an interval of one period
             (4 ms) made nearly every cycle then wait it out: 70-76 skipped
-            cycles, against 16-40 with 1 ms.
+            cycles, against 8-40 with 1 ms.
         freeze_gc: once the drives are enabled, move every object alive to the
             garbage collector's permanent generation (``gc.freeze``; undone on
             stop), so a full collection later scans only what the session made:
