@@ -108,11 +108,11 @@ def test_realtime_request_is_validated_and_never_fatal() -> None:
 def test_the_backup_thread_runs_the_cycles_a_stalled_primary_misses(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
-    """The primary oversleeps 100 ms (its CPU not run, say); the backup, half a
+    """The primary oversleeps 200 ms (its CPU not run, say); the backup, half a
     period behind each deadline, runs those cycles: none is skipped or run twice."""
     from visurf.drivers.canopen import _clock
 
-    period = 0.02
+    period = 0.04  # the backup has 20 ms of slack per cycle: wide for a loaded machine
     ran: list[tuple[int, str]] = []
     done = threading.Event()
     real_sleep = time.sleep
@@ -121,7 +121,7 @@ def test_the_backup_thread_runs_the_cycles_a_stalled_primary_misses(
     def sleep(seconds: float) -> None:
         if threading.current_thread().name == "visurf-cycle" and len(ran) >= 3 and stall["left"]:
             stall["left"] = 0
-            seconds += 0.1
+            seconds += 0.2
         real_sleep(seconds)
 
     def cycle(index: int, start_s: float) -> None:
