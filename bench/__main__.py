@@ -12,11 +12,10 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import json
-import os
 import sys
-import tempfile
 from typing import Any
+
+from visurf._atomic import write_json_atomically
 
 SUITES: tuple[str, ...] = ("geometry", "actors", "drivers", "deform", "viz", "haptics")
 
@@ -31,19 +30,6 @@ def _print_table(result: dict[str, Any]) -> None:
             else:
                 shown = str(value)
             print(f"  {key:<28} {shown}")
-
-
-def _write_json(path: str, payload: Any) -> None:
-    """Write ``payload`` atomically: temporary file in the same folder, then rename."""
-    folder = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(dir=folder, prefix=".bench-", suffix=".json")
-    try:
-        with os.fdopen(fd, "w") as fh:
-            json.dump(payload, fh, indent=2)
-        os.replace(tmp, path)
-    except BaseException:
-        os.unlink(tmp)
-        raise
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -63,7 +49,9 @@ def main(argv: list[str] | None = None) -> int:
         _print_table(result)
         results.append(result)
     if args.json:
-        _write_json(args.json, results[0] if len(results) == 1 else results)
+        write_json_atomically(
+            args.json, results[0] if len(results) == 1 else results, indent=2, allow_nan=True
+        )
         print(f"\nwrote {args.json}")
     return 0
 

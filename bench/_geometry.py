@@ -26,7 +26,7 @@ from geomdl import BSpline, operations
 from scipy.interpolate import NdBSpline
 
 from visurf.forms import BSplineSurface
-from visurf.forms._kernels import warm_up
+from visurf.forms.lowlevel import warm_up
 
 N_CONTROL = 32
 DEGREE = 3

@@ -12,9 +12,9 @@ import pytest
 import rhino3dm
 from export_cases import SURFACES
 
+from visurf._atomic import write_atomically
 from visurf.errors import ExportError, VisurfError
 from visurf.exports import EXPORT_FORMATS, export_form, find_format
-from visurf.exports._common import write_atomically
 from visurf.forms import BSplineCurve, BSplineSurface
 
 SURFACE = SURFACES["wavy-clamped"]
@@ -85,7 +85,7 @@ def test_failed_write_leaves_the_old_file_whole_and_no_temp_file(tmp_path: Path)
         raise OSError(28, "No space left on device")
 
     with pytest.raises(ExportError, match="No space left"):
-        write_atomically(target, torn, what="IGES")
+        write_atomically(target, torn, what="IGES", error=ExportError)
     assert target.read_text() == "the previous export"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["model.igs"]
 
@@ -94,7 +94,7 @@ def test_failed_write_leaves_the_old_file_whole_and_no_temp_file(tmp_path: Path)
         raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt):
-        write_atomically(target, interrupted, what="IGES")
+        write_atomically(target, interrupted, what="IGES", error=ExportError)
     assert target.read_text() == "the previous export"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["model.igs"]
 

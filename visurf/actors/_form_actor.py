@@ -22,6 +22,7 @@ import logging
 from pathlib import Path
 from typing import Any
 
+from visurf._atomic import write_json_atomically
 from visurf.actors._actor import Actor, OverflowPolicy
 from visurf.errors import DeformationError, FormatError
 from visurf.messages import (
@@ -202,8 +203,6 @@ class FormActor(Actor):
         return self._changed(tuple(result.region))
 
     def _save(self, path: str) -> str:
-        from visurf.forms._serialize import write_json_atomic
-
         payload = {
             "format": STATE_FORMAT,
             "version": STATE_VERSION,
@@ -212,7 +211,7 @@ class FormActor(Actor):
             "region": [list(r) for r in self.region],
             "form": self.form.to_dict(),
         }
-        return str(write_json_atomic(path, payload))
+        return str(write_json_atomically(path, payload))
 
     def _restore(self, path: str) -> FormState:
         from visurf.forms import form_from_dict

@@ -1,61 +1,16 @@
-"""Helpers shared by the exporters: atomic writes and 3D control data."""
+"""Helpers shared by the exporters: 3D control data and form checks."""
 
 from __future__ import annotations
 
 import logging
-import os
-from collections.abc import Callable
-from pathlib import Path
 
 import numpy as np
 
-from visurf import _atomic
 from visurf.errors import ExportError
 from visurf.forms import BSplineCurve, BSplineSurface
-from visurf.forms._types import FloatArray
+from visurf.typing import FloatArray
 
 logger = logging.getLogger(__name__)
-
-
-def write_atomically(
-    path: str | os.PathLike[str], write: Callable[[Path], None], *, what: str
-) -> Path:
-    """Write a file through ``write(temp_path)`` and rename it onto ``path``.
-
-    The temporary file lives in the target's folder, so the final
-    ``os.replace`` is atomic: a reader sees the old file or the complete new
-    one, never a torn one. On any failure the temporary file is removed and an
-    existing file at ``path`` is left untouched.
-
-    Args:
-        path: the file to create or replace.
-        write: writes the whole file to the path it is given.
-        what: the format's name, for messages (``"IGES"``).
-
-    Returns:
-        ``path`` as a :class:`~pathlib.Path`.
-
-    Raises:
-        ExportError: if ``path`` is a folder or its folder cannot be written
-            (the ``OSError`` is the ``__cause__``).
-    """
-    target = Path(path)
-    folder = target.parent
-    if target.is_dir():
-        raise ExportError(f"cannot write {what} file {target}: it is a folder; give a file name")
-    try:
-        _atomic.write_atomically(target, write)
-    except OSError as err:
-        if not folder.is_dir() or not os.access(folder, os.W_OK):
-            raise ExportError(
-                f"cannot write {what} file {target}: folder {folder} is not writable "
-                f"({err.strerror or err}); choose a path in a folder that exists and you may write to"
-            ) from err
-        raise ExportError(
-            f"cannot write {what} file {target}: {err.strerror or err}; check the path and free space"
-        ) from err
-    logger.info("wrote %s file %s", what, target)
-    return target
 
 
 def points_3d(points: FloatArray, *, what: str) -> FloatArray:

@@ -31,10 +31,11 @@ from pathlib import Path
 import numpy as np
 
 from visurf import __version__
+from visurf._atomic import write_atomically
 from visurf.errors import ExportError
-from visurf.exports._common import check_form, points_3d, write_atomically
+from visurf.exports._common import check_form, points_3d
 from visurf.forms import BSplineCurve, BSplineSurface
-from visurf.forms._types import FloatArray
+from visurf.typing import FloatArray
 
 logger = logging.getLogger(__name__)
 
@@ -263,4 +264,4 @@ def write_iges(form: BSplineCurve | BSplineSurface, path: str | os.PathLike[str]
     def write(tmp: Path) -> None:
         tmp.write_text(text, encoding="ascii", newline="\n")
 
-    return write_atomically(path, write, what="IGES")
+    return write_atomically(path, write, what="IGES", error=ExportError)

@@ -21,10 +21,11 @@ from pathlib import Path
 
 import numpy as np
 
+from visurf._atomic import write_atomically
 from visurf.errors import ExportError
-from visurf.exports._common import check_form, write_atomically
+from visurf.exports._common import check_form
 from visurf.forms import BSplineSurface
-from visurf.forms._types import FloatArray, IntArray
+from visurf.typing import FloatArray, IntArray
 
 logger = logging.getLogger(__name__)
 
@@ -149,4 +150,4 @@ def write_mesh(
     def write(tmp: Path) -> None:
         tmp.write_bytes(data)
 
-    return write_atomically(path, write, what=what)
+    return write_atomically(path, write, what=what, error=ExportError)

@@ -18,8 +18,9 @@ from typing import Any
 
 import numpy as np
 
+from visurf._atomic import write_atomically
 from visurf.errors import ExportError
-from visurf.exports._common import active_range, check_form, points_3d, write_atomically
+from visurf.exports._common import active_range, check_form, points_3d
 from visurf.forms import BSplineCurve, BSplineSurface
 
 logger = logging.getLogger(__name__)
@@ -116,4 +117,4 @@ def write_3dm(form: BSplineCurve | BSplineSurface, path: str | os.PathLike[str])
         if not model.Write(str(tmp), RHINO_FILE_VERSION):
             raise OSError(f"rhino3dm could not write {tmp}")
 
-    return write_atomically(path, write, what="Rhino .3dm")
+    return write_atomically(path, write, what="Rhino .3dm", error=ExportError)

@@ -29,10 +29,11 @@ from typing import Any
 
 import numpy as np
 
+from visurf._atomic import write_atomically
 from visurf.errors import ExportError
-from visurf.exports._common import active_range, check_form, points_3d, write_atomically
+from visurf.exports._common import active_range, check_form, points_3d
 from visurf.forms import BSplineCurve, BSplineSurface
-from visurf.forms._types import FloatArray
+from visurf.typing import FloatArray
 
 logger = logging.getLogger(__name__)
 
@@ -191,4 +192,4 @@ def write_step(form: BSplineCurve | BSplineSurface, path: str | os.PathLike[str]
             if result != o.IFSelect_ReturnStatus.IFSelect_RetDone:
                 raise OSError(f"OpenCASCADE could not write {tmp} ({result})")
 
-        return write_atomically(path, write, what="STEP")
+        return write_atomically(path, write, what="STEP", error=ExportError)

@@ -16,7 +16,7 @@ import math
 import numpy as np
 
 from visurf.errors import InvalidFormError, ParameterDomainError
-from visurf.forms._types import ArrayLike, FloatArray, IntArray
+from visurf.typing import ArrayLike, FloatArray, IntArray
 
 #: Relative tolerance within which a parameter just outside the domain is
 #: clamped onto it (floating-point round-off from callers), rather than rejected.

@@ -8,7 +8,7 @@ from typing import Any, TypeVar
 import numpy as np
 
 from visurf.errors import InvalidFormError
-from visurf.forms._types import ArrayLike, FloatArray
+from visurf.typing import ArrayLike, FloatArray
 
 _T = TypeVar("_T")
 

@@ -7,7 +7,7 @@ import numpy as np
 from visurf.errors import InvalidFormError
 from visurf.forms._curve import BSplineCurve
 from visurf.forms._surface import BSplineSurface
-from visurf.forms._types import ArrayLike, FloatArray
+from visurf.typing import ArrayLike, FloatArray
 
 
 def uniform_clamped_knots(

@@ -22,7 +22,7 @@ import numpy as np
 
 from visurf.errors import InvalidFormError, InvalidQueryError
 from visurf.forms import _isect_kernels, _isect_surface_kernels, _kernels
-from visurf.forms._types import ArrayLike, FloatArray
+from visurf.typing import ArrayLike, FloatArray
 
 if TYPE_CHECKING:
     from visurf.forms._curve import BSplineCurve

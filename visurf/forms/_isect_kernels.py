@@ -18,7 +18,7 @@ import numpy as np
 from numba import njit
 
 from visurf.forms._kernels import curve_ders_into, curve_work_size
-from visurf.forms._types import FloatArray
+from visurf.typing import FloatArray
 
 #: Relative tolerance (of the form's size) for "on the line" and for duplicates.
 LINE_TOL_REL = 1e-12

@@ -15,7 +15,7 @@ from numba import njit
 
 from visurf.forms._isect_kernels import LINE_TOL_REL, _dedupe_rows, _split
 from visurf.forms._kernels import surface_ders2_into, surface_work_size
-from visurf.forms._types import FloatArray
+from visurf.typing import FloatArray
 
 #: Subdivision depth of a surface Bezier patch (per direction) before Newton takes over.
 SURFACE_LEAF_DEPTH = 2

@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from visurf.forms._types import FloatArray
+from visurf.typing import FloatArray
 
 
 @njit(cache=True, nogil=True)

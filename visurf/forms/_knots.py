@@ -13,7 +13,7 @@ import numpy as np
 
 from visurf.errors import InvalidFormError
 from visurf.forms._basis import domain_scalar, multiplicity
-from visurf.forms._types import ArrayLike, FloatArray
+from visurf.typing import ArrayLike, FloatArray
 
 
 def _insertion_span(knots: FloatArray, t: float) -> int:

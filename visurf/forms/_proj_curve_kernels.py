@@ -21,7 +21,7 @@ from visurf.forms._proj_kernels import (
     _push_seed,
     _size,
 )
-from visurf.forms._types import FloatArray
+from visurf.typing import FloatArray
 
 
 @njit(cache=True, nogil=True)

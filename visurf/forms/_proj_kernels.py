@@ -16,7 +16,7 @@ import numpy as np
 from numba import njit
 
 from visurf.forms._kernels import surface_ders2_into, surface_work_size
-from visurf.forms._types import FloatArray
+from visurf.typing import FloatArray
 
 #: Starts kept per query (best discrete local minima of the sampled distance).
 MAX_SEEDS = 6

@@ -19,7 +19,7 @@ import numpy as np
 
 from visurf.errors import InvalidQueryError
 from visurf.forms import _proj_curve_kernels, _proj_kernels
-from visurf.forms._types import ArrayLike, FloatArray
+from visurf.typing import ArrayLike, FloatArray
 
 if TYPE_CHECKING:
     from visurf.forms._curve import BSplineCurve

@@ -119,14 +119,9 @@ def form_from_dict(data: Any) -> BSplineCurve | BSplineSurface:
     raise FormatError(f"field 'type' must be 'curve' or 'surface', got {kind!r}")
 
 
-def write_json_atomic(path: str | os.PathLike[str], payload: Any) -> Path:
-    """Write JSON to ``path`` through a temporary file and a rename (no torn file)."""
-    return write_json_atomically(path, payload)
-
-
 def save_form(path: str | os.PathLike[str], form: BSplineCurve | BSplineSurface) -> Path:
     """Save a form as a ``visurf.form`` JSON file, atomically."""
-    return write_json_atomic(path, form.to_dict())
+    return write_json_atomically(path, form.to_dict())
 
 
 def load_form(path: str | os.PathLike[str]) -> BSplineCurve | BSplineSurface:

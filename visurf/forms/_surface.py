@@ -26,7 +26,7 @@ from visurf.forms._common import (
     rational_derivatives_2d,
 )
 from visurf.forms._knots import insert_knot, refine_knots
-from visurf.forms._types import ArrayLike, FloatArray, IntArray
+from visurf.typing import ArrayLike, FloatArray, IntArray
 
 Direction = Literal["u", "v"]
 

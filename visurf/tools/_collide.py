@@ -47,9 +47,9 @@ from enum import IntEnum
 import numpy as np
 
 from visurf.forms import BSplineSurface
-from visurf.forms._types import FloatArray
 from visurf.tools._probe_kernels import probe_grid
 from visurf.tools._protocol import ContactInfo, Locus
+from visurf.typing import FloatArray
 
 logger = logging.getLogger(__name__)
 

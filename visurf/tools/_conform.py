@@ -21,8 +21,7 @@ import numpy as np
 
 from visurf.errors import DeformationError
 from visurf.forms import BSplineCurve, BSplineSurface
-from visurf.forms._basis import basis_matrix
-from visurf.forms._types import FloatArray
+from visurf.forms.lowlevel import basis_matrix
 from visurf.tools._region import (
     curve_basis_rows,
     prepare_curve_region,
@@ -30,6 +29,7 @@ from visurf.tools._region import (
     solve_displacements,
     surface_basis_rows,
 )
+from visurf.typing import FloatArray
 
 logger = logging.getLogger(__name__)
 

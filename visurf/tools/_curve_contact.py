@@ -25,9 +25,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from visurf.forms import BSplineCurve
-from visurf.forms._types import FloatArray
 from visurf.tools._collide import CONTACT_EPS_M, FaceShape, tool_frame
 from visurf.tools._protocol import ContactInfo, Locus
+from visurf.typing import FloatArray
 
 logger = logging.getLogger(__name__)
 

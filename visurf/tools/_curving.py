@@ -39,7 +39,6 @@ from typing import Any, ClassVar, Literal
 import numpy as np
 
 from visurf.forms import BSplineCurve, BSplineSurface
-from visurf.forms._types import FloatArray
 from visurf.tools._collide import (
     REGION_PROBES,
     Face,
@@ -53,6 +52,7 @@ from visurf.tools._conform import conform_curve_region, conform_region, snap_box
 from visurf.tools._curve_contact import curve_face_contact, penetrated_interval, sample_curve_face
 from visurf.tools._protocol import ContactInfo, DeformResult, Locus, SpecValue
 from visurf.tools._trowel import check_length
+from visurf.typing import FloatArray
 
 logger = logging.getLogger(__name__)
 

@@ -29,7 +29,6 @@ from collections.abc import Sequence
 import numpy as np
 
 from visurf.errors import DeformationError
-from visurf.forms._types import ArrayLike
 from visurf.tools._formops import (
     Form,
     basis_row,
@@ -41,6 +40,7 @@ from visurf.tools._formops import (
     target_point,
     with_flat_control,
 )
+from visurf.typing import ArrayLike
 
 logger = logging.getLogger(__name__)
 

@@ -17,8 +17,8 @@ import numpy.typing as npt
 
 from visurf.errors import DeformationError
 from visurf.forms import BSplineCurve, BSplineSurface
-from visurf.forms._types import ArrayLike, FloatArray
 from visurf.tools._region import curve_basis_rows, surface_basis_rows
+from visurf.typing import ArrayLike, FloatArray
 
 Form = BSplineCurve | BSplineSurface
 Region = tuple[tuple[float, float], ...]

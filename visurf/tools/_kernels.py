@@ -7,8 +7,8 @@ import math
 import numpy as np
 from numba import njit
 
-from visurf.forms._kernels import ders_basis, find_span
-from visurf.forms._types import FloatArray
+from visurf.forms.lowlevel import ders_basis, find_span
+from visurf.typing import FloatArray
 
 
 @njit(cache=True, nogil=True)

@@ -2,7 +2,7 @@
 
 A probe is a point ``(px, py)`` in the tool plane; solving it finds the
 surface point whose in-plane tool coordinates are ``(px, py)`` (a 2x2 Newton
-on ``S``, ``S_u``, ``S_v`` from :func:`visurf.forms._kernels.surface_ders1`),
+on ``S``, ``S_u``, ``S_v`` from :func:`visurf.forms.lowlevel.surface_ders1`),
 its height along the tool axis and its unit normal. Grids are solved in snake
 order so each probe starts from its neighbour's solution; a probe without one
 starts from the Greville parameters of the control point nearest to it in the
@@ -16,8 +16,8 @@ import math
 import numpy as np
 from numba import njit
 
-from visurf.forms._kernels import surface_ders1
-from visurf.forms._types import FloatArray
+from visurf.forms.lowlevel import surface_ders1
+from visurf.typing import FloatArray
 
 
 @njit(cache=True, nogil=True)

@@ -50,9 +50,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from visurf._atomic import write_json_atomically
 from visurf.errors import DeformationError, FormatError, InvalidFormError
 from visurf.forms import BSplineCurve, BSplineSurface, form_from_dict
-from visurf.forms._serialize import write_json_atomic
 from visurf.tools._protocol import Locus
 from visurf.tools._registry import ToolRegistry
 
@@ -324,7 +324,7 @@ def save_process(path: str | os.PathLike[str], process: DeformationProcess) -> N
         FormatError: if a tool spec is not JSON-safe (no file is written).
         OSError: if the folder cannot be written.
     """
-    write_json_atomic(path, process_to_dict(process))
+    write_json_atomically(path, process_to_dict(process))
 
 
 def load_process(path: str | os.PathLike[str]) -> DeformationProcess:

@@ -39,13 +39,13 @@ import numpy as np
 
 from visurf.errors import DeformationError
 from visurf.forms import BSplineCurve, BSplineSurface
-from visurf.forms._types import FloatArray
 from visurf.tools._ddm import push_nearest, push_weighted
 from visurf.tools._formops import Form, check_form
 from visurf.tools._protocol import ContactInfo, DeformResult, Locus, SpecValue
 from visurf.tools._rddm import regional_push
 from visurf.tools._region import DEFAULT_MIN_MOVABLE
 from visurf.tools._variations import swell
+from visurf.typing import FloatArray
 
 logger = logging.getLogger(__name__)
 

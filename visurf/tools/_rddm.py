@@ -31,7 +31,6 @@ import numpy as np
 
 from visurf.errors import DeformationError
 from visurf.forms import BSplineCurve, BSplineSurface
-from visurf.forms._types import ArrayLike, FloatArray
 from visurf.tools import _kernels as _tool_kernels
 from visurf.tools._formops import (
     BoolArray,
@@ -52,6 +51,7 @@ from visurf.tools._region import (
     prepare_curve_region,
     prepare_surface_region,
 )
+from visurf.typing import ArrayLike, FloatArray
 
 logger = logging.getLogger(__name__)
 

@@ -19,8 +19,8 @@ import numpy as np
 
 from visurf.errors import DeformationError
 from visurf.forms import BSplineCurve, BSplineSurface
-from visurf.forms._basis import basis_matrix, domain_params, multiplicity
-from visurf.forms._types import FloatArray
+from visurf.forms.lowlevel import basis_matrix, domain_params, multiplicity
+from visurf.typing import FloatArray
 
 #: Default number of movable control points (per direction) RDDM guarantees.
 DEFAULT_MIN_MOVABLE = 2

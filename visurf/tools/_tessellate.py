@@ -16,8 +16,8 @@ import logging
 import numpy as np
 
 from visurf.forms import BSplineSurface
-from visurf.forms._types import ArrayLike, FloatArray
 from visurf.tools import _kernels
+from visurf.typing import ArrayLike, FloatArray
 
 logger = logging.getLogger(__name__)
 

@@ -65,8 +65,7 @@ import numpy as np
 
 from visurf.errors import DeformationError
 from visurf.forms import BSplineCurve, BSplineSurface
-from visurf.forms._basis import multiplicity
-from visurf.forms._types import FloatArray
+from visurf.forms.lowlevel import multiplicity
 from visurf.tools._collide import (
     REGION_PROBES,
     Face,
@@ -79,6 +78,7 @@ from visurf.tools._collide import (
 from visurf.tools._conform import snap_box
 from visurf.tools._curve_contact import blade_curve_hit, blade_segment_2d, curve_contact
 from visurf.tools._protocol import ContactInfo, DeformResult, Locus, SpecValue
+from visurf.typing import FloatArray
 
 logger = logging.getLogger(__name__)
 

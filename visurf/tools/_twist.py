@@ -37,7 +37,6 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from visurf.forms._types import FloatArray
 from visurf.tools._collide import (
     REGION_PROBES,
     Face,
@@ -55,6 +54,7 @@ from visurf.tools._curving import (
 )
 from visurf.tools._protocol import ContactInfo, DeformResult, Locus, SpecValue
 from visurf.tools._trowel import check_length
+from visurf.typing import FloatArray
 
 logger = logging.getLogger(__name__)
 

@@ -33,8 +33,7 @@ import numpy as np
 
 from visurf.errors import DeformationError
 from visurf.forms import BSplineCurve, BSplineSurface
-from visurf.forms._basis import multiplicity
-from visurf.forms._types import ArrayLike, FloatArray
+from visurf.forms.lowlevel import multiplicity
 from visurf.tools._formops import (
     Form,
     basis_row,
@@ -51,6 +50,7 @@ from visurf.tools._region import (
     solve_displacements,
     surface_basis_rows,
 )
+from visurf.typing import ArrayLike, FloatArray
 
 logger = logging.getLogger(__name__)
 

@@ -6,7 +6,7 @@ for every image: vispy's headless canvases are never freed, so a process that
 renders many images must not make a canvas per image.
 
 Files are written to a temporary file beside the target, then renamed (the
-exporters' :func:`visurf.exports._common.write_atomically`), so a reader never
+project's one writer, ``visurf._atomic.write_atomically``), so a reader never
 sees half an image.
 """
 
@@ -21,7 +21,8 @@ from typing import Any
 import numpy as np
 from PIL import Image
 
-from visurf.exports._common import write_atomically
+from visurf._atomic import write_atomically
+from visurf.errors import ExportError
 from visurf.messages import FormState
 from visurf.viz._backend import use_backend
 from visurf.viz._model import ViewModel
@@ -59,7 +60,9 @@ def save_png(image: Any, path: str | os.PathLike[str]) -> Path:
     """
     target = _check_target(path, ".png")
     picture = _as_image(image)
-    return write_atomically(target, lambda tmp: picture.save(tmp, format="PNG"), what="PNG")
+    return write_atomically(
+        target, lambda tmp: picture.save(tmp, format="PNG"), what="PNG", error=ExportError
+    )
 
 
 def save_gif(frames: Sequence[Any], path: str | os.PathLike[str], fps: float = 10.0) -> Path:
@@ -89,7 +92,7 @@ def save_gif(frames: Sequence[Any], path: str | os.PathLike[str], fps: float = 1
             tmp, format="GIF", save_all=True, append_images=images[1:], duration=delay_ms, loop=0
         )
 
-    return write_atomically(target, write, what="GIF")
+    return write_atomically(target, write, what="GIF", error=ExportError)
 
 
 class OffscreenRenderer:
