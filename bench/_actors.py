@@ -145,15 +145,10 @@ def _push_loci(n: int) -> list[tuple[float, float, float]]:
 
 
 async def _visurf_push(n: int) -> list[float]:
-    from visurf.actors import (
-        POSE_TOPIC,
-        FormActor,
-        ToolActor,
-        form_state_topic,
-        hardness_param,
-    )
+    from visurf.actors import POSE_TOPIC
     from visurf.forms import flat_patch
     from visurf.messages import FormState
+    from visurf.nodes import FormActor, ToolActor, form_state_topic, hardness_param
 
     loop = asyncio.get_running_loop()
     times: list[float] = []

@@ -51,11 +51,11 @@ from pathlib import Path
 from typing import Any
 
 from bench._drivers import _idle_clock, _idle_process, _pct
-from visurf.actors import ActorSystem, FormActor, ToolActor, WallClock
-from visurf.actors._tool_actor import WarmUp
+from visurf.actors import ActorSystem, WallClock
 from visurf.drivers.canopen import FastVirtualBus, RigConfig, TrajectoryHand, load_rig
-from visurf.drivers.haptics import DeviceNode, load_haptics
+from visurf.drivers.haptics import load_haptics
 from visurf.forms import flat_patch
+from visurf.nodes import DeviceNode, FormActor, ToolActor, WarmUp
 
 RIG = Path(__file__).resolve().parents[1] / "configs" / "rig.yaml"
 DEFAULT_SECONDS = 30.0

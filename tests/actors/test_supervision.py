@@ -6,8 +6,7 @@ from typing import Any
 
 import pytest
 
-from visurf.actors import ActorState, ActorSystem, SimClock, Strategy, SupervisionPolicy
-from visurf.actors._actor import Actor
+from visurf.actors import Actor, ActorState, ActorSystem, SimClock, Strategy, SupervisionPolicy
 from visurf.errors import ActorError, ActorStoppedError
 
 

@@ -14,8 +14,9 @@ from pathlib import Path
 import pytest
 from cli_helpers import Sculpted
 
-from visurf.actors import SimClock, load_launch, make_form, run_launch
+from visurf.actors import SimClock
 from visurf.forms import save_form
+from visurf.launch import load_launch, make_form, run_launch
 
 SCRIPTED = Path(__file__).with_name("sculpt_scripted.toml")
 

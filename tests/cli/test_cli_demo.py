@@ -23,10 +23,11 @@ import rhino3dm
 from cli_helpers import assert_one_line_error, even_share, highlight_mask, image, run_cli
 from PIL import Image
 
-from visurf.actors import load_launch, recording_info
 from visurf.cli import EXIT_INTERRUPTED, EXIT_USAGE
 from visurf.cli._demo import demo_config
 from visurf.forms import load_form
+from visurf.launch import load_launch
+from visurf.recording import recording_info
 from visurf.tools import default_registry, load_process, replay_process
 
 REPO = Path(__file__).resolve().parents[2]

@@ -6,8 +6,8 @@ from pathlib import Path
 
 from viz_helpers import bumped, changed
 
-from visurf.actors import RecordingWriter, read_recording
 from visurf.messages import Contact, ForceCommand, FormState, Pose, SelectTool
+from visurf.recording import RecordingWriter, read_recording
 from visurf.viz import ViewModel
 
 

@@ -43,14 +43,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from visurf.actors import ActorSystem, LaunchSpec, load_launch, make_form, run_launch
-from visurf.actors._topics import POSE_TOPIC
+from visurf.actors import POSE_TOPIC, ActorSystem
 from visurf.cli._args import add_command, add_resolution, image_size
 from visurf.cli._export import export_all, resolve_formats
 from visurf.cli._progress import bar
 from visurf.cli._render import DEFAULT_SIZE, render_messages, with_tool_selections
 from visurf.errors import ActorError, DisplayError, UsageError
 from visurf.exports._mesh import DEFAULT_RESOLUTION
+from visurf.launch import LaunchSpec, load_launch, make_form, run_launch
 from visurf.messages import Contact, DeformRequest, DeviceStatus, ForceCommand, FormState, Pose
 
 logger = logging.getLogger(__name__)
@@ -278,8 +278,8 @@ def run_demo(
         ActorError: if supervision stopped the system after a failure, or the
             run did not finish within the launch file's ``duration_s``.
     """
-    from visurf.actors import export_process
     from visurf.forms import save_form
+    from visurf.recording import export_process
     from visurf.tools import default_registry, replay_process, save_process
 
     start = time.perf_counter()
@@ -331,7 +331,7 @@ def _render_snapshots(
     gif: bool,
     result: DemoResult,
 ) -> None:
-    from visurf.actors import read_recording
+    from visurf.recording import read_recording
     from visurf.viz import OffscreenRenderer
 
     hardness = spec.forms[0].hardness_n if spec.forms else None

@@ -15,9 +15,10 @@ import threading
 from pathlib import Path
 from typing import Any
 
-from visurf.actors import ActorSystem, LaunchSpec
+from visurf.actors import ActorSystem
 from visurf.cli._demo import DemoResult, run_demo
 from visurf.cli._render import ToolSelections
+from visurf.launch import LaunchSpec
 
 logger = logging.getLogger(__name__)
 

@@ -42,7 +42,7 @@ def load_export_form(path: Path, form_id: str | None = None) -> Any:
         from visurf.forms import load_form
 
         return load_form(path)
-    from visurf.actors import recorded_form_states
+    from visurf.recording import recorded_form_states
 
     _first, last, _reader = recorded_form_states(path)
     if form_id is None:

@@ -14,14 +14,9 @@ import argparse
 import asyncio
 from pathlib import Path
 
-from visurf.actors import (
-    SimClock,
-    format_info,
-    format_recording_info,
-    load_launch,
-    recording_info,
-    run_launch,
-)
+from visurf.actors import SimClock, format_info
+from visurf.launch import load_launch, run_launch
+from visurf.recording import format_recording_info, recording_info
 
 
 def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:

@@ -6,8 +6,8 @@ import argparse
 import asyncio
 from pathlib import Path
 
-from visurf.actors import SimClock, format_info, load_launch, run_launch
-from visurf.actors._launch import LaunchResult
+from visurf.actors import SimClock, format_info
+from visurf.launch import LaunchResult, load_launch, run_launch
 
 
 def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:

@@ -10,9 +10,9 @@ import argparse
 import asyncio
 import dataclasses
 
-from visurf.actors import SimClock, load_launch, run_launch
-from visurf.actors._launch_spec import RecordSpec
+from visurf.actors import SimClock
 from visurf.cli._launch import print_result
+from visurf.launch import RecordSpec, load_launch, run_launch
 
 
 def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:

@@ -90,7 +90,7 @@ def load_view_messages(path: Path, form_id: str | None = None) -> list[object]:
         from visurf.forms import load_form
 
         return [FormState(0.0, form_id or path.stem, 0, load_form(path))]
-    from visurf.actors import read_recording
+    from visurf.recording import read_recording
 
     records, _reader = read_recording(path)
     messages = list(with_tool_selections(r.message for r in records))

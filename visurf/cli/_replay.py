@@ -13,7 +13,7 @@ import argparse
 import asyncio
 from pathlib import Path
 
-from visurf.actors import export_process, replay_file, replay_process_file
+from visurf.recording import export_process, replay_file, replay_process_file
 
 
 def _speed(text: str) -> float | None:

@@ -4,11 +4,12 @@
   driver runs it inside its clock thread every cycle.
 * :class:`HapticLoop`: the CANopen master's in-cycle hook around it (sample +
   latest contact in, velocity command out, quick stop in the same cycle).
-* :class:`DeviceNode`: the rig as an actor publishing ``/device/*`` and
-  reading ``/tool/contact``; a launch file's ``[device]`` section makes one.
 * Configuration: the rig file's ``haptics`` section (:func:`load_haptics`),
   overrides (:func:`merge_haptics`) and scripted hands as data
   (:func:`hand_from_mapping`).
+
+The device node that runs this loop in an actor system is
+:class:`visurf.nodes.DeviceNode`; nothing here imports the actor runtime.
 """
 
 from visurf.drivers.haptics._admittance import (
@@ -19,7 +20,6 @@ from visurf.drivers.haptics._admittance import (
 )
 from visurf.drivers.haptics._config import hand_from_mapping, load_haptics, merge_haptics
 from visurf.drivers.haptics._loop import HapticLoop, PoseRing
-from visurf.drivers.haptics._node import FORCE_TOPIC, STATUS_TOPIC, TWIST_TOPIC, DeviceNode
 from visurf.drivers.haptics._params import (
     AdmittanceParams,
     ContactParams,
@@ -29,14 +29,10 @@ from visurf.drivers.haptics._params import (
 )
 
 __all__ = [
-    "FORCE_TOPIC",
-    "STATUS_TOPIC",
-    "TWIST_TOPIC",
     "AdmittanceController",
     "AdmittanceParams",
     "ContactParams",
     "ContactSample",
-    "DeviceNode",
     "HapticInput",
     "HapticLoop",
     "HapticOutput",

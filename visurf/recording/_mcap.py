@@ -27,8 +27,8 @@ from mcap.records import Channel, Chunk, Footer, Header, Message, Schema
 from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap.writer import CompressionType, Writer
 
-from visurf.actors._codec import MessageCodec
 from visurf.errors import RecordingError
+from visurf.recording._codec import MessageCodec
 
 logger = logging.getLogger(__name__)
 

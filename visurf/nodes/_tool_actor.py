@@ -27,16 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from visurf.actors._actor import Actor, OverflowPolicy
-from visurf.actors._form_actor import (
-    DEFAULT_HARDNESS_N,
-    form_actor_name,
-    form_rejected_topic,
-    form_state_topic,
-    form_unchanged_topic,
-    hardness_param,
-)
-from visurf.actors._topics import CONTACT_TOPIC, POSE_TOPIC, QoS
+from visurf.actors import CONTACT_TOPIC, POSE_TOPIC, Actor, OverflowPolicy, QoS
 from visurf.errors import ActorError, MailboxFullError
 from visurf.messages import (
     Contact,
@@ -47,7 +38,15 @@ from visurf.messages import (
     Pose,
     SelectTool,
 )
-from visurf.tools._protocol import Locus
+from visurf.nodes._form_actor import (
+    DEFAULT_HARDNESS_N,
+    form_actor_name,
+    form_rejected_topic,
+    form_state_topic,
+    form_unchanged_topic,
+    hardness_param,
+)
+from visurf.tools import Locus
 
 logger = logging.getLogger(__name__)
 

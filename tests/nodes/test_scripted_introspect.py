@@ -12,14 +12,12 @@ from visurf.actors import (
     Actor,
     ActorSystem,
     QoS,
-    ScriptedPoseSource,
-    SelectEvent,
     SimClock,
-    Waypoint,
     format_info,
     introspect,
 )
 from visurf.messages import Pose, SelectTool, Wrench
+from visurf.nodes import ScriptedPoseSource, SelectEvent, Waypoint
 
 
 class Hand(Actor):

@@ -15,16 +15,24 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-from visurf.actors._clock import Clock, SimClock, WallClock
-from visurf.actors._form_actor import FormActor
-from visurf.actors._introspect import SystemInfo, introspect
-from visurf.actors._launch_spec import DeviceSpec, FormSpec, LaunchSpec
-from visurf.actors._replay import RecorderActor
-from visurf.actors._scripted import ScriptedPoseSource
-from visurf.actors._system import ActorSystem, Failure, SupervisionPolicy
-from visurf.actors._tool_actor import ToolActor, WarmUp
+from visurf import forms
+from visurf.actors import (
+    ActorSystem,
+    Clock,
+    Failure,
+    SimClock,
+    SupervisionPolicy,
+    SystemInfo,
+    WallClock,
+    introspect,
+)
+from visurf.drivers.canopen import load_rig
+from visurf.drivers.haptics import hand_from_mapping, load_haptics, merge_haptics
 from visurf.errors import AskTimeoutError, ConfigError
+from visurf.launch._spec import DeviceSpec, FormSpec, LaunchSpec
 from visurf.messages import DeviceStatus, FormState
+from visurf.nodes import DeviceNode, FormActor, ScriptedPoseSource, ToolActor, WarmUp
+from visurf.recording import RecorderActor
 
 logger = logging.getLogger(__name__)
 
@@ -38,8 +46,6 @@ def make_form(spec: FormSpec, source: str = "<launch>") -> Any:
     Raises:
         ConfigError: for an unknown shape kind or bad factory arguments.
     """
-    from visurf import forms
-
     if spec.file is not None:
         try:
             return forms.load_form(spec.file)
@@ -130,9 +136,6 @@ def make_device_node(spec: DeviceSpec) -> Any:
     Raises:
         ConfigError: for an unreadable or invalid rig file, hand or override.
     """
-    from visurf.drivers.canopen import load_rig
-    from visurf.drivers.haptics import DeviceNode, hand_from_mapping, load_haptics, merge_haptics
-
     rig = load_rig(spec.rig)
     params = merge_haptics(load_haptics(spec.rig), spec.haptics, where="device.haptics")
     hand, end_s = (None, None) if spec.hand is None else hand_from_mapping(spec.hand)

@@ -24,7 +24,7 @@ from visurf.drivers.canopen._sim import ForceScript, SimRig, TrajectoryHand
 from visurf.errors import ConfigError, DeviceError, NodeTimeoutError
 from visurf.messages import DeviceStatus, Pose, PositionCommand, VelocityCommand, Wrench
 
-CONFIGS = Path(__file__).resolve().parents[2] / "configs"
+CONFIGS = Path(__file__).resolve().parents[3] / "configs"
 #: The cycle clock's threads: the primary, and its backup when the primary is late.
 CLOCK_THREADS = {"visurf-cycle", "visurf-cycle-backup"}
 

@@ -11,7 +11,7 @@ import yaml
 from visurf.drivers.canopen import load_rig, parse_rig
 from visurf.errors import ConfigError
 
-CONFIGS = Path(__file__).resolve().parents[2] / "configs"
+CONFIGS = Path(__file__).resolve().parents[3] / "configs"
 
 
 def _data() -> dict[str, Any]:

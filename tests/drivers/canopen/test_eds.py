@@ -11,7 +11,7 @@ from visurf.drivers.canopen import CanopenMaster, load_eds, load_rig, pdo_layout
 from visurf.drivers.canopen._rigmodel import NodeConfig, PdoConfig
 from visurf.errors import ConfigError
 
-CONFIGS = Path(__file__).resolve().parents[2] / "configs"
+CONFIGS = Path(__file__).resolve().parents[3] / "configs"
 DRIVE_EDS = str(CONFIGS / "eds" / "drive.eds")
 
 

@@ -131,8 +131,8 @@ def test_the_thread_switch_interval_follows_the_backend_unless_given() -> None:
     from haptics_rig import CONFIGS
 
     from visurf.drivers.canopen import load_rig
-    from visurf.drivers.haptics import DeviceNode
-    from visurf.drivers.haptics._node import HARDWARE_SWITCH_INTERVAL_S, SIM_SWITCH_INTERVAL_S
+    from visurf.nodes import DeviceNode
+    from visurf.nodes._device import HARDWARE_SWITCH_INTERVAL_S, SIM_SWITCH_INTERVAL_S
 
     rig = load_rig(CONFIGS / "rig.yaml").replace(cycle_hz=500.0)
     # sim: shorter than the cycle, so a busy event loop lets the clock in on time

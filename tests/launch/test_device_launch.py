@@ -9,8 +9,8 @@ from typing import Any
 import pytest
 from haptics_rig import CONFIGS
 
-from visurf.actors import load_launch, parse_launch, run_launch
 from visurf.errors import ConfigError
+from visurf.launch import load_launch, parse_launch, run_launch
 
 FORMS = [
     {

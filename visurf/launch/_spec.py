@@ -2,7 +2,7 @@
 
 A launch file declares the system (clock, supervision), the forms, the tool
 actors, the scripted input nodes or the haptic device (``[device]``, see
-:mod:`visurf.drivers.haptics._node`), parameters and recording. Everything is
+:mod:`visurf.nodes._device`), parameters and recording. Everything is
 data: TOML through :mod:`tomllib`, YAML through ``yaml.safe_load``. Unknown
 keys and wrong types are rejected with :class:`~visurf.errors.ConfigError`
 naming the file, the key (``tools[0].stiffness_n_per_m``) and the reason.
@@ -20,8 +20,9 @@ from typing import Any
 
 import yaml
 
-from visurf.actors._scripted import SelectEvent, Waypoint
+from visurf.drivers.haptics import HapticsParams, hand_from_mapping, merge_haptics
 from visurf.errors import ConfigError
+from visurf.nodes import SelectEvent, Waypoint
 
 logger = logging.getLogger(__name__)
 
@@ -286,8 +287,6 @@ def _events(c: _Checker, tool_names: set[str]) -> tuple[SelectEvent, ...]:
 
 
 def _device_spec(c: _Checker, tool_names: set[str]) -> DeviceSpec:
-    from visurf.drivers.haptics import HapticsParams, hand_from_mapping, merge_haptics
-
     name = c.get("name", str, "device", check=lambda v: "" if v else "must not be empty")
     rig = c.get("rig", str, check=lambda v: "" if v else "must name a rig file")
     hand = c.get("hand", dict, None)

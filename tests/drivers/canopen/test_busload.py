@@ -9,7 +9,7 @@ import pytest
 from visurf.drivers.canopen import CanopenMaster, frame_bits, load_rig
 from visurf.errors import BusLoadError
 
-CONFIGS = Path(__file__).resolve().parents[2] / "configs"
+CONFIGS = Path(__file__).resolve().parents[3] / "configs"
 
 
 def test_frame_bits_closed_form() -> None:

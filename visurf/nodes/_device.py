@@ -34,7 +34,7 @@ publishing the pose (so no tool deforms a form after the fault: every form
 keeps its last good state) and is no longer :attr:`~DeviceNode.working`.
 
 A launch file declares the node in its ``[device]`` section (see
-:mod:`visurf.actors._launch_spec`)::
+:mod:`visurf.launch._spec`)::
 
     [device]
     rig = "../rig.yaml"            # relative to the launch file
@@ -59,14 +59,13 @@ from collections.abc import Sequence
 from typing import Any, Literal
 
 from visurf.actors import CONTACT_TOPIC, POSE_TOPIC, WRENCH_TOPIC, Actor, OverflowPolicy, QoS
-from visurf.actors._form_actor import hardness_param
-from visurf.actors._scripted import SelectEvent
-from visurf.actors._tool_actor import stiffness_param
 from visurf.drivers.canopen import CanopenMaster, DeviceSample, RigConfig, open_device
-from visurf.drivers.haptics._loop import HapticLoop
-from visurf.drivers.haptics._params import HapticsParams
+from visurf.drivers.haptics import HapticLoop, HapticsParams
 from visurf.errors import ActorError, SafetyStopError
 from visurf.messages import Contact, DeviceStatus, ForceCommand, SelectTool
+from visurf.nodes._form_actor import hardness_param
+from visurf.nodes._scripted import SelectEvent
+from visurf.nodes._tool_actor import stiffness_param
 
 logger = logging.getLogger(__name__)
 

@@ -6,8 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from visurf.actors import load_launch, parse_launch
 from visurf.errors import ConfigError
+from visurf.launch import load_launch, parse_launch
 
 REPO = Path(__file__).resolve().parents[2]
 

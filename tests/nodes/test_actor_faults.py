@@ -11,16 +11,15 @@ from visurf.actors import (
     CONTACT_TOPIC,
     POSE_TOPIC,
     ActorSystem,
-    FormActor,
     QoS,
     SimClock,
     Strategy,
     SupervisionPolicy,
-    ToolActor,
 )
 from visurf.errors import ActorError, AskTimeoutError, MailboxFullError
 from visurf.forms import flat_patch
 from visurf.messages import Contact, DeformRequest, FormState, Pose, SelectTool
+from visurf.nodes import FormActor, ToolActor
 from visurf.tools import ContactInfo, DeformResult, Locus, default_registry
 
 

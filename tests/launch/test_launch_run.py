@@ -11,20 +11,12 @@ from typing import Any
 import numpy as np
 import pytest
 
-from visurf.actors import (
-    ActorState,
-    ActorSystem,
-    SimClock,
-    export_process,
-    load_launch,
-    read_recording,
-    replay_file,
-    replay_process_file,
-    run_launch,
-)
+from visurf.actors import ActorState, ActorSystem, SimClock
 from visurf.cli import main
 from visurf.forms import flat_patch
+from visurf.launch import load_launch, run_launch
 from visurf.messages import Contact, DeformRequest
+from visurf.recording import export_process, read_recording, replay_file, replay_process_file
 from visurf.tools import default_registry, load_process, replay_process, save_process
 
 REPO = Path(__file__).resolve().parents[2]

@@ -17,15 +17,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from visurf.actors._actor import Actor, OverflowPolicy
-from visurf.actors._codec import MessageCodec
-from visurf.actors._form_actor import form_actor_name
-from visurf.actors._recording import RecordedMessage, RecordingReader, RecordingWriter
-from visurf.actors._system import ActorSystem
-from visurf.actors._topics import QoS, Subscription
+from visurf.actors import Actor, ActorSystem, OverflowPolicy, QoS, SimClock, Subscription, WallClock
 from visurf.errors import RecordingError
 from visurf.messages import DeformRejected, DeformRequest, FormState
-from visurf.tools._protocol import Locus
+from visurf.nodes import FormActor, form_actor_name
+from visurf.recording._codec import MessageCodec
+from visurf.recording._mcap import RecordedMessage, RecordingReader, RecordingWriter
+from visurf.tools import DeformationProcess, Locus, ProcessStep, load_process
 
 logger = logging.getLogger(__name__)
 
@@ -261,8 +259,6 @@ def export_process(path: str | os.PathLike[str], form_id: str | None = None) -> 
         RecordingError: if the recording has no state for the form, or several
             forms and ``form_id`` is not given.
     """
-    from visurf.tools import DeformationProcess, ProcessStep
-
     reader = RecordingReader(path)
     items = list(reader)
     initial: dict[str, FormState] = {}
@@ -332,9 +328,6 @@ async def replay_file(
     Raises:
         RecordingError: if the recording is unreadable or has no form state.
     """
-    from visurf.actors._clock import SimClock, WallClock
-    from visurf.actors._form_actor import FormActor
-
     first, _last, _reader = recorded_form_states(path)
     if not first:
         raise RecordingError(f"{path}: no form state recorded; nothing to replay onto")
@@ -362,10 +355,6 @@ async def replay_process_file(
         FormatError: if the file is not a valid process file (``load_process``).
         RecordingError: if the form actor refused one of its steps.
     """
-    from visurf.actors._clock import SimClock
-    from visurf.actors._form_actor import FormActor
-    from visurf.tools import load_process
-
     process = load_process(path)
     async with ActorSystem(clock=SimClock(), auto_advance=True) as system:
         actor = FormActor(form_id, process.initial_form, registry=registry)

@@ -8,20 +8,19 @@ from pathlib import Path
 import pytest
 from mcap.reader import make_reader
 
-from visurf.actors import (
-    ActorSystem,
+from visurf.actors import ActorSystem, SimClock
+from visurf.errors import RecordingError
+from visurf.forms import flat_patch
+from visurf.messages import Contact, DeformRequest, FormState, Pose
+from visurf.recording import (
     MessageCodec,
     RecorderActor,
     RecordingReader,
     RecordingWriter,
-    SimClock,
     format_recording_info,
     read_recording,
     recording_info,
 )
-from visurf.errors import RecordingError
-from visurf.forms import flat_patch
-from visurf.messages import Contact, DeformRequest, FormState, Pose
 
 
 def test_codec_round_trips_every_field_exactly() -> None:

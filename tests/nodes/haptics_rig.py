@@ -2,7 +2,7 @@
 
 :class:`ClosedLoop` runs the real path: the simulated rig speaks CANopen on a
 fresh virtual channel, the master's cycle clock runs the haptic loop in its
-cycle, the :class:`~visurf.drivers.haptics.DeviceNode` publishes the device
+cycle, the :class:`~visurf.nodes.DeviceNode` publishes the device
 topics, a tool actor (a trowel) collides with a plate held by a form actor
 and sends its contact back. The test side only watches:
 
@@ -30,11 +30,11 @@ from typing import Any
 
 import can
 
-from visurf.actors import ActorSystem, FormActor, ToolActor, WallClock
-from visurf.actors._tool_actor import WarmUp
+from visurf.actors import ActorSystem, WallClock
 from visurf.drivers.canopen import Command, DeviceSample, FastVirtualBus, RigConfig, load_rig
-from visurf.drivers.haptics import DeviceNode, HapticOutput, HapticsParams, load_haptics
+from visurf.drivers.haptics import HapticOutput, HapticsParams, load_haptics
 from visurf.forms import flat_patch
+from visurf.nodes import DeviceNode, FormActor, ToolActor, WarmUp
 
 CONFIGS = Path(__file__).resolve().parents[2] / "configs"
 SURFACE_Z_M = -0.01

@@ -20,8 +20,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from visurf.actors._actor import Actor, OverflowPolicy
-from visurf.actors._topics import POSE_TOPIC, WRENCH_TOPIC
+from visurf.actors import POSE_TOPIC, WRENCH_TOPIC, Actor, OverflowPolicy
 from visurf.messages import IDENTITY_QUAT, Pose, Quat, SelectTool, Vec3, Wrench
 
 logger = logging.getLogger(__name__)

@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from visurf._atomic import write_json_atomically
-from visurf.actors._actor import Actor, OverflowPolicy
+from visurf.actors import Actor, OverflowPolicy
 from visurf.errors import DeformationError, FormatError
 from visurf.messages import (
     DeformRejected,
@@ -35,7 +35,7 @@ from visurf.messages import (
     SaveFormRequest,
     UndoRequest,
 )
-from visurf.tools._protocol import Locus
+from visurf.tools import Locus
 
 logger = logging.getLogger(__name__)
 

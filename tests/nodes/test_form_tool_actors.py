@@ -8,19 +8,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from visurf.actors import (
-    CONTACT_TOPIC,
-    POSE_TOPIC,
-    ActorSystem,
-    FormActor,
-    QoS,
-    ToolActor,
-    form_rejected_topic,
-    form_state_topic,
-    form_unchanged_topic,
-    hardness_param,
-    stiffness_param,
-)
+from visurf.actors import CONTACT_TOPIC, POSE_TOPIC, ActorSystem, QoS
 from visurf.errors import FormatError
 from visurf.forms import flat_patch
 from visurf.messages import (
@@ -35,6 +23,15 @@ from visurf.messages import (
     SaveFormRequest,
     SelectTool,
     UndoRequest,
+)
+from visurf.nodes import (
+    FormActor,
+    ToolActor,
+    form_rejected_topic,
+    form_state_topic,
+    form_unchanged_topic,
+    hardness_param,
+    stiffness_param,
 )
 from visurf.tools import DeformResult, Locus, default_registry
 
@@ -202,7 +199,7 @@ async def test_several_forms_and_tools_at_once(system: ActorSystem) -> None:
 
 
 async def test_warm_up_primes_tools_without_touching_forms(system: ActorSystem) -> None:
-    from visurf.actors._tool_actor import WarmUp
+    from visurf.nodes import WarmUp
 
     form, hand, contacts = await hand_setup(system)
     pairs = await hand.ask(WarmUp(({"kind": "trowel", "length_m": 0.04},)))

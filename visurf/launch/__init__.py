@@ -1,0 +1,24 @@
+"""Launch files: their schema, and the runner that composes the nodes and runs them.
+
+* :func:`load_launch` / :func:`parse_launch`: read and validate a launch file
+  (TOML or YAML) into a :class:`LaunchSpec`; a bad file gets one line naming
+  the file, the key and the reason.
+* :func:`run_launch`: build the nodes, wire the topics, run until done and
+  shut down cleanly (:class:`LaunchResult`); :func:`make_form` builds a form
+  node's initial form.
+
+See ``configs/launch/*.toml`` for examples.
+"""
+
+from visurf.launch._run import LaunchResult, make_form, run_launch
+from visurf.launch._spec import LaunchSpec, RecordSpec, load_launch, parse_launch
+
+__all__ = [
+    "LaunchResult",
+    "LaunchSpec",
+    "RecordSpec",
+    "load_launch",
+    "make_form",
+    "parse_launch",
+    "run_launch",
+]

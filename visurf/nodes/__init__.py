@@ -1,0 +1,43 @@
+"""The nodes of the domain: the actors a ViSurf system is made of (paper, section 3).
+
+* :class:`FormActor`: owns one form, deforms it on request, undo/redo, save/restore.
+* :class:`ToolActor`: collides the active tool with the forms, publishes the
+  contact for force feedback, and tells a form how to deform.
+* :class:`ScriptedPoseSource`: plays a pose trajectory (:class:`Waypoint`) with
+  timed tool switches (:class:`SelectEvent`), in place of the device.
+* :class:`DeviceNode`: the haptic rig (CANopen master, haptic loop) as a node.
+* :class:`WarmUp`: ask a tool actor to compile its kernels before the device moves.
+"""
+
+from visurf.nodes._device import FORCE_TOPIC, STATUS_TOPIC, TWIST_TOPIC, DeviceNode
+from visurf.nodes._form_actor import (
+    FormActor,
+    form_actor_name,
+    form_deform_topic,
+    form_rejected_topic,
+    form_state_topic,
+    form_unchanged_topic,
+    hardness_param,
+)
+from visurf.nodes._scripted import ScriptedPoseSource, SelectEvent, Waypoint
+from visurf.nodes._tool_actor import ToolActor, WarmUp, stiffness_param
+
+__all__ = [
+    "FORCE_TOPIC",
+    "STATUS_TOPIC",
+    "TWIST_TOPIC",
+    "DeviceNode",
+    "FormActor",
+    "ScriptedPoseSource",
+    "SelectEvent",
+    "ToolActor",
+    "WarmUp",
+    "Waypoint",
+    "form_actor_name",
+    "form_deform_topic",
+    "form_rejected_topic",
+    "form_state_topic",
+    "form_unchanged_topic",
+    "hardness_param",
+    "stiffness_param",
+]
