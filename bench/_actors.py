@@ -19,8 +19,11 @@ import statistics
 import time
 from typing import Any
 
+from visurf import names
 from visurf.actors import Actor, ActorSystem, QoS
 from visurf.messages import Pose
+
+BENCH_TOPIC = names.Topic("/bench", Pose)
 
 
 def _pct(values: list[float], q: float) -> float:
@@ -38,7 +41,7 @@ class _Sink(Actor):
         self.done: asyncio.Future[None] | None = None
 
     async def on_start(self) -> None:
-        self.subscribe("/bench", Pose, self._on, QoS.keep_last(self.depth))
+        self.subscribe(BENCH_TOPIC, self._on, QoS.keep_last(self.depth))
 
     def _on(self, msg: Pose) -> None:
         self.latencies.append(time.perf_counter() - msg.stamp_s)
@@ -56,14 +59,14 @@ async def _visurf_pubsub(n_ping: int, n_burst: int) -> tuple[list[float], float]
         for _ in range(n_ping):
             sink.target = sink.count + 1
             sink.done = loop.create_future()
-            system.bus.publish("/bench", Pose(time.perf_counter(), (0.0, 0.0, 0.0)))
+            system.bus.publish(BENCH_TOPIC, Pose(time.perf_counter(), (0.0, 0.0, 0.0)))
             await sink.done
         latencies = list(sink.latencies)
         sink.target = sink.count + n_burst
         sink.done = loop.create_future()
         t0 = time.perf_counter()
         for _ in range(n_burst):
-            system.bus.publish("/bench", Pose(time.perf_counter(), (0.0, 0.0, 0.0)))
+            system.bus.publish(BENCH_TOPIC, Pose(time.perf_counter(), (0.0, 0.0, 0.0)))
         await sink.done
         burst_s = time.perf_counter() - t0
     return latencies, n_burst / burst_s
@@ -145,15 +148,14 @@ def _push_loci(n: int) -> list[tuple[float, float, float]]:
 
 
 async def _visurf_push(n: int) -> list[float]:
-    from visurf.actors import POSE_TOPIC
     from visurf.forms import flat_patch
     from visurf.messages import FormState
-    from visurf.nodes import FormActor, ToolActor, form_state_topic, hardness_param
+    from visurf.nodes import FormActor, ToolActor
 
     loop = asyncio.get_running_loop()
     times: list[float] = []
     async with ActorSystem() as system:
-        system.params.preset(hardness_param("plate"), 0.1)  # every contact yields
+        system.params.preset(names.hardness("plate"), 0.1)  # every contact yields
         form = FormActor("plate", flat_patch(32, 32, size_m=(0.2, 0.2)))
         hand = ToolActor("hand", {"kind": "push", "size_m": 0.02}, ["plate"])
         system.spawn(form)
@@ -165,13 +167,13 @@ async def _visurf_push(n: int) -> list[float]:
             if fut is not None and not fut.done():
                 fut.set_result(msg.version)
 
-        sub = system.bus.subscribe(form_state_topic("plate"), FormState, qos=QoS.latest())
+        sub = system.bus.subscribe(names.form_state("plate"), qos=QoS.latest())
         sub._notify = lambda s: on_state(s.pop())
         await system.wait_idle()
         for i, pos in enumerate(_push_loci(n + WARMUP)):
             state["fut"] = loop.create_future()
             t0 = time.perf_counter()
-            system.bus.publish(POSE_TOPIC, Pose(t0, pos))
+            system.bus.publish(names.POSE, Pose(t0, pos))
             await state["fut"]
             if i >= WARMUP:
                 times.append(time.perf_counter() - t0)

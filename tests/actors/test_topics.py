@@ -10,16 +10,19 @@ import pytest
 from visurf.actors import Actor, ActorSystem, QoS, SimClock
 from visurf.errors import ActorError
 from visurf.messages import Pose, Wrench
+from visurf.names import Service, Topic
+
+P = Topic("/p", Pose)
 
 
 class Listener(Actor):
-    def __init__(self, name: str, topic: str, qos: QoS) -> None:
+    def __init__(self, name: str, topic: Topic[Pose], qos: QoS) -> None:
         super().__init__(name)
         self.topic, self.qos = topic, qos
         self.got: list[Pose] = []
 
     async def on_start(self) -> None:
-        self.subscribe(self.topic, Pose, self.got.append, self.qos)
+        self.subscribe(self.topic, self.got.append, self.qos)
 
 
 def pose(i: int) -> Pose:
@@ -27,36 +30,40 @@ def pose(i: int) -> Pose:
 
 
 async def test_latest_value_wins_and_keep_last_n(system: ActorSystem) -> None:
-    latest = system.spawn(Listener("latest", "/p", QoS.latest()))
-    keep3 = system.spawn(Listener("keep3", "/p", QoS.keep_last(3)))
-    keepall = system.spawn(Listener("all", "/p", QoS.keep_last(100)))
+    latest = system.spawn(Listener("latest", P, QoS.latest()))
+    keep3 = system.spawn(Listener("keep3", P, QoS.keep_last(3)))
+    keepall = system.spawn(Listener("all", P, QoS.keep_last(100)))
     await system.wait_idle()
     for i in range(10):  # published in one go: the subscribers cannot keep up
-        system.bus.publish("/p", pose(i))
+        system.bus.publish(P, pose(i))
     await system.wait_idle()
     assert [p.stamp_s for p in latest.got] == [9.0]
     assert [p.stamp_s for p in keep3.got] == [7.0, 8.0, 9.0]
     assert len(keepall.got) == 10
-    subs = {s.owner: s for s in system.bus.get("/p").subscriptions}  # type: ignore[union-attr]
+    subs = {s.owner: s for s in system.bus.get(P).subscriptions}  # type: ignore[union-attr]
     assert subs["latest"].dropped == 9 and subs["keep3"].dropped == 7 and subs["all"].dropped == 0
 
 
 async def test_topic_type_is_enforced(system: ActorSystem) -> None:
-    system.bus.publish("/p", pose(0))
+    system.bus.publish(P, pose(0))
     with pytest.raises(TypeError, match="carries Pose, got Wrench"):
-        system.bus.publish("/p", Wrench(stamp_s=0.0))
-    with pytest.raises(TypeError, match="carries Pose"):
-        system.bus.subscribe("/p", Wrench)
+        system.bus.publish(P, Wrench(stamp_s=0.0))  # type: ignore[arg-type]
+    with pytest.raises(TypeError, match="carries Pose, not Wrench"):
+        system.bus.subscribe(Topic("/p", Wrench))
+    with pytest.raises(TypeError, match="carries Pose, not Wrench"):
+        system.bus.publish(Topic("/p", Wrench), Wrench(stamp_s=0.0))
     with pytest.raises(ValueError, match="start with '/'"):
-        system.bus.publish("p", pose(0))
+        Topic("p", Pose)
+    with pytest.raises(TypeError, match=r"visurf\.names\.Topic objects"):
+        system.bus.publish("/p", pose(0))  # type: ignore[arg-type]
 
 
 async def test_rate_uses_system_clock(clock: SimClock) -> None:
     async with ActorSystem(clock=clock) as system:
         for i in range(11):
-            system.bus.publish("/p", pose(i))
+            system.bus.publish(P, pose(i))
             await clock.advance(0.001)
-        assert system.bus.get("/p").rate_hz() == pytest.approx(1000.0)  # type: ignore[union-attr]
+        assert system.bus.get(P).rate_hz() == pytest.approx(1000.0)  # type: ignore[union-attr]
 
 
 @dataclass(frozen=True, slots=True)
@@ -72,14 +79,15 @@ class Adder(Actor):
 
 async def test_service_call(system: ActorSystem) -> None:
     adder = system.spawn(Adder("adder"))
-    system.services.advertise("/add", AddRequest, adder)
-    assert await system.services.call("/add", AddRequest(2, 3)) == 5
+    add = Service("/add", AddRequest)
+    system.services.advertise(add, adder)
+    assert await system.services.call(add, AddRequest(2, 3)) == 5
     with pytest.raises(TypeError, match="takes AddRequest"):
-        await system.services.call("/add", (2, 3))
+        await system.services.call(add, (2, 3))  # type: ignore[arg-type]
     with pytest.raises(ActorError, match="no service '/sub'; served: /add"):
-        await system.services.call("/sub", AddRequest(1, 1))
+        await system.services.call(Service("/sub", AddRequest), AddRequest(1, 1))
     with pytest.raises(ValueError, match="already served"):
-        system.services.advertise("/add", AddRequest, adder)
+        system.services.advertise(add, adder)
 
 
 async def test_parameters_validate_and_notify(system: ActorSystem) -> None:

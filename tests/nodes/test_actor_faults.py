@@ -7,9 +7,8 @@ from typing import Any, ClassVar
 
 import pytest
 
+from visurf import names
 from visurf.actors import (
-    CONTACT_TOPIC,
-    POSE_TOPIC,
     ActorSystem,
     QoS,
     SimClock,
@@ -18,7 +17,7 @@ from visurf.actors import (
 )
 from visurf.errors import ActorError, AskTimeoutError, MailboxFullError
 from visurf.forms import flat_patch
-from visurf.messages import Contact, DeformRequest, FormState, Pose, SelectTool
+from visurf.messages import DeformRequest, Pose, SelectTool
 from visurf.nodes import FormActor, ToolActor
 from visurf.tools import ContactInfo, DeformResult, Locus, default_registry
 
@@ -62,16 +61,16 @@ async def test_tool_actor_that_raises_is_restarted_and_form_is_untouched(clock: 
         hand = ToolActor("hand", {"kind": "push"}, ["plate"], registry=reg)
         system.spawn(form)
         system.spawn(hand)
-        contacts = system.bus.subscribe(CONTACT_TOPIC, Contact, qos=QoS(100))
+        contacts = system.bus.subscribe(names.CONTACT, qos=QoS(100))
         await system.wait_idle()
-        system.bus.publish(POSE_TOPIC, Pose(0.0, (0.0, 0.0, 0.001)))  # a real push: v1
+        system.bus.publish(names.POSE, Pose(0.0, (0.0, 0.0, 0.001)))  # a real push: v1
         await system.wait_idle()
         pushed = form.form
         await hand.ask(SelectTool(0.1, {"kind": "glitch", "fail_times": 1}))
-        system.bus.publish(POSE_TOPIC, Pose(0.2, (0.0, 0.0, 0.001)))  # raises in collide
+        system.bus.publish(names.POSE, Pose(0.2, (0.0, 0.0, 0.001)))  # raises in collide
         await system.wait_idle()
         assert hand.restarts == 1
-        system.bus.publish(POSE_TOPIC, Pose(0.3, (0.0, 0.0, 0.001)))  # works again
+        system.bus.publish(names.POSE, Pose(0.3, (0.0, 0.0, 0.001)))  # works again
         await system.wait_idle()
         assert [c.stamp_s for c in contacts.drain()] == [0.0, 0.3]
         assert form.version == 1 and form.form is pushed  # the crash did not touch it
@@ -89,7 +88,7 @@ async def test_tool_actor_failing_for_good_stops_system_safely(clock: SimClock) 
             system.spawn(hand)
             await form.ask(push(1))
             for i in range(5):
-                system.bus.publish(POSE_TOPIC, Pose(float(i), (0.0, 0.0, 0.001)))
+                system.bus.publish(names.POSE, Pose(float(i), (0.0, 0.0, 0.001)))
                 await asyncio.sleep(0)
             await system.wait_stopped()
     assert form.version == 1  # the form actor stopped cleanly with its state intact
@@ -130,7 +129,7 @@ async def test_full_mailbox_blocks_or_rejects_and_loses_nothing(system: ActorSys
 async def test_ask_timeout_withdraws_only_that_request(system: ActorSystem) -> None:
     form = GatedForm("plate", flat_patch(12, 12, size_m=(0.2, 0.2)), mailbox_capacity=8)
     system.spawn(form)
-    states = system.bus.subscribe("/forms/plate/state", FormState, qos=QoS(100))
+    states = system.bus.subscribe(names.form_state("plate"), qos=QoS(100))
     await system.wait_idle()
     form.tell_nowait(push(1))
     with pytest.raises(AskTimeoutError, match=r"no reply within 0\.5 s"):

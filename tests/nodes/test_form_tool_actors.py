@@ -8,14 +8,14 @@ from typing import Any
 import numpy as np
 import pytest
 
-from visurf.actors import CONTACT_TOPIC, POSE_TOPIC, ActorSystem, QoS
+from visurf import names
+from visurf.actors import ActorSystem, QoS
 from visurf.errors import FormatError
 from visurf.forms import flat_patch
 from visurf.messages import (
     Contact,
     DeformRejected,
     DeformRequest,
-    DeformUnchanged,
     FormState,
     Pose,
     RedoRequest,
@@ -27,11 +27,6 @@ from visurf.messages import (
 from visurf.nodes import (
     FormActor,
     ToolActor,
-    form_rejected_topic,
-    form_state_topic,
-    form_unchanged_topic,
-    hardness_param,
-    stiffness_param,
 )
 from visurf.tools import DeformResult, Locus, default_registry
 
@@ -50,7 +45,7 @@ def request(
 
 
 async def test_deform_publishes_new_version_and_keeps_outside(system: ActorSystem) -> None:
-    states = system.bus.subscribe(form_state_topic("plate"), FormState, qos=QoS(100))
+    states = system.bus.subscribe(names.form_state("plate"), qos=QoS(100))
     initial = plate()
     actor = FormActor("plate", initial)
     system.spawn(actor)
@@ -65,7 +60,7 @@ async def test_deform_publishes_new_version_and_keeps_outside(system: ActorSyste
 
 
 async def test_refused_request_leaves_form_unchanged_and_is_reported(system: ActorSystem) -> None:
-    rejected = system.bus.subscribe(form_rejected_topic("plate"), DeformRejected, qos=QoS(10))
+    rejected = system.bus.subscribe(names.form_rejected("plate"), qos=QoS(10))
     actor = FormActor("plate", plate())
     system.spawn(actor)
     before = actor.form
@@ -127,12 +122,12 @@ async def test_save_and_restore_state(system: ActorSystem, tmp_path: Path) -> No
 async def hand_setup(
     system: ActorSystem, k: float = 1000.0, hardness: float = 2.0
 ) -> tuple[FormActor, ToolActor, Any]:
-    system.params.preset(hardness_param("plate"), hardness)
+    system.params.preset(names.hardness("plate"), hardness)
     form = FormActor("plate", plate())
     hand = ToolActor("hand", PUSH, ["plate"], stiffness_n_per_m=k)
     system.spawn(form)
     system.spawn(hand)
-    contacts = system.bus.subscribe(CONTACT_TOPIC, Contact, qos=QoS(100))
+    contacts = system.bus.subscribe(names.CONTACT, qos=QoS(100))
     await system.wait_idle()
     return form, hand, contacts
 
@@ -141,13 +136,13 @@ async def test_contact_force_is_stiffness_times_penetration_capped_at_hardness(
     system: ActorSystem,
 ) -> None:
     form, hand, contacts = await hand_setup(system, k=1000.0, hardness=2.0)
-    system.bus.publish(POSE_TOPIC, Pose(0.0, (0.0, 0.0, 0.05)))  # well above
+    system.bus.publish(names.POSE, Pose(0.0, (0.0, 0.0, 0.05)))  # well above
     await system.wait_idle()
     free = contacts.pop()
     assert not free.in_contact and free.resisting_force_n == (0.0, 0.0, 0.0)
     probe = hand.tool.collide(form.form, Locus((0.0, 0.0, 0.004)))
     assert probe.penetration_m == pytest.approx(0.001)
-    system.bus.publish(POSE_TOPIC, Pose(0.1, (0.0, 0.0, 0.004)))  # 1 N < 2 N: no yield
+    system.bus.publish(names.POSE, Pose(0.1, (0.0, 0.0, 0.004)))  # 1 N < 2 N: no yield
     await system.wait_idle()
     soft = contacts.pop()
     assert soft.in_contact and not soft.deformed
@@ -156,13 +151,13 @@ async def test_contact_force_is_stiffness_times_penetration_capped_at_hardness(
     assert force == pytest.approx(1000.0 * probe.penetration_m)
     assert np.dot(soft.resisting_force_n, soft.normal) == pytest.approx(force)
     assert form.version == 0
-    system.bus.publish(POSE_TOPIC, Pose(0.2, (0.0, 0.0, 0.001)))  # 4 N > 2 N: yields
+    system.bus.publish(names.POSE, Pose(0.2, (0.0, 0.0, 0.001)))  # 4 N > 2 N: yields
     await system.wait_idle()
     hard = contacts.pop()
     assert hard.deformed and np.linalg.norm(hard.resisting_force_n) == pytest.approx(2.0)
     assert form.version == 1
-    system.params.set(stiffness_param("hand"), 100.0)  # softer hand: 0.3 N at 3 mm
-    system.bus.publish(POSE_TOPIC, Pose(0.3, (0.05, 0.05, 0.002)))
+    system.params.set(names.stiffness("hand"), 100.0)  # softer hand: 0.3 N at 3 mm
+    system.bus.publish(names.POSE, Pose(0.3, (0.05, 0.05, 0.002)))
     await system.wait_idle()
     assert not contacts.pop().deformed
 
@@ -179,19 +174,22 @@ async def test_select_tool_switches_and_bad_spec_keeps_old(system: ActorSystem) 
 async def test_several_forms_and_tools_at_once(system: ActorSystem) -> None:
     left = FormActor("left", flat_patch(10, 10, size_m=(0.2, 0.2), center_m=(-0.15, 0.0, 0.0)))
     right = FormActor("right", flat_patch(10, 10, size_m=(0.2, 0.2), center_m=(0.15, 0.0, 0.0)))
-    system.params.preset(hardness_param("left"), 1.0)
-    system.params.preset(hardness_param("right"), 1.0)
-    a = ToolActor("a", PUSH, ["left", "right"], pose_topic="/a/pose")
-    b = ToolActor("b", PUSH, ["right"], pose_topic="/b/pose", contact_topic="/b/contact")
+    system.params.preset(names.hardness("left"), 1.0)
+    system.params.preset(names.hardness("right"), 1.0)
+    a_pose, b_pose = names.Topic("/a/pose", Pose), names.Topic("/b/pose", Pose)
+    a = ToolActor("a", PUSH, ["left", "right"], pose_topic=a_pose)
+    b = ToolActor(
+        "b", PUSH, ["right"], pose_topic=b_pose, contact_topic=names.Topic("/b/contact", Contact)
+    )
     for actor in (left, right, a, b):
         system.spawn(actor)
     await system.wait_idle()
-    system.bus.publish("/a/pose", Pose(0.0, (0.15, 0.0, 0.001)))  # a over the right form
-    system.bus.publish("/b/pose", Pose(0.0, (0.2, 0.05, 0.001)))  # b over the right form too
+    system.bus.publish(a_pose, Pose(0.0, (0.15, 0.0, 0.001)))  # a over the right form
+    system.bus.publish(b_pose, Pose(0.0, (0.2, 0.05, 0.001)))  # b over the right form too
     await system.wait_idle()
     assert (left.version, right.version) == (0, 2)
-    system.bus.publish("/a/pose", Pose(0.1, (-0.15, 0.0, 0.001)))  # a over the left form
-    system.bus.publish("/b/pose", Pose(0.1, (-0.15, 0.0, 0.001)))  # b may not touch it
+    system.bus.publish(a_pose, Pose(0.1, (-0.15, 0.0, 0.001)))  # a over the left form
+    system.bus.publish(b_pose, Pose(0.1, (-0.15, 0.0, 0.001)))  # b may not touch it
     await system.wait_idle()
     assert (left.version, right.version) == (1, 2)
     assert a.last_contact is not None and a.last_contact.form_id == "left"
@@ -236,18 +234,18 @@ async def test_a_request_that_changes_nothing_is_settled_and_later_pushes_deform
 ) -> None:
     registry = default_registry()
     registry.register(_IdleFirstPush.kind, _IdleFirstPush)
-    system.params.preset(hardness_param("plate"), 2.0)
+    system.params.preset(names.hardness("plate"), 2.0)
     form = FormActor("plate", plate(), registry=registry)
     hand = ToolActor("hand", {"kind": _IdleFirstPush.kind}, ["plate"], registry=registry)
-    unchanged = system.bus.subscribe(form_unchanged_topic("plate"), DeformUnchanged, qos=QoS(8))
+    unchanged = system.bus.subscribe(names.form_unchanged("plate"), qos=QoS(8))
     system.spawn(form)
     system.spawn(hand)
     await system.wait_idle()
-    system.bus.publish(POSE_TOPIC, Pose(0.0, (0.0, 0.0, 0.001)))  # yields, but the tool idles
+    system.bus.publish(names.POSE, Pose(0.0, (0.0, 0.0, 0.001)))  # yields, but the tool idles
     await system.wait_idle()
     assert form.version == 0 and "plate" not in hand.awaiting
     answer = unchanged.pop()
     assert (answer.form_id, answer.seq, answer.version) == ("plate", 1, 0)
-    system.bus.publish(POSE_TOPIC, Pose(0.1, (0.0, 0.0, 0.001)))  # the next push deforms
+    system.bus.publish(names.POSE, Pose(0.1, (0.0, 0.0, 0.001)))  # the next push deforms
     await system.wait_idle()
     assert form.version == 1

@@ -25,7 +25,7 @@ import numpy as np
 import pytest
 from haptics_rig import CONFIGS, ClosedLoop, closed_loop, with_safety
 
-from visurf.actors import POSE_TOPIC
+from visurf import names
 from visurf.drivers.canopen import ForceScript, State
 from visurf.drivers.haptics import load_haptics
 from visurf.errors import SafetyStopError
@@ -152,7 +152,7 @@ async def test_fault_quick_stops_within_one_cycle_and_keeps_the_form(fault: str)
         with pytest.raises(SafetyStopError, match=reason):
             rig.node.check()
         version_at_fault = rig.form.version
-        poses = _published(rig, POSE_TOPIC)
+        poses = _published(rig, names.POSE)
         q_at = rig.sim_time()
         await rig.until(q_at + 0.4)
         # the drives stopped and the handle stands still
@@ -162,7 +162,7 @@ async def test_fault_quick_stops_within_one_cycle_and_keeps_the_form(fault: str)
         await rig.until(rig.sim_time() + 0.1)
         assert np.allclose(rig.sim.joint_positions(), before, atol=1e-9)
         # no pose after the fault, so no deformation from it: the last good state stays
-        assert _published(rig, POSE_TOPIC) == poses
+        assert _published(rig, names.POSE) == poses
         assert rig.form.version <= version_at_fault + 1  # one request may have been in flight
         assert np.all(np.isfinite(rig.form.form.control_points))
         # and the quick stop went out within one cycle
@@ -172,5 +172,7 @@ async def test_fault_quick_stops_within_one_cycle_and_keeps_the_form(fault: str)
         check_wire(rig, q)
 
 
-def _published(rig: ClosedLoop, topic: str) -> int:
-    return next(t.published for t in rig.system.bus.topics() if t.name == topic)
+def _published(rig: ClosedLoop, topic: names.Topic[Any]) -> int:
+    channel = rig.system.bus.get(topic)
+    assert channel is not None, topic
+    return channel.published

@@ -6,9 +6,8 @@ from typing import Any
 
 import pytest
 
+from visurf import names
 from visurf.actors import (
-    POSE_TOPIC,
-    WRENCH_TOPIC,
     Actor,
     ActorSystem,
     QoS,
@@ -16,7 +15,7 @@ from visurf.actors import (
     format_info,
     introspect,
 )
-from visurf.messages import Pose, SelectTool, Wrench
+from visurf.messages import Pose, SelectTool
 from visurf.nodes import ScriptedPoseSource, SelectEvent, Waypoint
 
 
@@ -27,7 +26,7 @@ class Hand(Actor):
         self.selected: list[tuple[float, dict[str, Any]]] = []
 
     async def on_start(self) -> None:
-        self.subscribe(POSE_TOPIC, Pose, self.poses.append, QoS.keep_last(1000))
+        self.subscribe(names.POSE, self.poses.append, QoS.keep_last(1000))
 
     async def receive(self, message: Any) -> Any:
         assert isinstance(message, SelectTool)
@@ -37,7 +36,7 @@ class Hand(Actor):
 async def test_trajectory_is_played_on_the_device_topics(clock: SimClock) -> None:
     async with ActorSystem(clock=clock, auto_advance=True) as system:
         hand = system.spawn(Hand())
-        wrenches = system.bus.subscribe(WRENCH_TOPIC, Wrench, qos=QoS(1000))
+        wrenches = system.bus.subscribe(names.WRENCH, qos=QoS(1000))
         src = ScriptedPoseSource(
             "script",
             [Waypoint(0.0, (0.0, 0.0, 1.0)), Waypoint(1.0, (1.0, 0.0, 0.0))],
@@ -72,13 +71,13 @@ async def test_introspection_lists_nodes_topics_depths(clock: SimClock) -> None:
         hand = system.spawn(Hand())
         await system.wait_idle()
         for i in range(5):
-            system.bus.publish(POSE_TOPIC, Pose(i * 0.002, (0.0, 0.0, 0.0)))
+            system.bus.publish(names.POSE, Pose(i * 0.002, (0.0, 0.0, 0.0)))
             await clock.advance(0.002)
         hand.tell_nowait(SelectTool(0.0, {"kind": "push"}))
         info = introspect(system)
     node = next(n for n in info.nodes if n.name == "hand")
     assert node.kind == "Hand" and node.mailbox_capacity == 256
-    topic = next(t for t in info.topics if t.name == POSE_TOPIC)
+    topic = next(t for t in info.topics if t.name == names.POSE.name)
     assert topic.published == 5 and topic.rate_hz == pytest.approx(500.0)
     assert topic.subscribers[0].owner == "hand" and topic.subscribers[0].depth == 1000
     text = format_info(info)

@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 from mcap.reader import make_reader
 
+from visurf import names
 from visurf.actors import ActorSystem, SimClock
 from visurf.errors import RecordingError
 from visurf.forms import flat_patch
@@ -58,9 +59,9 @@ def test_schema_describes_fields() -> None:
 
 def write_sample(path: Path, n: int = 300) -> None:
     with RecordingWriter(path, flush_interval_s=0.01) as w:
-        w.write("/forms/plate/state", FormState(0.0, "plate", 0, flat_patch(4, 4)), 0.0)
+        w.write(names.form_state("plate"), FormState(0.0, "plate", 0, flat_patch(4, 4)), 0.0)
         for i in range(n):
-            w.write("/device/pose", Pose(i * 0.001, (i * 1e-3, 0.0, 0.0)), i * 0.001)
+            w.write(names.POSE, Pose(i * 0.001, (i * 1e-3, 0.0, 0.0)), i * 0.001)
 
 
 def test_recording_is_standard_mcap_with_json_schemas(tmp_path: Path) -> None:
@@ -117,12 +118,12 @@ async def test_recorder_node_records_topics_and_closes(tmp_path: Path) -> None:
     path = tmp_path / "rec.mcap"
     clock = SimClock()
     async with ActorSystem(clock=clock, auto_advance=True) as system:
-        rec = RecorderActor(path, topics=("/device/pose",), flush_interval_s=0.01)
+        rec = RecorderActor(path, topics=(names.POSE,), flush_interval_s=0.01)
         system.spawn(rec)
         await system.wait_idle()
         for i in range(50):
-            system.bus.publish("/device/pose", Pose(clock.now_s(), (float(i), 0.0, 0.0)))
-            system.bus.publish("/other", Contact(0.0, "x"))
+            system.bus.publish(names.POSE, Pose(clock.now_s(), (float(i), 0.0, 0.0)))
+            system.bus.publish(names.Topic("/other", Contact), Contact(0.0, "x"))
             await clock.sleep(0.001)
         await system.wait_idle()
     msgs, reader = read_recording(path)  # closed cleanly: not truncated
@@ -141,8 +142,8 @@ def test_unknown_message_types_are_skipped_not_fatal(tmp_path: Path) -> None:
 
     path = tmp_path / "r.mcap"
     with RecordingWriter(path) as w:
-        w.write("/custom", Custom(1.0), 0.0)
-        w.write("/device/pose", Pose(0.0, (0.0, 0.0, 0.0)), 0.0)
+        w.write(names.Topic("/custom", Custom), Custom(1.0), 0.0)
+        w.write(names.POSE, Pose(0.0, (0.0, 0.0, 0.0)), 0.0)
         assert w.skipped == 1
     msgs, reader = read_recording(path)
     assert [m.topic for m in msgs] == ["/device/pose"] and not reader.truncated

@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING, Any, TypeVar
 from visurf.actors._clock import Clock, wait_with_timeout
 from visurf.actors._topics import QoS, Subscription
 from visurf.errors import ActorError, ActorStoppedError, AskTimeoutError, MailboxFullError
+from visurf.names import Topic
 
 if TYPE_CHECKING:
     from visurf.actors._system import ActorSystem
@@ -161,27 +162,25 @@ class Actor:
         """The system clock."""
         return self.system.clock
 
-    def publish(self, topic: str, message: Any) -> None:
+    def publish(self, topic: Topic[M], message: M) -> None:
         """Publish ``message`` on ``topic`` of the system's bus."""
         self.system.bus.publish(topic, message)
 
     def subscribe(
         self,
-        topic: str,
-        msg_type: type[M],
+        topic: Topic[M],
         handler: Callable[[M], Any],
         qos: QoS | None = None,
     ) -> Subscription[M]:
         """Subscribe to a topic; ``handler`` (sync or async) runs in this actor's task.
 
         Args:
-            topic: topic name.
-            msg_type: the topic's message class.
+            topic: the typed topic (see :mod:`visurf.names`).
             handler: called with each message, in this actor's task.
             qos: queueing for this subscription (default keep-last-10;
                 ``QoS.latest()`` for state streams).
         """
-        sub = self.system.bus.subscribe(topic, msg_type, qos=qos, notify=self._on_sub_ready)
+        sub = self.system.bus.subscribe(topic, qos=qos, notify=self._on_sub_ready)
         sub.handler = handler
         sub.owner = self.name
         self._subscriptions.append(sub)

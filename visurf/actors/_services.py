@@ -1,12 +1,15 @@
 """Services (request/response, served by an actor) and typed parameters.
 
-A service is a named endpoint served by one actor: :meth:`Services.call`
-checks the request type and asks the actor, so a service call inherits the
-actor's ordering, timeout and stopped-actor semantics.
+A service (a :class:`visurf.names.Service`: a name and its request class) is
+an endpoint served by one actor: :meth:`Services.call` checks the request
+type and asks the actor, so a service call inherits the actor's ordering,
+timeout and stopped-actor semantics.
 
 Parameters are named, typed values (``/trowel/stiffness_n_per_m``) that
 actors read when they need them and that a launch file or a user can change
-while the system runs; a change is validated before it is applied.
+while the system runs; a change is validated before it is applied. Actors
+declare them with a :class:`visurf.names.Param` (name, type, meaning, lower
+bound); a launch file presets them by name.
 """
 
 from __future__ import annotations
@@ -15,14 +18,17 @@ import logging
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, TypeVar, overload
 
 from visurf.errors import ActorError
+from visurf.names import Param, Service
 
 if TYPE_CHECKING:
     from visurf.actors._actor import Actor
 
 logger = logging.getLogger(__name__)
+
+T = TypeVar("T")
 
 
 @dataclass(frozen=True, slots=True)
@@ -38,21 +44,29 @@ class Services:
     def __init__(self) -> None:
         self._services: dict[str, _Service] = {}
 
-    def advertise(self, name: str, request_type: type, actor: Actor) -> None:
-        """Serve ``name`` by asking ``actor`` with requests of ``request_type``.
+    def advertise(self, service: Service[Any], actor: Actor) -> None:
+        """Serve ``service`` by asking ``actor`` with its requests.
 
         Raises:
-            ValueError: if ``name`` is already served.
+            ValueError: if the service is already served.
+            TypeError: if ``service`` is not a :class:`~visurf.names.Service`.
         """
+        if not isinstance(service, Service):
+            raise TypeError(f"services are visurf.names.Service objects, not {service!r}")
+        name = service.name
         if name in self._services:
             raise ValueError(
                 f"service {name!r} is already served by {self._services[name].actor.name!r}"
             )
-        self._services[name] = _Service(name, request_type, actor)
+        self._services[name] = _Service(name, service.request_type, actor)
 
-    def withdraw(self, name: str) -> None:
-        """Stop serving ``name`` (no error if it is not served)."""
-        self._services.pop(name, None)
+    def withdraw(self, service: Service[Any]) -> None:
+        """Stop serving ``service`` (no error if it is not served)."""
+        self._services.pop(service.name, None)
+
+    def served(self, service: Service[Any]) -> bool:
+        """Whether ``service`` is served."""
+        return service.name in self._services
 
     def names(self) -> list[str]:
         """Served service names, sorted."""
@@ -70,18 +84,19 @@ class Services:
                 f"no service {name!r}; served: {', '.join(self.names()) or 'none'}"
             ) from None
 
-    async def call(self, name: str, request: Any, timeout_s: float = 1.0) -> Any:
-        """Call service ``name`` and return its response.
+    async def call(self, service: Service[T], request: T, timeout_s: float = 1.0) -> Any:
+        """Call ``service`` and return its response.
 
         Raises:
             ActorError: if no such service is served.
             TypeError: if ``request`` is not of the service's request class.
             AskTimeoutError, ActorStoppedError: as :meth:`Actor.ask`.
         """
-        svc = self._lookup(name)
+        svc = self._lookup(service.name)
         if not isinstance(request, svc.request_type):
             raise TypeError(
-                f"service {name!r} takes {svc.request_type.__name__}, got {type(request).__name__}"
+                f"service {svc.name!r} takes {svc.request_type.__name__}, "
+                f"got {type(request).__name__}"
             )
         return await svc.actor.ask(request, timeout_s=timeout_s)
 
@@ -112,14 +127,29 @@ class Parameters:
         self._params: dict[str, Parameter] = {}
         self._listeners: dict[str, list[Callable[[str, Any], None]]] = {}
 
+    @overload
+    def declare(self, name: Param[T], default: T) -> T: ...
+
+    @overload
+    def declare(
+        self, name: str, default: Any, description: str = "", minimum: float | None = None
+    ) -> Any: ...
+
     def declare(
         self,
-        name: str,
+        name: Param[Any] | str,
         default: Any,
         description: str = "",
         minimum: float | None = None,
     ) -> Any:
-        """Declare ``name`` with a default; returns the current value.
+        """Declare a parameter with a default; returns the current value.
+
+        Args:
+            name: a :class:`~visurf.names.Param` (which brings its meaning and
+                lower bound) or a plain ``/``-rooted name.
+            default: the value unless one was preset.
+            description: what it means, with its unit (plain names only).
+            minimum: the smallest allowed value (plain names only).
 
         Declaring again keeps an earlier value (a launch file may have set it
         first) as long as its type fits.
@@ -128,6 +158,9 @@ class Parameters:
             ValueError: if the name is not ``/``-rooted or the default is out of range.
             TypeError: if an earlier value has another type.
         """
+        if isinstance(name, Param):
+            description, minimum = name.description, name.minimum
+            name = name.name
         if not isinstance(name, str) or not name.startswith("/"):
             raise ValueError(f"parameter names start with '/', got {name!r}")
         value_type = (
@@ -142,8 +175,10 @@ class Parameters:
         self._params[name] = param
         return param.value
 
-    def preset(self, name: str, value: Any) -> None:
+    def preset(self, name: Param[Any] | str, value: Any) -> None:
         """Set a value before (or without) a declaration, as a launch file does."""
+        if isinstance(name, Param):
+            name = name.name
         existing = self._params.get(name)
         if existing is not None:
             self.set(name, value)
@@ -171,12 +206,20 @@ class Parameters:
             raise ValueError(f"parameter {param.name!r} must be >= {param.minimum}, got {value}")
         return value
 
-    def get(self, name: str) -> Any:
-        """The value of ``name``.
+    @overload
+    def get(self, name: Param[T]) -> T: ...
+
+    @overload
+    def get(self, name: str) -> Any: ...
+
+    def get(self, name: Param[Any] | str) -> Any:
+        """The value of ``name`` (a :class:`~visurf.names.Param` or its name).
 
         Raises:
             KeyError: if not declared, naming the declared ones.
         """
+        if isinstance(name, Param):
+            name = name.name
         try:
             return self._params[name].value
         except KeyError:
@@ -184,7 +227,7 @@ class Parameters:
                 f"no parameter {name!r}; declared: {', '.join(sorted(self._params)) or 'none'}"
             ) from None
 
-    def set(self, name: str, value: Any) -> None:
+    def set(self, name: Param[Any] | str, value: Any) -> None:
         """Change ``name`` after validating the value, then tell the listeners.
 
         Raises:
@@ -192,6 +235,8 @@ class Parameters:
             TypeError, ValueError: if the value has the wrong type or range
                 (the old value stays).
         """
+        if isinstance(name, Param):
+            name = name.name
         if name not in self._params:
             self.get(name)
         param = self._params[name]
@@ -199,8 +244,10 @@ class Parameters:
         for listener in self._listeners.get(name, ()):
             listener(name, param.value)
 
-    def on_change(self, name: str, listener: Callable[[str, Any], None]) -> None:
+    def on_change(self, name: Param[Any] | str, listener: Callable[[str, Any], None]) -> None:
         """Call ``listener(name, value)`` after every change of ``name``."""
+        if isinstance(name, Param):
+            name = name.name
         self._listeners.setdefault(name, []).append(listener)
 
     def items(self) -> list[Parameter]:

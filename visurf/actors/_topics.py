@@ -1,7 +1,9 @@
 """ROS-style named, typed topics with per-subscription QoS.
 
-A topic has one message class; publishing anything else is a ``TypeError``
-naming both. Every subscription has its own bounded queue:
+A topic is a :class:`visurf.names.Topic`: a name and the one message class it
+carries. The bus takes only those objects (a bare string is a ``TypeError``),
+and publishing a message of another class is a ``TypeError`` naming both.
+Every subscription has its own bounded queue:
 
 * ``QoS.keep_last(n)``: the newest ``n`` messages are kept; when a slow
   subscriber falls behind, the oldest are discarded and counted in
@@ -22,14 +24,11 @@ from dataclasses import dataclass
 from typing import Any, Generic, TypeVar
 
 from visurf.actors._clock import Clock
+from visurf.names import Topic, as_topic
 
 logger = logging.getLogger(__name__)
 
 M = TypeVar("M")
-
-POSE_TOPIC = "/device/pose"
-WRENCH_TOPIC = "/device/wrench"
-CONTACT_TOPIC = "/tool/contact"
 
 
 @dataclass(frozen=True, slots=True)
@@ -129,20 +128,23 @@ def _no_handler(message: Any) -> None:
     del message
 
 
-class Topic:
-    """A named, typed channel.
+class Channel:
+    """The bus's state of one topic: its subscriptions, last message and traffic.
 
     Attributes:
+        topic: the typed topic.
         name: the topic name.
         msg_type: the only message class it carries.
         published: messages published so far.
+        last: the newest message (for late subscribers), None before the first.
     """
 
     _RATE_WINDOW = 64
 
-    def __init__(self, name: str, msg_type: type, clock: Clock) -> None:
-        self.name = name
-        self.msg_type = msg_type
+    def __init__(self, topic: Topic[Any], clock: Clock) -> None:
+        self.topic = topic
+        self.name = topic.name
+        self.msg_type = topic.msg_type
         self.published = 0
         self.last: Any = None
         self.subscriptions: list[Subscription[Any]] = []
@@ -166,92 +168,94 @@ class TopicBus:
 
     def __init__(self, clock: Clock) -> None:
         self._clock = clock
-        self._topics: dict[str, Topic] = {}
-        self._taps: list[Callable[[str, Any], None]] = []
+        self._channels: dict[str, Channel] = {}
+        self._taps: list[Callable[[Topic[Any], Any], None]] = []
 
-    def declare(self, name: str, msg_type: type) -> Topic:
-        """Create topic ``name`` for ``msg_type`` (or return it if it exists with that type).
-
-        Raises:
-            ValueError: if the name is not ``/``-rooted.
-            TypeError: if the topic exists with another message class.
-        """
-        topic = self._topics.get(name)
-        if topic is None:
-            if not isinstance(name, str) or not name.startswith("/"):
-                raise ValueError(f"topic names start with '/', got {name!r}")
-            topic = Topic(name, msg_type, self._clock)
-            self._topics[name] = topic
-        elif topic.msg_type is not msg_type:
-            raise TypeError(
-                f"topic {name!r} carries {topic.msg_type.__name__}, not {msg_type.__name__}"
-            )
-        return topic
-
-    def topics(self) -> list[Topic]:
-        """Every declared topic, sorted by name."""
-        return [self._topics[k] for k in sorted(self._topics)]
-
-    def get(self, name: str) -> Topic | None:
-        """The topic called ``name``, if declared."""
-        return self._topics.get(name)
-
-    def publish(self, name: str, message: Any) -> None:
-        """Deliver ``message`` to every subscription of topic ``name``; never blocks.
-
-        The topic is declared on first publish with the message's class.
+    def declare(self, topic: Topic[Any]) -> Channel:
+        """Create ``topic``'s channel (or return it if it exists with that type).
 
         Raises:
-            TypeError: if ``message`` is not of the topic's class.
+            TypeError: if ``topic`` is not a :class:`~visurf.names.Topic`, or
+                a topic of that name carries another message class.
         """
-        topic = self._topics.get(name)
-        if topic is None:
-            topic = self.declare(name, type(message))
-        elif type(message) is not topic.msg_type and not isinstance(message, topic.msg_type):
+        channel = self._channels.get(as_topic(topic).name)
+        if channel is None:
+            channel = Channel(topic, self._clock)
+            self._channels[topic.name] = channel
+        elif channel.msg_type is not topic.msg_type:
             raise TypeError(
-                f"topic {name!r} carries {topic.msg_type.__name__}, got {type(message).__name__}"
+                f"topic {topic.name!r} carries {channel.msg_type.__name__}, "
+                f"not {topic.msg_type.__name__}"
             )
-        topic.published += 1
-        topic.last = message
-        topic._stamps.append(self._clock.now_s())
+        return channel
+
+    def topics(self) -> list[Channel]:
+        """Every declared topic's channel, sorted by name."""
+        return [self._channels[k] for k in sorted(self._channels)]
+
+    def get(self, topic: Topic[Any] | str) -> Channel | None:
+        """The channel of ``topic`` (or of the topic so named), if declared."""
+        return self._channels.get(topic if isinstance(topic, str) else topic.name)
+
+    def publish(self, topic: Topic[M], message: M) -> None:
+        """Deliver ``message`` to every subscription of ``topic``; never blocks.
+
+        The topic is declared on first publish.
+
+        Raises:
+            TypeError: if ``message`` is not of the topic's class, or ``topic``
+                is not a :class:`~visurf.names.Topic`.
+        """
+        try:
+            channel = self._channels.get(topic.name)
+        except AttributeError:
+            channel = self.declare(topic)  # raises: not a Topic
+        if channel is None:
+            channel = self.declare(topic)
+        msg_type = channel.msg_type
+        if topic.msg_type is not msg_type:
+            self.declare(topic)  # raises, naming both classes
+        if type(message) is not msg_type:
+            topic.check(message)  # a subclass passes; anything else raises
+        channel.published += 1
+        channel.last = message
+        channel._stamps.append(self._clock.now_s())
         for tap in self._taps:
-            tap(name, message)
-        for sub in topic.subscriptions:
+            tap(topic, message)
+        for sub in channel.subscriptions:
             sub._push(message)
 
     def subscribe(
         self,
-        name: str,
-        msg_type: type[M],
+        topic: Topic[M],
         qos: QoS | None = None,
         notify: Callable[[Subscription[M]], None] | None = None,
     ) -> Subscription[M]:
-        """Subscribe to topic ``name`` (declared here if new).
+        """Subscribe to ``topic`` (declared here if new).
 
         Args:
-            name: topic name.
-            msg_type: its message class (checked against the topic's).
+            topic: the typed topic.
             qos: the subscription's queueing (default keep-last-10).
             notify: called (synchronously, in the publisher's context) after each
                 message is queued; actors use it to wake up.
 
         Raises:
-            TypeError: if the topic carries another class.
+            TypeError: if a topic of that name carries another class.
         """
-        topic = self.declare(name, msg_type)
-        sub: Subscription[M] = Subscription(name, qos or QoS(), notify)
-        topic.subscriptions.append(sub)
-        if sub.qos.last_on_subscribe and topic.last is not None:
-            sub._push(topic.last)
+        channel = self.declare(topic)
+        sub: Subscription[M] = Subscription(topic.name, qos or QoS(), notify)
+        channel.subscriptions.append(sub)
+        if sub.qos.last_on_subscribe and channel.last is not None:
+            sub._push(channel.last)
         return sub
 
     def unsubscribe(self, sub: Subscription[Any]) -> None:
         """Remove a subscription (no error if already removed)."""
-        topic = self._topics.get(sub.topic)
-        if topic is not None and sub in topic.subscriptions:
-            topic.subscriptions.remove(sub)
+        channel = self._channels.get(sub.topic)
+        if channel is not None and sub in channel.subscriptions:
+            channel.subscriptions.remove(sub)
 
-    def add_tap(self, tap: Callable[[str, Any], None]) -> Callable[[], None]:
+    def add_tap(self, tap: Callable[[Topic[Any], Any], None]) -> Callable[[], None]:
         """Call ``tap(topic, message)`` for every message on every topic (recording).
 
         Returns:

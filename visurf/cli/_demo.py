@@ -43,7 +43,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from visurf.actors import POSE_TOPIC, ActorSystem
+from visurf import names
+from visurf.actors import ActorSystem
 from visurf.cli._args import add_command, add_resolution, image_size
 from visurf.cli._export import export_all, resolve_formats
 from visurf.cli._progress import bar
@@ -114,9 +115,9 @@ class DemoStats:
     states: int = 0
     contacts: int = 0
 
-    def tap(self, topic: str, msg: Any) -> None:
+    def tap(self, topic: names.Topic[Any], msg: Any) -> None:
         """Take one published message (a :meth:`TopicBus.add_tap` callback)."""
-        if isinstance(msg, Pose) and topic == POSE_TOPIC:
+        if isinstance(msg, Pose) and topic.name == names.POSE.name:
             self.poses += 1
             if self.first_pose_s is None:
                 self.first_pose_s = msg.stamp_s
@@ -220,7 +221,7 @@ async def _live(
     spec: LaunchSpec,
     recording: Path,
     stats: DemoStats,
-    extra_tap: Callable[[str, Any], None] | None,
+    extra_tap: Callable[[names.Topic[Any], Any], None] | None,
     on_system: Callable[[ActorSystem], None] | None,
     handle_sigint: bool,
 ) -> Any:
@@ -228,7 +229,7 @@ async def _live(
     length = _script_length_s(spec)
     with bar(length, "sculpting", "s", bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} s") as prog:
 
-        def tap(topic: str, msg: Any) -> None:
+        def tap(topic: names.Topic[Any], msg: Any) -> None:
             stats.tap(topic, msg)
             if extra_tap is not None:
                 extra_tap(topic, msg)
@@ -254,7 +255,7 @@ def run_demo(
     gif: bool = True,
     resolution: int = DEFAULT_RESOLUTION,
     render: bool = True,
-    tap: Callable[[str, Any], None] | None = None,
+    tap: Callable[[names.Topic[Any], Any], None] | None = None,
     on_system: Callable[[ActorSystem], None] | None = None,
     handle_sigint: bool = True,
 ) -> DemoResult:

@@ -44,7 +44,7 @@ def run_with_window(spec: LaunchSpec, out: Path, *, resolution: int) -> DemoResu
     systems: list[tuple[ActorSystem, Any]] = []
     selections = ToolSelections()
 
-    def show(_topic: str, msg: object) -> None:  # on the job's thread; post is thread-safe
+    def show(_topic: object, msg: object) -> None:  # on the job's thread; post is thread-safe
         select = selections.before(msg)
         if select is not None:
             viewer.post(select)

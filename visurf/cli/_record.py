@@ -10,8 +10,10 @@ import argparse
 import asyncio
 import dataclasses
 
+from visurf import names
 from visurf.actors import SimClock
 from visurf.cli._launch import print_result
+from visurf.errors import UsageError
 from visurf.launch import RecordSpec, load_launch, run_launch
 
 
@@ -31,10 +33,11 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
 
 def run(args: argparse.Namespace) -> int:
     spec = load_launch(args.config)
-    for t in args.topic:
-        if not t.startswith("/"):
-            raise ValueError(f"topic names start with '/', got {t!r}")
-    spec = dataclasses.replace(spec, record=RecordSpec(args.output, tuple(args.topic)))
+    try:
+        topics = tuple(names.topic(t) for t in args.topic)
+    except ValueError as err:
+        raise UsageError(f"--topic: {err}") from err
+    spec = dataclasses.replace(spec, record=RecordSpec(args.output, topics))
     clock = SimClock() if args.sim else None
     result = asyncio.run(run_launch(spec, clock=clock, handle_sigint=True))
     print_result(result, args.info)

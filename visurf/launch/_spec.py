@@ -20,6 +20,7 @@ from typing import Any
 
 import yaml
 
+from visurf import names
 from visurf.drivers.haptics import HapticsParams, hand_from_mapping, merge_haptics
 from visurf.errors import ConfigError
 from visurf.nodes import SelectEvent, Waypoint
@@ -88,7 +89,7 @@ class RecordSpec:
     """Recording: where, and which topics (empty = all)."""
 
     path: str
-    topics: tuple[str, ...]
+    topics: tuple[names.Topic[Any], ...]
 
 
 @dataclass(frozen=True, slots=True)
@@ -139,8 +140,8 @@ class _Checker:
             isinstance(value, bool) and bool not in _as_tuple(types)
         )
         if not ok:
-            names = " or ".join(t.__name__ for t in _as_tuple(types))
-            self.fail(self.key(name), f"must be {names}, got {type(value).__name__} {value!r}")
+            kinds = " or ".join(t.__name__ for t in _as_tuple(types))
+            self.fail(self.key(name), f"must be {kinds}, got {type(value).__name__} {value!r}")
         if check is not None:
             reason = check(value)
             if reason:
@@ -345,10 +346,10 @@ def parse_launch(data: Any, source: str = "<launch>") -> LaunchSpec:
     if len(set(form_ids)) != len(form_ids):
         top.fail("forms", f"form ids must be unique, got {form_ids}")
     tools = tuple(_tool_spec(c, set(form_ids)) for c in top.items("tools"))
-    names = [t.name for t in tools]
-    scripted = tuple(_scripted_spec(c, set(names)) for c in top.items("scripted"))
+    tool_names = [t.name for t in tools]
+    scripted = tuple(_scripted_spec(c, set(tool_names)) for c in top.items("scripted"))
     dev = top.sub("device", None)
-    device = None if dev is None else _device_spec(dev, set(names))
+    device = None if dev is None else _device_spec(dev, set(tool_names))
     if device is not None and clock == "sim":
         top.fail("system.clock", 'a [device] runs in real time: use clock = "wall"')
     if device is not None and scripted:
@@ -357,7 +358,7 @@ def parse_launch(data: Any, source: str = "<launch>") -> LaunchSpec:
             "a launch with a [device] takes its poses from the device; remove [[scripted]] "
             "(or the [device] section)",
         )
-    all_names = names + [s.name for s in scripted] + ([device.name] if device else [])
+    all_names = tool_names + [s.name for s in scripted] + ([device.name] if device else [])
     if len(set(all_names)) != len(all_names):
         top.fail("tools/scripted", f"node names must be unique, got {all_names}")
 
@@ -380,7 +381,13 @@ def parse_launch(data: Any, source: str = "<launch>") -> LaunchSpec:
                 else "must be a list of topic names starting with '/'"
             ),
         )
-        record = RecordSpec(rec.get("path", str), tuple(topics))
+        resolved = []
+        for i, name in enumerate(topics):
+            try:
+                resolved.append(names.topic(name))
+            except ValueError as err:
+                rec.fail(rec.key(f"topics[{i}]"), str(err))
+        record = RecordSpec(rec.get("path", str), tuple(resolved))
         rec.done()
     top.done()
     return LaunchSpec(

@@ -9,18 +9,10 @@
 * :class:`WarmUp`: ask a tool actor to compile its kernels before the device moves.
 """
 
-from visurf.nodes._device import FORCE_TOPIC, STATUS_TOPIC, TWIST_TOPIC, DeviceNode
-from visurf.nodes._form_actor import (
-    FormActor,
-    form_actor_name,
-    form_deform_topic,
-    form_rejected_topic,
-    form_state_topic,
-    form_unchanged_topic,
-    hardness_param,
-)
+from visurf.nodes._device import DeviceNode
+from visurf.nodes._form_actor import FormActor
 from visurf.nodes._scripted import ScriptedPoseSource, SelectEvent, Waypoint
-from visurf.nodes._tool_actor import ToolActor, WarmUp, stiffness_param
+from visurf.nodes._tool_actor import ToolActor, WarmUp
 
 __all__ = [
     "FORCE_TOPIC",

@@ -58,20 +58,16 @@ import sys
 from collections.abc import Sequence
 from typing import Any, Literal
 
-from visurf.actors import CONTACT_TOPIC, POSE_TOPIC, WRENCH_TOPIC, Actor, OverflowPolicy, QoS
+from visurf import names
+from visurf.actors import Actor, OverflowPolicy, QoS
 from visurf.drivers.canopen import CanopenMaster, DeviceSample, RigConfig, open_device
 from visurf.drivers.haptics import HapticLoop, HapticsParams
 from visurf.errors import ActorError, SafetyStopError
 from visurf.messages import Contact, DeviceStatus, ForceCommand, SelectTool
-from visurf.nodes._form_actor import hardness_param
 from visurf.nodes._scripted import SelectEvent
-from visurf.nodes._tool_actor import stiffness_param
 
 logger = logging.getLogger(__name__)
 
-TWIST_TOPIC = "/device/twist"
-STATUS_TOPIC = "/device/status"
-FORCE_TOPIC = "/device/force"
 #: The thread switch interval a node sets on hardware, s (see ``switch_interval_s``).
 HARDWARE_SWITCH_INTERVAL_S = 0.0005
 #: The thread switch interval a node sets on the simulated rig, s.
@@ -157,6 +153,8 @@ class DeviceNode(Actor):
         self.done = False
         self._stack: contextlib.AsyncExitStack | None = None
         self._next_event = 0
+        self._stiffness: dict[str, names.Param[float]] = {}
+        self._hardness: dict[str, names.Param[float]] = {}
 
     # -- lifecycle --------------------------------------------------------------------
 
@@ -167,7 +165,7 @@ class DeviceNode(Actor):
             ConfigError, CanBusError, NodeTimeoutError: the rig did not come up.
             SafetyStopError, DriveFaultError: the drives could not be enabled.
         """
-        self.subscribe(CONTACT_TOPIC, Contact, self._on_contact, QoS.latest())
+        self.subscribe(names.CONTACT, self._on_contact, QoS.latest())
         if self.master is not None:
             return  # a restart: the device is still open and publishing
         stack = contextlib.AsyncExitStack()
@@ -232,18 +230,25 @@ class DeviceNode(Actor):
 
     # -- event-loop side ------------------------------------------------------------------
 
-    def _param(self, name: str) -> float | None:
+    def _param(self, name: names.Param[float]) -> float | None:
         try:
             return float(self.system.params.get(name))
         except (KeyError, TypeError, ValueError):
             return None
 
     def _on_contact(self, contact: Contact) -> None:
-        hardness = self._param(hardness_param(contact.form_id)) if contact.form_id else None
+        # the parameters' names are made once per tool and form, not per contact
+        stiffness = self._stiffness.get(contact.tool)
+        if stiffness is None:
+            stiffness = self._stiffness[contact.tool] = names.stiffness(contact.tool)
+        hardness_n = None
+        if contact.form_id:
+            hardness = self._hardness.get(contact.form_id)
+            if hardness is None:
+                hardness = self._hardness[contact.form_id] = names.hardness(contact.form_id)
+            hardness_n = self._param(hardness)
         self.loop.set_contact(
-            contact,
-            stiffness_n_per_m=self._param(stiffness_param(contact.tool)),
-            hardness_n=hardness,
+            contact, stiffness_n_per_m=self._param(stiffness), hardness_n=hardness_n
         )
 
     async def _pump(self, stream: Any) -> None:
@@ -268,16 +273,16 @@ class DeviceNode(Actor):
         if not self.done:
             t_s = sample.cycle * self.rig.cycle_s
             await self._fire_events(t_s)
-            self.publish(POSE_TOPIC, sample.pose())
-            self.publish(TWIST_TOPIC, sample.twist())
-            self.publish(WRENCH_TOPIC, sample.wrench())
+            self.publish(names.POSE, sample.pose())
+            self.publish(names.TWIST, sample.twist())
+            self.publish(names.WRENCH, sample.wrench())
             out = self.loop.last_output
             force = out.contact_force_n if out is not None else (0.0, 0.0, 0.0)
-            self.publish(FORCE_TOPIC, ForceCommand(sample.stamp_s, force))
+            self.publish(names.FORCE, ForceCommand(sample.stamp_s, force))
             if self.run_s is not None and t_s >= self.run_s:
                 self.done = True
                 logger.info("%s: the hand's script is done (%.2f s)", self.name, t_s)
-        self.publish(STATUS_TOPIC, status)
+        self.publish(names.STATUS, status)
 
     async def _fire_events(self, t_s: float) -> None:
         while self._next_event < len(self.events) and self.events[self._next_event].t_s <= t_s:

@@ -22,6 +22,7 @@ import logging
 from pathlib import Path
 from typing import Any
 
+from visurf import names
 from visurf._atomic import write_json_atomically
 from visurf.actors import Actor, OverflowPolicy
 from visurf.errors import DeformationError, FormatError
@@ -42,36 +43,6 @@ logger = logging.getLogger(__name__)
 STATE_FORMAT = "visurf.form_actor_state"
 STATE_VERSION = 1
 DEFAULT_HARDNESS_N = 2.0
-
-
-def form_actor_name(form_id: str) -> str:
-    """The actor name of the form actor owning ``form_id``."""
-    return f"form:{form_id}"
-
-
-def form_state_topic(form_id: str) -> str:
-    """The topic on which form ``form_id`` publishes its state (latest value wins)."""
-    return f"/forms/{form_id}/state"
-
-
-def form_rejected_topic(form_id: str) -> str:
-    """The topic on which form ``form_id`` reports refused deform requests."""
-    return f"/forms/{form_id}/rejected"
-
-
-def form_unchanged_topic(form_id: str) -> str:
-    """The topic on which form ``form_id`` answers requests that changed nothing."""
-    return f"/forms/{form_id}/unchanged"
-
-
-def form_deform_topic(form_id: str) -> str:
-    """The topic on which form ``form_id`` echoes each deform request, in applied order."""
-    return f"/forms/{form_id}/deform_requests"
-
-
-def hardness_param(form_id: str) -> str:
-    """Parameter name of the form's hardness (the force that makes it yield), newtons."""
-    return f"/forms/{form_id}/hardness_n"
 
 
 class FormActor(Actor):
@@ -105,7 +76,7 @@ class FormActor(Actor):
         mailbox_capacity: int = 1024,
     ) -> None:
         super().__init__(
-            form_actor_name(form_id),
+            names.form_node(form_id),
             mailbox_capacity=mailbox_capacity,
             overflow=OverflowPolicy.BLOCK,
         )
@@ -125,8 +96,12 @@ class FormActor(Actor):
         self.hardness_n = hardness_n
         self.rejected_count = 0
         self._tools: dict[str, Any] = {}
-        self._state_topic = form_state_topic(form_id)
-        self._service = f"/forms/{form_id}/deform"
+        self._state_topic = names.form_state(form_id)
+        self._rejected_topic = names.form_rejected(form_id)
+        self._unchanged_topic = names.form_unchanged(form_id)
+        self._echo_topic = names.form_deform_requests(form_id)
+        self._service = names.form_deform_service(form_id)
+        self._hardness = names.hardness(form_id)
 
     @property
     def form(self) -> Any:
@@ -143,14 +118,9 @@ class FormActor(Actor):
 
         Runs again after a restart; the form is kept (it is never half changed).
         """
-        self.system.params.declare(
-            hardness_param(self.form_id),
-            self.hardness_n,
-            "force at which the form yields to a tool, N",
-            minimum=0.0,
-        )
-        if self._service not in self.system.services.names():
-            self.system.services.advertise(self._service, DeformRequest, self)
+        self.system.params.declare(self._hardness, self.hardness_n)
+        if not self.system.services.served(self._service):
+            self.system.services.advertise(self._service, self)
         self.publish(self._state_topic, self.snapshot())
 
     async def on_stop(self) -> None:
@@ -178,11 +148,11 @@ class FormActor(Actor):
         self.rejected_count += 1
         logger.warning("form %s: deform request %d refused: %s", self.form_id, req.seq, reason)
         out = DeformRejected(req.stamp_s, self.form_id, req.seq, reason)
-        self.publish(form_rejected_topic(self.form_id), out)
+        self.publish(self._rejected_topic, out)
         return out
 
     def _deform(self, req: DeformRequest) -> FormState | DeformRejected:
-        self.publish(form_deform_topic(self.form_id), req)
+        self.publish(self._echo_topic, req)
         if req.form_id != self.form_id:
             return self._reject(req, f"request is for form {req.form_id!r}, not {self.form_id!r}")
         try:
@@ -195,7 +165,7 @@ class FormActor(Actor):
         if not result.changed:
             # Settle the request for its sender: no new state will come for it.
             self.publish(
-                form_unchanged_topic(self.form_id),
+                self._unchanged_topic,
                 DeformUnchanged(req.stamp_s, self.form_id, req.seq, self.version),
             )
             return self.snapshot()

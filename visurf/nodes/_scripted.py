@@ -20,7 +20,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from visurf.actors import POSE_TOPIC, WRENCH_TOPIC, Actor, OverflowPolicy
+from visurf import names
+from visurf.actors import Actor, OverflowPolicy
 from visurf.messages import IDENTITY_QUAT, Pose, Quat, SelectTool, Vec3, Wrench
 
 logger = logging.getLogger(__name__)
@@ -99,8 +100,8 @@ class ScriptedPoseSource(Actor):
         waypoints: Sequence[Waypoint],
         rate_hz: float = 500.0,
         events: Sequence[SelectEvent] = (),
-        pose_topic: str = POSE_TOPIC,
-        wrench_topic: str = WRENCH_TOPIC,
+        pose_topic: names.Topic[Pose] = names.POSE,
+        wrench_topic: names.Topic[Wrench] = names.WRENCH,
     ) -> None:
         super().__init__(name, mailbox_capacity=16, overflow=OverflowPolicy.REJECT)
         if len(waypoints) < 2:

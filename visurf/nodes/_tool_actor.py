@@ -27,7 +27,8 @@ from typing import Any
 
 import numpy as np
 
-from visurf.actors import CONTACT_TOPIC, POSE_TOPIC, Actor, OverflowPolicy, QoS
+from visurf import names
+from visurf.actors import Actor, OverflowPolicy, QoS
 from visurf.errors import ActorError, MailboxFullError
 from visurf.messages import (
     Contact,
@@ -38,14 +39,7 @@ from visurf.messages import (
     Pose,
     SelectTool,
 )
-from visurf.nodes._form_actor import (
-    DEFAULT_HARDNESS_N,
-    form_actor_name,
-    form_rejected_topic,
-    form_state_topic,
-    form_unchanged_topic,
-    hardness_param,
-)
+from visurf.nodes._form_actor import DEFAULT_HARDNESS_N
 from visurf.tools import Locus
 
 logger = logging.getLogger(__name__)
@@ -67,11 +61,6 @@ class WarmUp:
     """
 
     tools: tuple[dict[str, Any], ...] = ()
-
-
-def stiffness_param(tool_actor: str) -> str:
-    """Parameter name of a tool actor's contact stiffness, N/m."""
-    return f"/{tool_actor}/stiffness_n_per_m"
 
 
 class ToolActor(Actor):
@@ -97,8 +86,8 @@ class ToolActor(Actor):
         form_ids: Sequence[str],
         registry: Any = None,
         stiffness_n_per_m: float = DEFAULT_STIFFNESS_N_PER_M,
-        pose_topic: str = POSE_TOPIC,
-        contact_topic: str = CONTACT_TOPIC,
+        pose_topic: names.Topic[Pose] = names.POSE,
+        contact_topic: names.Topic[Contact] = names.CONTACT,
         mailbox_capacity: int = 64,
     ) -> None:
         super().__init__(name, mailbox_capacity=mailbox_capacity, overflow=OverflowPolicy.BLOCK)
@@ -114,6 +103,8 @@ class ToolActor(Actor):
         self.stiffness_n_per_m = stiffness_n_per_m
         self.pose_topic = pose_topic
         self.contact_topic = contact_topic
+        self._stiffness = names.stiffness(name)
+        self._hardness_params = {fid: names.hardness(fid) for fid in self.form_ids}
         self.snapshots: dict[str, FormState] = {}
         self.awaiting: dict[str, int] = {}
         self.deform_requests = 0
@@ -122,20 +113,15 @@ class ToolActor(Actor):
 
     async def on_start(self) -> None:
         """Subscribe to the pose and the forms' states. Raises if a form is unknown."""
-        self.system.params.declare(
-            stiffness_param(self.name),
-            self.stiffness_n_per_m,
-            "contact stiffness of the tool, N/m",
-            minimum=0.0,
-        )
+        self.system.params.declare(self._stiffness, self.stiffness_n_per_m)
         self.awaiting.clear()  # after a restart, do not wait for answers that may be lost
-        self.subscribe(self.pose_topic, Pose, self._on_pose, QoS.latest())
+        self.subscribe(self.pose_topic, self._on_pose, QoS.latest())
         for fid in self.form_ids:
             self.subscribe(
-                form_state_topic(fid), FormState, self._on_state, QoS.latest(last_on_subscribe=True)
+                names.form_state(fid), self._on_state, QoS.latest(last_on_subscribe=True)
             )
-            self.subscribe(form_rejected_topic(fid), DeformRejected, self._on_rejected, QoS(64))
-            self.subscribe(form_unchanged_topic(fid), DeformUnchanged, self._on_unchanged, QoS(64))
+            self.subscribe(names.form_rejected(fid), self._on_rejected, QoS(64))
+            self.subscribe(names.form_unchanged(fid), self._on_unchanged, QoS(64))
 
     def _on_state(self, state: FormState) -> None:
         self.snapshots[state.form_id] = state
@@ -151,7 +137,7 @@ class ToolActor(Actor):
 
     def _hardness(self, form_id: str) -> float:
         try:
-            return float(self.system.params.get(hardness_param(form_id)))
+            return float(self.system.params.get(self._hardness_params[form_id]))
         except KeyError:
             return DEFAULT_HARDNESS_N
 
@@ -169,7 +155,7 @@ class ToolActor(Actor):
             contact = Contact(pose.stamp_s, self.name)
         else:
             fid, info = best
-            k = float(self.system.params.get(stiffness_param(self.name)))
+            k = float(self.system.params.get(self._stiffness))
             hardness = self._hardness(fid)
             push_n = k * float(info.penetration_m)
             mag = min(push_n, hardness)
@@ -204,7 +190,7 @@ class ToolActor(Actor):
         # mark before sending: the form may answer before ``tell`` returns
         self.awaiting[fid] = self.snapshots[fid].version
         try:
-            target = self.system.actor(form_actor_name(fid))
+            target = self.system.actor(names.form_node(fid))
             await target.tell(req)
         except (KeyError, ActorError, MailboxFullError) as err:
             self.awaiting.pop(fid, None)

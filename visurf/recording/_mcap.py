@@ -20,7 +20,7 @@ import struct
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, BinaryIO
+from typing import Any, BinaryIO, TypeVar
 
 from mcap.exceptions import McapError
 from mcap.records import Channel, Chunk, Footer, Header, Message, Schema
@@ -28,9 +28,12 @@ from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap.writer import CompressionType, Writer
 
 from visurf.errors import RecordingError
+from visurf.names import Topic, as_topic
 from visurf.recording._codec import MessageCodec
 
 logger = logging.getLogger(__name__)
+
+M = TypeVar("M")
 
 MESSAGE_ENCODING = "json"
 SCHEMA_ENCODING = "jsonschema"
@@ -98,7 +101,7 @@ class RecordingWriter:
         self._channels[topic] = cid
         return cid
 
-    def write(self, topic: str, message: Any, log_time_s: float) -> None:
+    def write(self, topic: Topic[M], message: M, log_time_s: float) -> None:
         """Append ``message`` published on ``topic`` at ``log_time_s``.
 
         A message JSON cannot carry (e.g. a NaN), or of a class the codec does
@@ -107,18 +110,22 @@ class RecordingWriter:
 
         Raises:
             RecordingError: if the recording is closed.
+            TypeError: if ``topic`` is not a :class:`~visurf.names.Topic` or
+                ``message`` not of its class.
         """
         if self._fh is None:
             raise RecordingError(f"recording {self.path} is closed")
+        as_topic(topic).check(message)
+        name = topic.name
         if not self.codec.knows(type(message)):
             # a reader could not rebuild it: say so once per topic instead of writing it
             self.skipped += 1
-            if topic not in self._unknown_topics:
-                self._unknown_topics.add(topic)
+            if name not in self._unknown_topics:
+                self._unknown_topics.add(name)
                 logger.warning(
                     "recording %s: topic %s carries %s, not a visurf.messages type; not recorded",
                     self.path,
-                    topic,
+                    name,
                     type(message).__name__,
                 )
             return
@@ -126,9 +133,9 @@ class RecordingWriter:
             data = self.codec.encode(message)
         except RecordingError as err:
             self.skipped += 1
-            logger.warning("recording %s: skipped a message on %s: %s", self.path, topic, err)
+            logger.warning("recording %s: skipped a message on %s: %s", self.path, name, err)
             return
-        cid = self._channel(topic, type(message))
+        cid = self._channel(name, type(message))
         t_ns = max(0, round(log_time_s * _NS))
         self._writer.add_message(
             cid, log_time=t_ns, data=data, publish_time=t_ns, sequence=self.messages_written
@@ -176,6 +183,11 @@ class RecordedMessage:
     topic: str
     log_time_s: float
     message: Any
+
+    @property
+    def channel(self) -> Topic[Any]:
+        """The typed topic: the recorded name with the class of its message."""
+        return Topic(self.topic, type(self.message))
 
 
 @dataclass(slots=True)

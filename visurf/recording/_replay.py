@@ -13,14 +13,16 @@ from __future__ import annotations
 
 import logging
 import os
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from visurf import names
 from visurf.actors import Actor, ActorSystem, OverflowPolicy, QoS, SimClock, Subscription, WallClock
 from visurf.errors import RecordingError
 from visurf.messages import DeformRejected, DeformRequest, FormState
-from visurf.nodes import FormActor, form_actor_name
+from visurf.nodes import FormActor
 from visurf.recording._codec import MessageCodec
 from visurf.recording._mcap import RecordedMessage, RecordingReader, RecordingWriter
 from visurf.tools import DeformationProcess, Locus, ProcessStep, load_process
@@ -38,7 +40,7 @@ class RecorderActor(Actor):
 
     Args:
         path: the MCAP file to write.
-        topics: topic names to record; empty records every topic.
+        topics: the topics to record; empty records every topic.
         name: node name.
         depth: queue length between the bus and the file.
         flush_interval_s: chunk flush interval (bounds what a crash loses).
@@ -47,7 +49,7 @@ class RecorderActor(Actor):
     def __init__(
         self,
         path: str | os.PathLike[str],
-        topics: tuple[str, ...] = (),
+        topics: Iterable[names.Topic[Any]] = (),
         name: str = "recorder",
         depth: int = 100_000,
         flush_interval_s: float = 0.1,
@@ -55,11 +57,11 @@ class RecorderActor(Actor):
     ) -> None:
         super().__init__(name, mailbox_capacity=8, overflow=OverflowPolicy.REJECT)
         self.path = Path(path)
-        self.topics = frozenset(topics)
+        self.topics = frozenset(t.name for t in topics)
         self.flush_interval_s = flush_interval_s
         self.codec = codec or MessageCodec()
         self.writer: RecordingWriter | None = None
-        self._queue: Subscription[tuple[str, float, Any]] = Subscription(
+        self._queue: Subscription[tuple[names.Topic[Any], float, Any]] = Subscription(
             "/*", QoS(depth), notify=self._on_sub_ready
         )
         self._queue.handler = self._write
@@ -84,15 +86,15 @@ class RecorderActor(Actor):
         if self._remove_tap is None:
             self._remove_tap = self.system.bus.add_tap(self._tap)
 
-    def _tap(self, topic: str, message: Any) -> None:
-        if self.topics and topic not in self.topics:
+    def _tap(self, topic: names.Topic[Any], message: Any) -> None:
+        if self.topics and topic.name not in self.topics:
             return
         before = self._queue.dropped
         self._queue._push((topic, self.system.clock.now_s(), message))
         if self._queue.dropped != before and self._queue.dropped % 1000 == 1:
             logger.error("%s: recording queue full, %d messages dropped", self.name, before + 1)
 
-    def _write(self, item: tuple[str, float, Any]) -> None:
+    def _write(self, item: tuple[names.Topic[Any], float, Any]) -> None:
         if self.writer is not None:
             topic, t_s, message = item
             self.writer.write(topic, message, t_s)
@@ -202,7 +204,7 @@ async def replay_recording(
             await _apply(system, msg, timeout_s, report)
             continue
         if republish:
-            system.bus.publish(item.topic, msg)
+            system.bus.publish(item.channel, msg)
             report.republished += 1
     report.truncated, report.note = reader.truncated, reader.note
     return report
@@ -212,7 +214,7 @@ async def _apply(
     system: ActorSystem, req: DeformRequest, timeout_s: float, report: ReplayReport
 ) -> None:
     try:
-        actor = system.actor(form_actor_name(req.form_id))
+        actor = system.actor(names.form_node(req.form_id))
     except KeyError as err:
         raise RecordingError(
             f"the recording deforms form {req.form_id!r} but the system has no such form actor"
