@@ -44,9 +44,15 @@ from pathlib import Path
 from typing import Any
 
 from bench._floor import late_fractions, sleep_lateness
-from visurf.drivers.canopen import CanopenMaster, DeviceSample, RigConfig, load_rig
-from visurf.drivers.canopen._realtime import make_realtime
-from visurf.drivers.canopen._sim import SimBackend, TrajectoryHand
+from visurf.drivers.canopen import (
+    CanopenMaster,
+    DeviceSample,
+    RigConfig,
+    SimBackend,
+    TrajectoryHand,
+    load_rig,
+    make_realtime,
+)
 from visurf.messages import VelocityCommand
 
 RIG = Path(__file__).resolve().parents[1] / "configs" / "rig.yaml"

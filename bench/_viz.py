@@ -72,7 +72,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     from vispy import scene
     from vispy.geometry import MeshData
 
-    from visurf.viz._scene import grid_faces
+    from visurf.viz import grid_faces
 
     view.auto_frame = False
     view.clear()

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from collections.abc import Callable
 
-from visurf.exports._mesh import DEFAULT_RESOLUTION
+from visurf.exports import DEFAULT_RESOLUTION
 
 
 def add_command(

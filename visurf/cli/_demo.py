@@ -50,7 +50,7 @@ from visurf.cli._export import export_all, resolve_formats
 from visurf.cli._progress import bar
 from visurf.cli._render import DEFAULT_SIZE, render_messages, with_tool_selections
 from visurf.errors import ActorError, DisplayError, UsageError
-from visurf.exports._mesh import DEFAULT_RESOLUTION
+from visurf.exports import DEFAULT_RESOLUTION
 from visurf.launch import LaunchSpec, load_launch, make_form, run_launch
 from visurf.messages import Contact, DeformRequest, DeviceStatus, ForceCommand, FormState, Pose
 

@@ -21,8 +21,13 @@ from typing import Any
 from visurf.cli._args import add_command, add_resolution
 from visurf.cli._progress import track
 from visurf.errors import RecordingError, UsageError
-from visurf.exports import EXPORT_FORMATS, ExportFormat, export_form, find_format
-from visurf.exports._mesh import DEFAULT_RESOLUTION
+from visurf.exports import (
+    DEFAULT_RESOLUTION,
+    EXPORT_FORMATS,
+    ExportFormat,
+    export_form,
+    find_format,
+)
 
 #: What ``--format all`` means.
 ALL = "all"

@@ -2,7 +2,9 @@
 
 A :class:`ToolRegistry` maps a kind (``"push"``, ``"trowel"``, ...) to a
 factory: a callable, or a lazy import path ``"package.module:Attribute"``
-resolved on first use. ``registry.make({"kind": "push", "size_m": 0.05})``
+resolved on first use. It is ViSurf's one plugin registry
+(:class:`visurf._plugins.Registry`, shared with the CAN backends and the
+export formats) for the ``visurf.tools`` group. ``registry.make({"kind": "push", "size_m": 0.05})``
 calls the factory with the remaining keys as keyword arguments, checking
 them against its signature first so a typo names the key.
 
@@ -22,14 +24,12 @@ each call.
 
 from __future__ import annotations
 
-import importlib
-import importlib.metadata
 import inspect
 import logging
-import re
 from collections.abc import Callable, Mapping
 from typing import Any
 
+from visurf._plugins import Registry
 from visurf.errors import ToolSpecError
 from visurf.tools._protocol import Tool
 
@@ -47,41 +47,25 @@ BUILTIN_TOOLS: Mapping[str, str] = {
     "twist": "visurf.tools._twist:TwistTool",
 }
 
-_KIND = re.compile(r"^[a-z][a-z0-9_.-]{0,63}$")
-_PATH = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_][\w.]*$")
-
 Factory = Callable[..., Tool]
 
 
-def _check_kind(kind: object) -> str:
-    if not isinstance(kind, str) or not _KIND.match(kind):
-        raise ToolSpecError(
-            f"tool kind must be a lower-case name like 'push' (letters, digits, _ . -), "
-            f"got {kind!r}"
-        )
-    return kind
-
-
-def _import_path(path: str, kind: str) -> Factory:
-    module_name, _, attr = path.partition(":")
-    try:
-        obj: Any = importlib.import_module(module_name)
-        for part in attr.split("."):
-            obj = getattr(obj, part)
-    except (ImportError, AttributeError) as err:
-        raise ToolSpecError(f"tool {kind!r}: cannot import {path!r}: {err}") from err
-    if not callable(obj):
-        raise ToolSpecError(f"tool {kind!r}: {path!r} is not callable")
-    return obj  # type: ignore[no-any-return]
+def _callable(obj: object) -> str:
+    return "" if callable(obj) else f"{obj!r} is not callable"
 
 
 class ToolRegistry:
-    """Tool factories by kind. Not thread-safe; build it at start-up, then only ``make``."""
+    """Tool factories by kind, on the one plugin registry (:mod:`visurf._plugins`).
 
-    __slots__ = ("_factories",)
+    Not thread-safe; build it at start-up, then only ``make``.
+    """
+
+    __slots__ = ("_plugins",)
 
     def __init__(self) -> None:
-        self._factories: dict[str, Factory | str | importlib.metadata.EntryPoint] = {}
+        self._plugins: Registry[Factory] = Registry(
+            "tool kind", ToolSpecError, group=ENTRY_POINT_GROUP, check=_callable
+        )
 
     def register(self, kind: str, factory: Factory | str, *, replace: bool = False) -> None:
         """Register ``factory`` (a callable or ``"module:attr"`` path) as ``kind``.
@@ -90,18 +74,9 @@ class ToolRegistry:
             ToolSpecError: for a bad kind or path, or a kind already
                 registered (unless ``replace``).
         """
-        _check_kind(kind)
-        if isinstance(factory, str):
-            if not _PATH.match(factory):
-                raise ToolSpecError(
-                    f"tool {kind!r}: import path must look like 'package.module:Class', "
-                    f"got {factory!r}"
-                )
-        elif not callable(factory):
+        if not isinstance(factory, str) and not callable(factory):
             raise ToolSpecError(f"tool {kind!r}: factory must be callable or a 'module:attr' path")
-        if kind in self._factories and not replace:
-            raise ToolSpecError(f"tool kind {kind!r} is already registered; pass replace=True")
-        self._factories[kind] = factory
+        self._plugins.register(kind, factory, replace=replace)
 
     def register_paths(self, paths: Mapping[str, Any]) -> None:
         """Register every ``kind: "module:attr"`` of a config mapping.
@@ -109,45 +84,21 @@ class ToolRegistry:
         Raises:
             ToolSpecError: naming the first bad entry; nothing is registered then.
         """
-        if not isinstance(paths, Mapping):
-            raise ToolSpecError(
-                f"tools config must be a mapping kind -> 'module:attr', got {paths!r}"
-            )
-        trial = ToolRegistry()
-        trial._factories = dict(self._factories)
-        for kind, path in paths.items():
-            if not isinstance(path, str):
-                raise ToolSpecError(f"tools[{kind!r}] must be a 'module:attr' string, got {path!r}")
-            trial.register(kind, path)
-        self._factories = trial._factories
+        self._plugins.register_paths(paths, where="tools")
 
-    def add_entry_points(self, group: str = ENTRY_POINT_GROUP) -> list[str]:
-        """Register the entry points of ``group`` (loaded lazily); return their kinds.
+    def add_entry_points(self) -> list[str]:
+        """Register the entry points of the ``visurf.tools`` group (loaded lazily); return their kinds.
 
         A kind already registered is kept and the entry point skipped (logged).
         """
-        added = []
-        for ep in importlib.metadata.entry_points(group=group):
-            try:
-                _check_kind(ep.name)
-            except ToolSpecError:
-                logger.warning("skipping entry point %r: not a valid tool kind", ep.name)
-                continue
-            if ep.name in self._factories:
-                logger.warning(
-                    "entry point %r (%s) shadowed by a registered tool", ep.name, ep.value
-                )
-                continue
-            self._factories[ep.name] = ep
-            added.append(ep.name)
-        return added
+        return self._plugins.add_entry_points()
 
     def kinds(self) -> tuple[str, ...]:
         """Registered kinds, sorted."""
-        return tuple(sorted(self._factories))
+        return self._plugins.names()
 
     def __contains__(self, kind: object) -> bool:
-        return kind in self._factories
+        return kind in self._plugins
 
     def factory(self, kind: str) -> Factory:
         """The factory for ``kind``, importing it if needed.
@@ -155,24 +106,7 @@ class ToolRegistry:
         Raises:
             ToolSpecError: for an unknown kind or a failed import.
         """
-        entry = self._factories.get(kind)
-        if entry is None:
-            raise ToolSpecError(
-                f"unknown tool kind {kind!r} (field 'kind'); known: {', '.join(self.kinds())}"
-            )
-        if isinstance(entry, str):
-            return _import_path(entry, kind)
-        if isinstance(entry, importlib.metadata.EntryPoint):
-            try:
-                loaded = entry.load()
-            except Exception as err:  # a third-party package may raise anything on import
-                raise ToolSpecError(
-                    f"tool {kind!r}: entry point {entry.value!r} failed: {err}"
-                ) from err
-            if not callable(loaded):
-                raise ToolSpecError(f"tool {kind!r}: entry point {entry.value!r} is not callable")
-            return loaded  # type: ignore[no-any-return]
-        return entry
+        return self._plugins.load(kind)
 
     def make(self, spec: Mapping[str, Any]) -> Tool:
         """Build a tool from ``{"kind": ..., **params}``.
@@ -186,7 +120,7 @@ class ToolRegistry:
             raise ToolSpecError(f"a tool spec must be a mapping with 'kind', got {spec!r}")
         if "kind" not in spec:
             raise ToolSpecError("tool spec has no field 'kind'")
-        kind = _check_kind(spec["kind"])
+        kind = spec["kind"]
         factory = self.factory(kind)
         params = {k: v for k, v in spec.items() if k != "kind"}
         _check_params(kind, factory, params)

@@ -21,9 +21,9 @@ cheap for command-line tools that never draw.
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
+from visurf._plugins import lazy_attributes
 from visurf.viz._backend import BackendInfo, display_available, use_backend
 from visurf.viz._glyphs import Glyph, arrow_glyph, place, rotation_matrix, tool_glyph, tool_mesh
 from visurf.viz._model import Changes, HudInfo, ViewModel
@@ -31,29 +31,29 @@ from visurf.viz._model import Changes, HudInfo, ViewModel
 if TYPE_CHECKING:
     from visurf.viz._interactive import DeviceStandIn, Viewer, WindowSession, run_window
     from visurf.viz._render import OffscreenRenderer, render_png, save_gif, save_png
-    from visurf.viz._scene import FormView
+    from visurf.viz._scene import BACKGROUND, FormView, grid_faces
 
-_LAZY = {
-    "FormView": "visurf.viz._scene",
-    "OffscreenRenderer": "visurf.viz._render",
-    "render_png": "visurf.viz._render",
-    "save_gif": "visurf.viz._render",
-    "save_png": "visurf.viz._render",
-    "DeviceStandIn": "visurf.viz._interactive",
-    "Viewer": "visurf.viz._interactive",
-    "WindowSession": "visurf.viz._interactive",
-    "run_window": "visurf.viz._interactive",
-}
-
-
-def __getattr__(name: str) -> Any:
-    module = _LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module 'visurf.viz' has no attribute {name!r}")
-    return getattr(importlib.import_module(module), name)
+#: The names that need vispy, imported on first use.
+__getattr__ = lazy_attributes(
+    __name__,
+    {
+        "BACKGROUND": "visurf.viz._scene:BACKGROUND",
+        "FormView": "visurf.viz._scene:FormView",
+        "grid_faces": "visurf.viz._scene:grid_faces",
+        "OffscreenRenderer": "visurf.viz._render:OffscreenRenderer",
+        "render_png": "visurf.viz._render:render_png",
+        "save_gif": "visurf.viz._render:save_gif",
+        "save_png": "visurf.viz._render:save_png",
+        "DeviceStandIn": "visurf.viz._interactive:DeviceStandIn",
+        "Viewer": "visurf.viz._interactive:Viewer",
+        "WindowSession": "visurf.viz._interactive:WindowSession",
+        "run_window": "visurf.viz._interactive:run_window",
+    },
+)
 
 
 __all__ = [
+    "BACKGROUND",
     "BackendInfo",
     "Changes",
     "DeviceStandIn",
@@ -66,6 +66,7 @@ __all__ = [
     "WindowSession",
     "arrow_glyph",
     "display_available",
+    "grid_faces",
     "place",
     "render_png",
     "rotation_matrix",

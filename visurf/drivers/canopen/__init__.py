@@ -10,16 +10,18 @@ Public surface:
 - :class:`LatestValue`: the latest-value-wins sample subscription.
 - CiA 402: :class:`State`, :class:`Command`, :func:`decode_statusword`.
 - Bus load: :func:`bus_loads`, :func:`check_bus_load`, :func:`frame_bits`.
+- :func:`make_realtime`: SCHED_FIFO for the calling thread, where permitted.
 - The simulated rig (backend ``sim``): :class:`SimRig`, :class:`SimBackend` and
   the scripted hands :class:`ForceScript` and :class:`TrajectoryHand`, imported
   from :mod:`visurf.drivers.canopen._sim` only on first use (module
-  ``__getattr__``), so the hardware path never loads the simulator.
+  ``__getattr__``, :func:`visurf._plugins.lazy_attributes`), so the hardware path
+  never loads the simulator.
 """
 
-from typing import Any
+from visurf._plugins import lazy_attributes
 
 from ._asyncio_bridge import LatestValue, NodeLocks
-from ._backends import BACKENDS, HardwareBackend, backend_class, open_device
+from ._backends import HardwareBackend, backend_class, default_backends, open_device
 from ._busload import BusLoad, bus_loads, check_bus_load, frame_bits
 from ._cia402 import Command, State, decode_statusword, device_transition, next_command
 from ._clock import CycleClock
@@ -27,24 +29,22 @@ from ._cycle import CycleHook, DeviceCommand
 from ._eds import PdoLayout, load_eds, pdo_layouts
 from ._emcy import EmcyRecord, describe_emcy
 from ._master import CanopenMaster
+from ._realtime import make_realtime
 from ._rigfile import BusConfig, JointConfig, NodeConfig, RigConfig, SimConfig, load_rig, parse_rig
 from ._sample import DeviceSample
 from ._vbus import FastVirtualBus
 
-_SIM_NAMES = ("ForceScript", "Hand", "SimBackend", "SimRig", "TrajectoryHand")
-
-
-def __getattr__(name: str) -> Any:
-    """Lazy access to the simulator's public names."""
-    if name in _SIM_NAMES:
-        from . import _sim
-
-        return getattr(_sim, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+#: The simulator's public names, imported on first use (the hardware path never loads it).
+__getattr__ = lazy_attributes(
+    __name__,
+    {
+        name: f"visurf.drivers.canopen._sim:{name}"
+        for name in ("ForceScript", "Hand", "SimBackend", "SimRig", "TrajectoryHand")
+    },
+)
 
 
 __all__ = [
-    "BACKENDS",
     "BusConfig",
     "BusLoad",
     "CanopenMaster",
@@ -73,11 +73,13 @@ __all__ = [
     "bus_loads",
     "check_bus_load",
     "decode_statusword",
+    "default_backends",
     "describe_emcy",
     "device_transition",
     "frame_bits",
     "load_eds",
     "load_rig",
+    "make_realtime",
     "next_command",
     "open_device",
     "parse_rig",

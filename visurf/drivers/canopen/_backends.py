@@ -1,22 +1,24 @@
 """Device backends chosen by the rig file's ``rig.backend`` key, imported lazily.
 
-Like python-can's interface registry: a name maps to ``(module, class)`` and the
-module is imported only when that backend is used, so the hardware path never
-imports the simulator and vice versa. A backend owns the device side: ``sim``
-starts the simulated rig on the configured buses; ``canopen`` expects real
-nodes there and does nothing itself.
+Like python-can's interface registry: a name maps to ``"module:Class"`` on
+ViSurf's one plugin registry (:class:`visurf._plugins.Registry`, entry-point
+group ``visurf.can_backends``) and the module is imported only when that
+backend is used, so the hardware path never imports the simulator and vice
+versa. A backend owns the device side: ``sim`` starts the simulated rig on the
+configured buses; ``canopen`` expects real nodes there and does nothing itself.
+Every backend takes the driver's thread settings (``notifier_cycle_s``,
+``realtime_priority``) and uses them or not; other options are its own.
 """
 
 from __future__ import annotations
 
 import asyncio
 import contextlib
-import importlib
 import logging
 from collections.abc import AsyncIterator
-from types import MappingProxyType
 from typing import Any, Protocol
 
+from visurf._plugins import Registry
 from visurf.errors import ConfigError
 
 from ._cycle import CycleHook
@@ -25,21 +27,34 @@ from ._rigfile import RigConfig
 
 logger = logging.getLogger(__name__)
 
-#: Backend name -> (module, class name).
-BACKENDS: MappingProxyType[str, tuple[str, str]] = MappingProxyType(
-    {
-        "sim": ("visurf.drivers.canopen._sim", "SimBackend"),
-        "canopen": ("visurf.drivers.canopen._backends", "HardwareBackend"),
-    }
-)
+#: Entry-point group of third-party backends.
+BACKEND_ENTRY_POINT_GROUP = "visurf.can_backends"
+
+#: Built-in backends, by lazy import path.
+BUILTIN_BACKENDS = {
+    "sim": "visurf.drivers.canopen._sim:SimBackend",
+    "canopen": "visurf.drivers.canopen._backends:HardwareBackend",
+}
 
 
 class Backend(Protocol):
-    """The device side of a rig. Constructed with ``(rig, **options)``."""
+    """The device side of a rig.
+
+    Constructed with ``(rig, *, notifier_cycle_s, realtime_priority, **options)``:
+    the driver's thread settings, which a backend that runs threads of its own
+    (the simulator) follows, and the backend's own options (``sim``: ``hand``).
+    """
 
     name: str
 
-    def __init__(self, rig: RigConfig, **options: Any) -> None: ...
+    def __init__(
+        self,
+        rig: RigConfig,
+        *,
+        notifier_cycle_s: float,
+        realtime_priority: int | None,
+        **options: Any,
+    ) -> None: ...
 
     def start(self) -> None:
         """Bring the device side up (blocking; runs in a worker thread)."""
@@ -55,7 +70,15 @@ class HardwareBackend:
 
     name = "canopen"
 
-    def __init__(self, rig: RigConfig, **options: Any) -> None:
+    def __init__(
+        self,
+        rig: RigConfig,
+        *,
+        notifier_cycle_s: float = 0.05,
+        realtime_priority: int | None = None,
+        **options: Any,
+    ) -> None:
+        del notifier_cycle_s, realtime_priority  # the hardware runs no threads of ours
         if options:
             raise ConfigError(
                 f"backend canopen takes no options (got {', '.join(sorted(options))})"
@@ -69,21 +92,27 @@ class HardwareBackend:
         """Nothing to stop."""
 
 
-def backend_class(name: str) -> type[Backend]:
+def default_backends(*, entry_points: bool = True) -> Registry[type[Backend]]:
+    """A new registry of the built-in backends and (by default) the installed entry points."""
+    registry: Registry[type[Backend]] = Registry(
+        "device backend",
+        ConfigError,
+        group=BACKEND_ENTRY_POINT_GROUP,
+        builtins=BUILTIN_BACKENDS,
+        hint="set rig.backend to one of",
+    )
+    if entry_points:
+        registry.add_entry_points()
+    return registry
+
+
+def backend_class(name: str, backends: Registry[type[Backend]] | None = None) -> type[Backend]:
     """Import and return the backend class registered as ``name``.
 
     Raises:
-        ConfigError: no backend has that name.
+        ConfigError: no backend has that name, or it cannot be imported.
     """
-    try:
-        module_name, class_name = BACKENDS[name]
-    except KeyError:
-        raise ConfigError(
-            f"unknown device backend {name!r}; set rig.backend to one of {', '.join(BACKENDS)}"
-        ) from None
-    module = importlib.import_module(module_name)
-    cls: type[Backend] = getattr(module, class_name)
-    return cls
+    return (backends or default_backends()).load(name)
 
 
 @contextlib.asynccontextmanager
@@ -122,10 +151,12 @@ async def open_device(
         realtime_priority=realtime_priority,
     )
     cls = backend_class(rig.backend)
-    if cls.__name__ == "SimBackend":
-        backend_options.setdefault("notifier_cycle_s", notifier_cycle_s)
-        backend_options.setdefault("realtime_priority", realtime_priority)
-    backend = cls(rig, **backend_options)
+    backend = cls(
+        rig,
+        notifier_cycle_s=notifier_cycle_s,
+        realtime_priority=realtime_priority,
+        **backend_options,
+    )
     await asyncio.to_thread(backend.start)
     master.backend = backend
     try:
