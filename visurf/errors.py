@@ -19,6 +19,8 @@ expects those keeps working::
     │   ├── ActorStoppedError                        message to a stopped actor
     │   └── MailboxFullError                         bounded mailbox rejected a message
     ├── RecordingError                (ValueError)  unreadable or truncated recording
+    ├── WireError                     (ValueError)  a message from a peer refused: unknown
+    │                                               type, other schema version, bad fields
     ├── ExportError                   (ValueError)  unknown export format, unwritable path
     ├── DisplayError                                   no usable vispy / OpenGL backend (viz)
     ├── UsageError                    (ValueError)  command-line options that cannot be honoured
@@ -84,6 +86,11 @@ class MailboxFullError(ActorError):
 
 class RecordingError(VisurfError, ValueError):
     """A recording could not be read or written."""
+
+
+class WireError(VisurfError, ValueError):
+    """A message from another process was refused: not a ViSurf envelope, an
+    unknown type, another schema version, or fields that do not fit its type."""
 
 
 class DeviceError(VisurfError):

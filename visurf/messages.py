@@ -1,17 +1,29 @@
 """Typed, frozen messages that flow between actors, drivers and viz.
 
 Data flows one way: device -> tool -> form -> viz / force. Every message is a
-frozen, slotted dataclass; vectors are tuples of floats and every field name
-carries its unit (``_m``, ``_s``, ``_n``, ``_nm``, ``_rad``, ...). Time stamps
-(``stamp_s``) are seconds on the runtime's clock (wall or simulated).
+frozen ``msgspec.Struct`` (slotted, hashable, and not tracked by the garbage
+collector: a message holds values, never a cycle); vectors are tuples of
+floats and every field name carries its unit (``_m``, ``_s``, ``_n``, ``_nm``,
+``_rad``, ...). Time stamps (``stamp_s``) are seconds on the runtime's clock
+(wall or simulated).
 
 Orientation is a unit quaternion ``(x, y, z, w)`` (scipy's scalar-last order).
+
+The same classes are the schema of every encoding: JSON with a JSON schema per
+type in recordings, MessagePack with the type's name and
+:attr:`Message.schema_version` between processes (see
+:class:`visurf.recording.MessageCodec`). A field that holds a form or a tool
+spec is typed by the protocols of :mod:`visurf.typing`, which the codec turns
+into ``visurf.form`` mappings and tagged tool specs.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Any
+from typing import ClassVar
+
+import msgspec
+
+from visurf.typing import FormLike, ToolSpecLike
 
 Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]
@@ -20,8 +32,19 @@ IDENTITY_QUAT: Quat = (0.0, 0.0, 0.0, 1.0)
 ZERO3: Vec3 = (0.0, 0.0, 0.0)
 
 
-@dataclass(frozen=True, slots=True)
-class Pose:
+class Message(msgspec.Struct, frozen=True, gc=False, forbid_unknown_fields=True):
+    """Base of every message: frozen, slotted, its fields its schema.
+
+    Attributes:
+        schema_version: the version of this type's layout; a subclass raises it
+            whenever it changes a field, so a peer on another version is
+            refused rather than misread.
+    """
+
+    schema_version: ClassVar[int] = 1
+
+
+class Pose(Message, frozen=True):
     """The device (tool) pose: 6 DOF.
 
     Attributes:
@@ -35,8 +58,7 @@ class Pose:
     orientation_xyzw: Quat = IDENTITY_QUAT
 
 
-@dataclass(frozen=True, slots=True)
-class Twist:
+class Twist(Message, frozen=True):
     """Device velocity in the world frame.
 
     Attributes:
@@ -50,8 +72,7 @@ class Twist:
     angular_rad_per_s: Vec3 = ZERO3
 
 
-@dataclass(frozen=True, slots=True)
-class Wrench:
+class Wrench(Message, frozen=True):
     """A force and torque at the end effector in the world frame.
 
     Attributes:
@@ -65,8 +86,7 @@ class Wrench:
     torque_nm: Vec3 = ZERO3
 
 
-@dataclass(frozen=True, slots=True)
-class VelocityCommand:
+class VelocityCommand(Message, frozen=True):
     """A commanded Cartesian velocity for the device (CSV mode).
 
     Attributes:
@@ -80,8 +100,7 @@ class VelocityCommand:
     angular_rad_per_s: Vec3 = ZERO3
 
 
-@dataclass(frozen=True, slots=True)
-class PositionCommand:
+class PositionCommand(Message, frozen=True):
     """A commanded Cartesian pose for the device (CSP mode).
 
     Attributes:
@@ -95,8 +114,7 @@ class PositionCommand:
     orientation_xyzw: Quat = IDENTITY_QUAT
 
 
-@dataclass(frozen=True, slots=True)
-class ForceCommand:
+class ForceCommand(Message, frozen=True):
     """A force to render on the user's hand (the haptic output).
 
     Attributes:
@@ -110,8 +128,7 @@ class ForceCommand:
     torque_nm: Vec3 = ZERO3
 
 
-@dataclass(frozen=True, slots=True)
-class Contact:
+class Contact(Message, frozen=True):
     """A tool's contact with a form, for force feedback.
 
     Attributes:
@@ -137,16 +154,16 @@ class Contact:
     deformed: bool = False
 
 
-@dataclass(frozen=True, slots=True)
-class DeformRequest:
+class DeformRequest(Message, frozen=True):
     """A tool tells a form how to deform (paper section 3, merit 3).
 
     Attributes:
         stamp_s: time, seconds.
         form_id: the form to deform.
-        tool: the tool's spec as a plain, JSON-safe mapping (``kind`` plus its
-            parameters); the form actor rebuilds the tool from it, so the
-            request is data and replays exactly.
+        tool: the tool's spec, a frozen typed value (one class per tool kind,
+            see :class:`visurf.tools.ToolSpec`); the form actor gets the tool
+            built from it by the shared registry, so the request is data and
+            replays exactly.
         position_m: locus position, metres.
         orientation_xyzw: locus orientation quaternion (x, y, z, w).
         seq: sender's sequence number, for ordering and diagnostics.
@@ -154,14 +171,13 @@ class DeformRequest:
 
     stamp_s: float
     form_id: str
-    tool: dict[str, Any]
+    tool: ToolSpecLike
     position_m: Vec3
     orientation_xyzw: Quat = IDENTITY_QUAT
     seq: int = 0
 
 
-@dataclass(frozen=True, slots=True)
-class FormState:
+class FormState(Message, frozen=True):
     """A form's state after a change.
 
     Attributes:
@@ -176,25 +192,23 @@ class FormState:
     stamp_s: float
     form_id: str
     version: int
-    form: Any
-    region: tuple[tuple[float, float], ...] = field(default=())
+    form: FormLike
+    region: tuple[tuple[float, float], ...] = ()
 
 
-@dataclass(frozen=True, slots=True)
-class SelectTool:
+class SelectTool(Message, frozen=True):
     """Switch the active tool of a tool actor.
 
     Attributes:
         stamp_s: time, seconds.
-        tool: the new tool's spec (``kind`` plus parameters).
+        tool: the new tool's spec (see :class:`visurf.tools.ToolSpec`).
     """
 
     stamp_s: float
-    tool: dict[str, Any]
+    tool: ToolSpecLike
 
 
-@dataclass(frozen=True, slots=True)
-class DeviceStatus:
+class DeviceStatus(Message, frozen=True):
     """The device's state, published by the driver.
 
     Attributes:
@@ -212,8 +226,7 @@ class DeviceStatus:
     skipped_cycles: int = 0
 
 
-@dataclass(frozen=True, slots=True)
-class UndoRequest:
+class UndoRequest(Message, frozen=True):
     """Ask a form actor to step back one change in its history.
 
     Attributes:
@@ -225,8 +238,7 @@ class UndoRequest:
     form_id: str
 
 
-@dataclass(frozen=True, slots=True)
-class RedoRequest:
+class RedoRequest(Message, frozen=True):
     """Ask a form actor to re-apply the change it last undid.
 
     Attributes:
@@ -238,8 +250,7 @@ class RedoRequest:
     form_id: str
 
 
-@dataclass(frozen=True, slots=True)
-class DeformRejected:
+class DeformRejected(Message, frozen=True):
     """A form actor refused a deform request; the form is unchanged.
 
     Attributes:
@@ -255,8 +266,7 @@ class DeformRejected:
     reason: str
 
 
-@dataclass(frozen=True, slots=True)
-class SaveFormRequest:
+class SaveFormRequest(Message, frozen=True):
     """Ask a form actor to save its state to a file (atomic write).
 
     Attributes:
@@ -270,8 +280,7 @@ class SaveFormRequest:
     path: str
 
 
-@dataclass(frozen=True, slots=True)
-class RestoreFormRequest:
+class RestoreFormRequest(Message, frozen=True):
     """Ask a form actor to restore its state from a file saved by :class:`SaveFormRequest`.
 
     Attributes:
@@ -285,8 +294,7 @@ class RestoreFormRequest:
     path: str
 
 
-@dataclass(frozen=True, slots=True)
-class DeformUnchanged:
+class DeformUnchanged(Message, frozen=True):
     """A form actor applied a deform request that did not change the form.
 
     The answer to a request that neither changed the form (no new

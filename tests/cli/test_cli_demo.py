@@ -192,7 +192,7 @@ def test_the_users_copy_is_the_embedded_demo() -> None:
     spec = load_launch(users)
     assert spec.device is not None and embedded.device is not None
     assert Path(spec.device.rig) == Path(embedded.device.rig)
-    kinds = {spec.tools[0].tool["kind"]} | {e.tool["kind"] for e in spec.device.events}
+    kinds = {spec.tools[0].tool.kind} | {e.tool.kind for e in spec.device.events}
     assert kinds == {"trowel", "curving", "twist"}
 
 

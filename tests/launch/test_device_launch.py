@@ -7,10 +7,11 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from haptics_rig import CONFIGS
 
 from visurf.errors import ConfigError
 from visurf.launch import load_launch, parse_launch, run_launch
+
+CONFIGS = Path(__file__).resolve().parents[2] / "configs"
 
 FORMS = [
     {

@@ -73,7 +73,7 @@ def test_shutdown_is_clean(run: tuple[Any, Path, list[ActorSystem]]) -> None:
     assert all(a.state is ActorState.STOPPED for a in systems[0].actors())
     msgs, reader = read_recording(rec)
     assert not reader.truncated  # the recorder closed the file
-    kinds = [m.message.tool["kind"] for m in msgs if isinstance(m.message, DeformRequest)]
+    kinds = [m.message.tool.kind for m in msgs if isinstance(m.message, DeformRequest)]
     assert "trowel" in kinds and "curving" in kinds
     assert kinds.index("curving") > len(kinds) - 1 - kinds[::-1].index("trowel")  # switched once
     assert any(isinstance(m.message, Contact) and m.message.deformed for m in msgs)

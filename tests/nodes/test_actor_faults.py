@@ -19,7 +19,7 @@ from visurf.errors import ActorError, AskTimeoutError, MailboxFullError
 from visurf.forms import flat_patch
 from visurf.messages import DeformRequest, Pose, SelectTool
 from visurf.nodes import FormActor, ToolActor
-from visurf.tools import ContactInfo, DeformResult, Locus, default_registry
+from visurf.tools import ContactInfo, DeformResult, Locus, PushSpec, default_registry
 
 
 class GlitchTool:
@@ -51,7 +51,7 @@ def registry() -> Any:
 
 
 def push(seq: int, x: float = 0.0) -> DeformRequest:
-    return DeformRequest(float(seq), "plate", {"kind": "push"}, (x, 0.0, 0.002), seq=seq)
+    return DeformRequest(float(seq), "plate", PushSpec(), (x, 0.0, 0.002), seq=seq)
 
 
 async def test_tool_actor_that_raises_is_restarted_and_form_is_untouched(clock: SimClock) -> None:

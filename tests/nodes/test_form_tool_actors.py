@@ -28,7 +28,7 @@ from visurf.nodes import (
     FormActor,
     ToolActor,
 )
-from visurf.tools import DeformResult, Locus, default_registry
+from visurf.tools import DeformResult, Locus, TrowelSpec, default_registry
 
 PUSH = {"kind": "push"}
 
@@ -165,10 +165,10 @@ async def test_contact_force_is_stiffness_times_penetration_capped_at_hardness(
 async def test_select_tool_switches_and_bad_spec_keeps_old(system: ActorSystem) -> None:
     _form, hand, _contacts = await hand_setup(system)
     spec = await hand.ask(SelectTool(0.0, {"kind": "trowel"}))
-    assert spec["kind"] == "trowel" and hand.tool.spec()["kind"] == "trowel"
+    assert spec.kind == "trowel" and hand.spec == spec and hand.tool.spec().kind == "trowel"
     with pytest.raises(ValueError, match="nope"):
         await hand.ask(SelectTool(0.0, {"kind": "nope"}))
-    assert hand.tool.spec()["kind"] == "trowel" and hand.restarts == 0
+    assert hand.tool.spec().kind == "trowel" and hand.spec.kind == "trowel" and hand.restarts == 0
 
 
 async def test_several_forms_and_tools_at_once(system: ActorSystem) -> None:
@@ -200,7 +200,7 @@ async def test_warm_up_primes_tools_without_touching_forms(system: ActorSystem) 
     from visurf.nodes import WarmUp
 
     form, hand, contacts = await hand_setup(system)
-    pairs = await hand.ask(WarmUp(({"kind": "trowel", "length_m": 0.04},)))
+    pairs = await hand.ask(WarmUp((TrowelSpec(length_m=0.04),)))
     assert pairs == 2  # push and trowel, against the one form
     await system.wait_idle()
     assert form.version == 0 and contacts.pending() == 0

@@ -17,6 +17,7 @@ from visurf.actors import (
 )
 from visurf.messages import Pose, SelectTool
 from visurf.nodes import ScriptedPoseSource, SelectEvent, Waypoint
+from visurf.tools import CurvingSpec, PushSpec
 
 
 class Hand(Actor):
@@ -41,7 +42,7 @@ async def test_trajectory_is_played_on_the_device_topics(clock: SimClock) -> Non
             "script",
             [Waypoint(0.0, (0.0, 0.0, 1.0)), Waypoint(1.0, (1.0, 0.0, 0.0))],
             rate_hz=10.0,
-            events=[SelectEvent(0.5, "hand", {"kind": "curving"})],
+            events=[SelectEvent(0.5, "hand", CurvingSpec())],
         )
         system.spawn(src)
         await system.wait_idle()
@@ -51,7 +52,7 @@ async def test_trajectory_is_played_on_the_device_topics(clock: SimClock) -> Non
     assert hand.poses[5].position_m == pytest.approx((0.5, 0.0, 0.5))
     assert hand.poses[-1].position_m == (1.0, 0.0, 0.0)
     assert wrenches.pending() == 11  # the driver's other topic, zero for a script
-    assert hand.selected == [(pytest.approx(0.5), {"kind": "curving"})]
+    assert hand.selected == [(pytest.approx(0.5), CurvingSpec())]
 
 
 def test_trajectory_validation() -> None:
@@ -73,7 +74,7 @@ async def test_introspection_lists_nodes_topics_depths(clock: SimClock) -> None:
         for i in range(5):
             system.bus.publish(names.POSE, Pose(i * 0.002, (0.0, 0.0, 0.0)))
             await clock.advance(0.002)
-        hand.tell_nowait(SelectTool(0.0, {"kind": "push"}))
+        hand.tell_nowait(SelectTool(0.0, PushSpec()))
         info = introspect(system)
     node = next(n for n in info.nodes if n.name == "hand")
     assert node.kind == "Hand" and node.mailbox_capacity == 256

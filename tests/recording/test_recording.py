@@ -22,6 +22,7 @@ from visurf.recording import (
     read_recording,
     recording_info,
 )
+from visurf.tools import CurvingSpec, PushSpec
 
 
 def test_codec_round_trips_every_field_exactly() -> None:
@@ -29,12 +30,14 @@ def test_codec_round_trips_every_field_exactly() -> None:
     form = flat_patch(5, 4, size_m=(0.3, 0.1))
     msgs = [
         FormState(0.1 + 0.2, "plate", 7, form, ((0.25, 0.5), (1 / 3, 2 / 3))),
-        DeformRequest(1e-9, "plate", {"kind": "push", "radius_m": 0.02}, (0.1, -0.2, 3e-5), seq=4),
+        DeformRequest(1e-9, "plate", PushSpec(size_m=0.02), (0.1, -0.2, 3e-5), seq=4),
+        DeformRequest(0.5, "plate", CurvingSpec(radius_m=1 / 3, face="cylinder"), (0.0, 0.0, 0.0)),
         Contact(2.5, "hand", "plate", True, 0.001, (0.0, 0.0, 1.0), (1.0, 2.0, 3.0), (0, 0, 2.0)),
     ]
     for m in msgs:
         back = codec.decode(type(m).__name__, codec.encode(m))
         assert back == m
+        assert codec.decode_wire(codec.encode_wire(m)) == m  # the MessagePack envelope too
     assert codec.decode("FormState", codec.encode(msgs[0])).form == form
 
 
@@ -42,12 +45,22 @@ def test_codec_rejects_bad_data_clearly() -> None:
     codec = MessageCodec()
     with pytest.raises(RecordingError, match="unknown message type 'Nope'"):
         codec.decode("Nope", b"{}")
-    with pytest.raises(RecordingError, match=r"Pose\.position_m: expected 3 items"):
+    with pytest.raises(
+        RecordingError,
+        match=r"Pose: \$\.position_m: expected an array of 3 numbers, got \[1, 2\]",
+    ):
         codec.decode("Pose", b'{"stamp_s": 0, "position_m": [1, 2]}')
-    with pytest.raises(RecordingError, match="unknown fields"):
+    with pytest.raises(RecordingError, match=r"\$\.x: unknown field \(allowed here: stamp_s"):
         codec.decode("Pose", b'{"stamp_s": 0, "position_m": [1, 2, 3], "x": 1}')
-    with pytest.raises(RecordingError, match="cannot encode"):
+    with pytest.raises(RecordingError, match=r"cannot encode Pose: \$\.stamp_s is nan"):
         codec.encode(Pose(float("nan"), (0.0, 0.0, 0.0)))
+    bad_tool = (
+        b'{"stamp_s":0,"form_id":"p","tool":{"kind":"push","size_m":"x"},"position_m":[0,0,0]}'
+    )
+    with pytest.raises(RecordingError, match=r"\$\.tool\.size_m: expected a number, got \"x\""):
+        codec.decode("DeformRequest", bad_tool)
+    with pytest.raises(RecordingError, match=r"\$\.tool: unknown tool kind 'pus'"):
+        codec.decode("DeformRequest", bad_tool.replace(b'"push"', b'"pus"'))
 
 
 def test_schema_describes_fields() -> None:

@@ -25,8 +25,9 @@ def test_make_push_and_spec_round_trip():
     tool = reg.make({"kind": "push", "size_m": 0.08, "tip_radius_m": 0.01, "continuity": 1})
     assert isinstance(tool, PushTool) and isinstance(tool, Tool)
     assert reg.make(tool.spec()) == tool
+    assert reg.make(tool.spec()) is reg.make(tool.spec())  # built once per spec
     swell = reg.make({"kind": "swell"})
-    assert isinstance(swell, SwellTool) and swell.spec()["kind"] == "swell"
+    assert isinstance(swell, SwellTool) and swell.spec().kind == "swell"
 
 
 @pytest.mark.parametrize(
@@ -34,7 +35,8 @@ def test_make_push_and_spec_round_trip():
     [
         ({"kind": "trowl"}, "unknown tool kind 'trowl'"),
         ({"size_m": 1.0}, "no field 'kind'"),
-        ({"kind": "push", "radius": 1.0}, "no parameter 'radius'"),
+        ({"kind": "push", "radius": 1.0}, r"tool 'push': \$\.radius: unknown parameter"),
+        ({"kind": "push", "size_m": "big"}, r"\$\.size_m: expected a number, got \"big\""),
         ({"kind": "push", "size_m": -1.0}, "size_m"),
         ({"kind": "push", "min_movable": 0}, "min_movable"),
         ({"kind": "Push"}, "lower-case"),
@@ -57,7 +59,7 @@ def test_missing_required_parameter_is_named():
 
     reg = ToolRegistry()
     reg.register("needs", Needs)
-    with pytest.raises(ToolSpecError, match="needs parameter 'width_m'"):
+    with pytest.raises(ToolSpecError, match=r"tool 'needs': \$\.width_m: is required"):
         reg.make({"kind": "needs"})
 
 
@@ -128,5 +130,5 @@ def test_every_built_in_is_a_tool_whose_spec_rebuilds_it():
     for kind in ("push", "swell", "trowel", "curving", "twist"):
         tool = reg.make({"kind": kind})
         assert isinstance(tool, Tool) and type(tool) is exported[kind]
-        assert tool.spec()["kind"] == kind
+        assert tool.spec().kind == kind
         assert reg.make(tool.spec()).spec() == tool.spec()

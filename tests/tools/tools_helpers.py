@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from typing import Any
 
+import msgspec
 import numpy as np
 
 from visurf.forms import BSplineSurface
@@ -13,8 +14,11 @@ from visurf.tools import default_registry
 
 def assert_spec_round_trips(tool: Any, kind: str) -> None:
     """``tool.spec()`` survives JSON, rebuilds an equal tool, and the registry makes it too."""
-    spec = json.loads(json.dumps(tool.spec()))
-    assert spec["kind"] == kind
+    typed = tool.spec()
+    text = msgspec.json.encode(typed)
+    assert msgspec.json.decode(text, type=type(typed)) == typed  # the typed spec, exactly
+    spec = json.loads(text)  # and as plain data
+    assert spec["kind"] == kind == typed.kind
     rebuilt = type(tool)(**{k: v for k, v in spec.items() if k != "kind"})
     assert rebuilt == tool and rebuilt.spec() == tool.spec()
     # the registry builds it from the spec by its lazy import path

@@ -9,6 +9,7 @@ from viz_helpers import bumped, changed
 from visurf import names
 from visurf.messages import Contact, ForceCommand, FormState, Pose, SelectTool
 from visurf.recording import RecordingWriter, read_recording
+from visurf.tools import CurvingSpec
 from visurf.viz import ViewModel
 
 #: A tool switch is told to a tool actor, not published; the test records it on a
@@ -19,7 +20,7 @@ SELECT = names.Topic("/tool/select", SelectTool)
 def test_a_recorded_session_renders_like_the_live_one(renderer, view, tmp_path: Path) -> None:
     live = [
         (names.form_state("s"), FormState(0.0, "s", 1, bumped(), ((0.3, 0.7), (0.3, 0.7)))),
-        (SELECT, SelectTool(0.1, {"kind": "curving", "radius_m": 0.02, "face": "sphere"})),
+        (SELECT, SelectTool(0.1, CurvingSpec(radius_m=0.02, face="sphere"))),
         (names.POSE, Pose(0.2, (0.02, 0.0, 0.04))),
         (names.CONTACT, Contact(0.2, "t", "s", True, 0.001, point_m=(0.0, 0.0, 0.03))),
         (names.FORCE, ForceCommand(0.2, force_n=(0.0, 0.0, 3.0))),

@@ -11,6 +11,7 @@ from viz_helpers import HEIGHT, WIDTH, background_mask, bbox, bumped, changed, p
 
 from visurf.forms import curve_through_points
 from visurf.messages import Contact, ForceCommand, FormState, Pose, SelectTool
+from visurf.tools import PushSpec, TrowelSpec
 from visurf.viz import ViewModel, render_png, save_gif
 
 TOP = (90.0, 0.0)  # camera (elevation, azimuth): looking straight down
@@ -123,7 +124,7 @@ def test_tool_glyph_is_drawn_at_the_pose_with_its_size(renderer, view) -> None:
 def test_trowel_glyph_shows_the_blade_proportions(renderer, view) -> None:
     m = surface_model(patch())
     without = renderer.render(m, angles_deg=TOP)
-    m.consume(SelectTool(0.0, {"kind": "trowel", "length_m": 0.08, "width_m": 0.02}))
+    m.consume(SelectTool(0.0, TrowelSpec(length_m=0.08, width_m=0.02)))
     m.consume(Pose(0.0, (0.0, 0.0, 0.01)))
     x0, y0, x1, y1 = bbox(changed(without, renderer.render(m, angles_deg=TOP)))
     blade = view.world_to_canvas(np.array([[-0.04, -0.01, 0.01], [0.04, 0.01, 0.01]]))
@@ -189,7 +190,7 @@ def test_png_and_gif_files_hold_the_frames(renderer, view, tmp_path: Path) -> No
     with Image.open(out) as im:
         assert im.format == "PNG" and im.size == (WIDTH, HEIGHT)
     # A stroke as recorded: the tool moves between the form's versions.
-    stroke: list[object] = [SelectTool(0.0, {"kind": "push", "tip_radius_m": 0.01})]
+    stroke: list[object] = [SelectTool(0.0, PushSpec(tip_radius_m=0.01))]
     for k in range(4):
         stroke.append(Pose(0.1 * k, (0.0, 0.0, 0.04 - 0.005 * k)))
         stroke.append(FormState(0.1 * k, "s", k + 1, bumped(height_m=0.01 * k)))

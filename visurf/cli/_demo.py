@@ -207,7 +207,7 @@ def _event_tools(spec: LaunchSpec) -> set[str]:
     events = [e for s in spec.scripted for e in s.events]
     if spec.device is not None:
         events.extend(spec.device.events)
-    return {str(e.tool["kind"]) for e in events}
+    return {e.tool.kind for e in events}
 
 
 def device_fault(stats: DemoStats) -> str | None:
@@ -354,7 +354,7 @@ def _render_snapshots(
 def format_summary(spec: LaunchSpec, result: DemoResult) -> str:
     """The lines ``visurf demo`` prints at the end."""
     s = result.stats
-    tools = sorted({t.tool["kind"] for t in spec.tools} | _event_tools(spec))
+    tools = sorted({t.tool.kind for t in spec.tools} | _event_tools(spec))
     rate = "--" if s.loop_rate_hz is None else f"{s.loop_rate_hz:.0f} Hz"
     asked = [f"{hz:.0f} Hz" for hz in _asked_hz(spec)]
     lines = [

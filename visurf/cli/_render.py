@@ -20,6 +20,7 @@ from visurf.cli._args import add_command, image_size, int_at_least
 from visurf.cli._progress import bar
 from visurf.errors import RecordingError, UsageError
 from visurf.messages import DeformRequest, FormState, SelectTool
+from visurf.typing import ToolSpecLike
 
 #: Default image size, pixels.
 DEFAULT_SIZE = (800, 600)
@@ -38,13 +39,13 @@ class ToolSelections:
     """
 
     def __init__(self) -> None:
-        self._current: dict[str, Any] | None = None
+        self._current: ToolSpecLike | None = None
 
     def before(self, msg: object) -> SelectTool | None:
         """The SelectTool to show before ``msg``, or None."""
         if isinstance(msg, DeformRequest) and msg.tool != self._current:
-            self._current = dict(msg.tool)
-            return SelectTool(msg.stamp_s, dict(self._current))
+            self._current = msg.tool
+            return SelectTool(msg.stamp_s, msg.tool)
         return None
 
 

@@ -20,7 +20,14 @@ from visurf.forms._intersect import (
     intersect_surface_segment,
 )
 from visurf.forms._projection import Projection, project_curve, project_surface
-from visurf.forms._serialize import FORM_FORMAT, FORM_VERSION, form_from_dict, load_form, save_form
+from visurf.forms._serialize import (
+    FORM_FORMAT,
+    FORM_VERSION,
+    as_form,
+    form_from_dict,
+    load_form,
+    save_form,
+)
 from visurf.forms._surface import BSplineSurface
 
 Form = BSplineCurve | BSplineSurface
@@ -33,6 +40,7 @@ __all__ = [
     "Crossing",
     "Form",
     "Projection",
+    "as_form",
     "curve_through_points",
     "curve_through_polyline",
     "flat_patch",

@@ -27,6 +27,7 @@ from typing import TYPE_CHECKING, Any
 
 from visurf._atomic import write_json_atomically
 from visurf.errors import FormatError, InvalidFormError
+from visurf.typing import FormLike
 
 if TYPE_CHECKING:
     from visurf.forms._curve import BSplineCurve
@@ -119,7 +120,21 @@ def form_from_dict(data: Any) -> BSplineCurve | BSplineSurface:
     raise FormatError(f"field 'type' must be 'curve' or 'surface', got {kind!r}")
 
 
-def save_form(path: str | os.PathLike[str], form: BSplineCurve | BSplineSurface) -> Path:
+def as_form(value: object) -> BSplineCurve | BSplineSurface:
+    """``value``, typed as a form, if it is a curve or a surface (a message's form).
+
+    Raises:
+        TypeError: for anything else.
+    """
+    from visurf.forms._curve import BSplineCurve
+    from visurf.forms._surface import BSplineSurface
+
+    if not isinstance(value, BSplineCurve | BSplineSurface):
+        raise TypeError(f"expected a BSplineCurve or BSplineSurface, got {type(value).__name__}")
+    return value
+
+
+def save_form(path: str | os.PathLike[str], form: FormLike) -> Path:
     """Save a form as a ``visurf.form`` JSON file, atomically."""
     return write_json_atomically(path, form.to_dict())
 

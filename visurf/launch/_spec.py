@@ -24,6 +24,8 @@ from visurf import names
 from visurf.drivers.haptics import HapticsParams, hand_from_mapping, merge_haptics
 from visurf.errors import ConfigError
 from visurf.nodes import SelectEvent, Waypoint
+from visurf.tools import default_registry
+from visurf.typing import ToolSpecLike
 
 logger = logging.getLogger(__name__)
 
@@ -46,7 +48,7 @@ class ToolSpec:
     """A tool actor node."""
 
     name: str
-    tool: dict[str, Any]
+    tool: ToolSpecLike
     forms: tuple[str, ...]
     stiffness_n_per_m: float
     mailbox_capacity: int
@@ -229,7 +231,7 @@ def _tool_spec(c: _Checker, form_ids: set[str]) -> ToolSpec:
             )
     spec = ToolSpec(
         name=c.get("name", str, check=lambda v: "" if v else "must not be empty"),
-        tool=dict(c.get("tool", dict, check=_tool_dict)),
+        tool=default_registry().spec(c.get("tool", dict, check=_tool_dict)),
         forms=tuple(forms),
         stiffness_n_per_m=float(c.get("stiffness_n_per_m", _NUM, 1000.0, check=_non_negative)),
         mailbox_capacity=c.get("mailbox_capacity", int, 64, check=_positive),
@@ -280,7 +282,7 @@ def _events(c: _Checker, tool_names: set[str]) -> tuple[SelectEvent, ...]:
             SelectEvent(
                 float(e.get("t_s", _NUM, check=_non_negative)),
                 target,
-                dict(e.get("tool", dict, check=_tool_dict)),
+                default_registry().spec(e.get("tool", dict, check=_tool_dict)),
             )
         )
         e.done()

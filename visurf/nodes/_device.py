@@ -289,7 +289,7 @@ class DeviceNode(Actor):
             ev = self.events[self._next_event]
             self._next_event += 1
             try:
-                await self.system.actor(ev.tool_actor).tell(SelectTool(t_s, dict(ev.tool)))
+                await self.system.actor(ev.tool_actor).tell(SelectTool(t_s, ev.tool))
             except (KeyError, ActorError) as err:
                 logger.warning("%s: cannot switch tool of %s: %s", self.name, ev.tool_actor, err)
 

@@ -26,6 +26,7 @@ from visurf import names
 from visurf._atomic import write_json_atomically
 from visurf.actors import Actor, OverflowPolicy
 from visurf.errors import DeformationError, FormatError
+from visurf.forms import form_from_dict
 from visurf.messages import (
     DeformRejected,
     DeformRequest,
@@ -36,7 +37,7 @@ from visurf.messages import (
     SaveFormRequest,
     UndoRequest,
 )
-from visurf.tools import Locus
+from visurf.tools import History, Locus, ToolRegistry, default_registry
 
 logger = logging.getLogger(__name__)
 
@@ -56,8 +57,9 @@ class FormActor(Actor):
     Args:
         form_id: the form's name (topics and parameters derive from it).
         form: the initial form (``BSplineCurve`` or ``BSplineSurface``).
-        registry: a :class:`visurf.tools.ToolRegistry` to rebuild tools from specs
-            (default: ``visurf.tools.default_registry()``).
+        registry: the :class:`visurf.tools.ToolRegistry` that builds tools from
+            specs (default: ``visurf.tools.default_registry()``); give the tool
+            actors the same one, and each tool is built once.
         history_limit: how many states undo can reach back.
         hardness_n: default of the ``/forms/<id>/hardness_n`` parameter.
         mailbox_capacity: mailbox size; the policy is ``block``, so senders
@@ -70,7 +72,7 @@ class FormActor(Actor):
         self,
         form_id: str,
         form: Any,
-        registry: Any = None,
+        registry: ToolRegistry | None = None,
         history_limit: int = 100,
         hardness_n: float = DEFAULT_HARDNESS_N,
         mailbox_capacity: int = 1024,
@@ -80,22 +82,15 @@ class FormActor(Actor):
             mailbox_capacity=mailbox_capacity,
             overflow=OverflowPolicy.BLOCK,
         )
-        from visurf.tools import History
-
         if history_limit < 1:
             raise ValueError(f"history_limit must be >= 1, got {history_limit}")
         self.form_id = form_id
-        if registry is None:
-            from visurf.tools import default_registry
-
-            registry = default_registry()
-        self.registry = registry
+        self.registry = registry if registry is not None else default_registry()
         self.history = History(limit=history_limit, initial=form)
         self.version = 0
         self.region: tuple[tuple[float, float], ...] = ()
         self.hardness_n = hardness_n
         self.rejected_count = 0
-        self._tools: dict[str, Any] = {}
         self._state_topic = names.form_state(form_id)
         self._rejected_topic = names.form_rejected(form_id)
         self._unchanged_topic = names.form_unchanged(form_id)
@@ -127,16 +122,6 @@ class FormActor(Actor):
         """Stop serving; the form stays in memory for the caller to inspect."""
         self.system.services.withdraw(self._service)
 
-    def _tool(self, spec: dict[str, Any]) -> Any:
-        key = json.dumps(spec, sort_keys=True, default=str)
-        tool = self._tools.get(key)
-        if tool is None:
-            tool = self.registry.make(spec)
-            if len(self._tools) > 64:
-                self._tools.clear()
-            self._tools[key] = tool
-        return tool
-
     def _changed(self, region: tuple[tuple[float, float], ...]) -> FormState:
         self.version += 1
         self.region = region
@@ -156,7 +141,7 @@ class FormActor(Actor):
         if req.form_id != self.form_id:
             return self._reject(req, f"request is for form {req.form_id!r}, not {self.form_id!r}")
         try:
-            tool = self._tool(req.tool)
+            tool = self.registry.make(req.tool)  # built once per spec, for every actor
             locus = Locus(tuple(req.position_m), tuple(req.orientation_xyzw), req.stamp_s)  # type: ignore[arg-type]
             result = tool.deform(self.form, locus)
         except (DeformationError, ValueError, TypeError, KeyError) as err:
@@ -184,8 +169,6 @@ class FormActor(Actor):
         return str(write_json_atomically(path, payload))
 
     def _restore(self, path: str) -> FormState:
-        from visurf.forms import form_from_dict
-
         try:
             data = json.loads(Path(path).read_text(encoding="utf-8"))
         except (OSError, json.JSONDecodeError) as err:

@@ -23,6 +23,7 @@ from typing import Any
 from visurf import names
 from visurf.actors import Actor, OverflowPolicy
 from visurf.messages import IDENTITY_QUAT, Pose, Quat, SelectTool, Vec3, Wrench
+from visurf.typing import ToolSpecLike
 
 logger = logging.getLogger(__name__)
 
@@ -48,7 +49,7 @@ class SelectEvent:
 
     t_s: float
     tool_actor: str
-    tool: dict[str, Any]
+    tool: ToolSpecLike
 
 
 @dataclass(frozen=True, slots=True)
@@ -148,7 +149,7 @@ class ScriptedPoseSource(Actor):
             ev = self.events[self._next_event]
             self._next_event += 1
             target = self.system.actor(ev.tool_actor)
-            await target.tell(SelectTool(self._t0_s + ev.t_s, dict(ev.tool)))
+            await target.tell(SelectTool(self._t0_s + ev.t_s, ev.tool))
 
     async def receive(self, message: Any) -> Any:
         """Publish tick ``message.index`` and wait for the next one."""

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -29,7 +29,7 @@ import numpy as np
 
 from visurf import names
 from visurf.actors import Actor, OverflowPolicy, QoS
-from visurf.errors import ActorError, MailboxFullError
+from visurf.errors import ActorError, DeformationError, MailboxFullError
 from visurf.messages import (
     Contact,
     DeformRejected,
@@ -40,7 +40,8 @@ from visurf.messages import (
     SelectTool,
 )
 from visurf.nodes._form_actor import DEFAULT_HARDNESS_N
-from visurf.tools import Locus
+from visurf.tools import Locus, ToolRegistry, ToolSpec, default_registry
+from visurf.typing import ToolSpecLike
 
 logger = logging.getLogger(__name__)
 
@@ -60,7 +61,7 @@ class WarmUp:
         tools: extra tool specs to prime (the active tool is always primed).
     """
 
-    tools: tuple[dict[str, Any], ...] = ()
+    tools: tuple[ToolSpecLike, ...] = ()
 
 
 class ToolActor(Actor):
@@ -68,9 +69,16 @@ class ToolActor(Actor):
 
     Args:
         name: node name (also the ``tool`` field of its contacts).
-        tool: the initial tool spec (``{"kind": "trowel", ...}``).
+        tool: the initial tool spec (a :class:`visurf.tools.ToolSpec`, or its data
+            ``{"kind": "trowel", ...}``).
         form_ids: the forms this tool may touch.
-        registry: a :class:`visurf.tools.ToolRegistry` (default ``default_registry()``).
+        registry: the :class:`visurf.tools.ToolRegistry` that builds tools from
+            specs (default ``default_registry()``); give the form actors the
+            same one, and each tool is built once.
+
+    Attributes:
+        spec: the active tool's spec, as every deform request carries it.
+        tool: the active tool, built from ``spec``.
         stiffness_n_per_m: default of the stiffness parameter.
         pose_topic: where device poses come from.
         contact_topic: where contacts go.
@@ -82,9 +90,9 @@ class ToolActor(Actor):
     def __init__(
         self,
         name: str,
-        tool: dict[str, Any],
+        tool: ToolSpecLike | Mapping[str, Any],
         form_ids: Sequence[str],
-        registry: Any = None,
+        registry: ToolRegistry | None = None,
         stiffness_n_per_m: float = DEFAULT_STIFFNESS_N_PER_M,
         pose_topic: names.Topic[Pose] = names.POSE,
         contact_topic: names.Topic[Contact] = names.CONTACT,
@@ -93,12 +101,9 @@ class ToolActor(Actor):
         super().__init__(name, mailbox_capacity=mailbox_capacity, overflow=OverflowPolicy.BLOCK)
         if not form_ids:
             raise ValueError(f"tool actor {name!r} needs at least one form to touch")
-        if registry is None:
-            from visurf.tools import default_registry
-
-            registry = default_registry()
-        self.registry = registry
-        self.tool = self.registry.make(dict(tool))
+        self.registry = registry if registry is not None else default_registry()
+        self.spec: ToolSpec = self.registry.spec(tool)
+        self.tool = self.registry.make(self.spec)
         self.form_ids = tuple(form_ids)
         self.stiffness_n_per_m = stiffness_n_per_m
         self.pose_topic = pose_topic
@@ -182,7 +187,7 @@ class ToolActor(Actor):
         req = DeformRequest(
             stamp_s=pose.stamp_s,
             form_id=fid,
-            tool=self.tool.spec(),
+            tool=self.spec,
             position_m=pose.position_m,
             orientation_xyzw=pose.orientation_xyzw,
             seq=self.seq,
@@ -199,14 +204,12 @@ class ToolActor(Actor):
         self.deform_requests += 1
         return True
 
-    def _warm_up(self, specs: Sequence[dict[str, Any]]) -> int:
-        from visurf.errors import DeformationError
-
+    def _warm_up(self, specs: Sequence[ToolSpecLike]) -> int:
         pairs = 0
-        tools = [self.tool, *(self.registry.make(dict(s)) for s in specs)]
+        tools = [self.tool, *(self.registry.make(s) for s in specs)]
         for tool in tools:
             for snap in self.snapshots.values():
-                form = snap.form
+                form: Any = snap.form  # a surface has normal() and domain; a curve is skipped
                 if not hasattr(form, "normal") or not hasattr(form, "domain"):
                     continue
                 (u0, u1), (v0, v1) = form.domain
@@ -229,9 +232,11 @@ class ToolActor(Actor):
             ValueError: if the registry refuses the spec (the old tool stays).
         """
         if isinstance(message, SelectTool):
-            self.tool = self.registry.make(dict(message.tool))
-            logger.info("%s: tool is now %s", self.name, self.tool.spec().get("kind"))
-            return self.tool.spec()
+            spec = self.registry.spec(message.tool)
+            self.tool = self.registry.make(spec)
+            self.spec = spec
+            logger.info("%s: tool is now %s", self.name, spec.kind)
+            return spec
         if isinstance(message, WarmUp):
             return self._warm_up(message.tools)
         raise TypeError(f"tool actor {self.name!r} does not handle {type(message).__name__}")

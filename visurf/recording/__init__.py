@@ -11,7 +11,7 @@
   between recordings and deformation processes.
 """
 
-from visurf.recording._codec import MessageCodec
+from visurf.recording._codec import MessageCodec, message_types
 from visurf.recording._mcap import (
     RecordedMessage,
     RecordingReader,
@@ -40,6 +40,7 @@ __all__ = [
     "ReplayReport",
     "export_process",
     "format_recording_info",
+    "message_types",
     "process_to_requests",
     "read_recording",
     "recorded_form_states",

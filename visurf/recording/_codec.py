@@ -1,152 +1,89 @@
-"""A generic codec between frozen dataclass messages and JSON, with JSON schemas.
+"""The message codec: every :mod:`visurf.messages` type as JSON (with its JSON schema) and MessagePack.
 
-Used by recording (MCAP ``json`` message encoding, ``jsonschema`` schemas) so
-that recordings open in the ecosystem's tools (Foxglove, ``mcap`` CLI). The
-rules are data-only: nothing is evaluated or unpickled when decoding.
+One schema library serves files, messages and the wire: the messages are
+``msgspec.Struct`` classes, so msgspec encodes and decodes them, and
+:func:`msgspec.json.schema` gives the JSON schema of each.
 
-* floats, ints, strings, bools map to JSON scalars; floats are written with
-  Python's shortest round-trip repr, so decoding gives the identical float;
-* tuples (``Vec3``, ``Quat``, regions) map to arrays and back to tuples, as
-  the field's type hint says;
-* a form (anything with ``to_dict()``) maps to its dict, restored with
-  :func:`visurf.forms.form_from_dict` (recognised by ``"format": "visurf.form"``);
-* numpy arrays and scalars are written as lists / numbers.
+* JSON (:meth:`MessageCodec.encode` / :meth:`~MessageCodec.decode`): the MCAP
+  recordings' ``json`` message encoding, one ``jsonschema`` per type, so
+  Foxglove and the ``mcap`` CLI open them. Floats round-trip exactly; NaN and
+  infinity are refused (JSON has no such numbers).
+* MessagePack (:meth:`MessageCodec.encode_wire` / :meth:`~MessageCodec.decode_wire`):
+  the compact encoding for a transport between processes. Each message is an
+  envelope ``[type name, schema version, payload]``; a type this side does not
+  know, another schema version, or a type the receiver did not expect is
+  refused with a :class:`~visurf.errors.WireError` naming it.
+
+The two custom field types are rebuilt as data, never executed or unpickled:
+a form (:class:`visurf.typing.FormLike`) travels as its ``visurf.form``
+mapping and is rebuilt with :func:`visurf.forms.form_from_dict` (every check
+of a form file applies); a tool spec (:class:`visurf.typing.ToolSpecLike`)
+travels tagged with its ``kind`` and is rebuilt by the codec's tool registry.
 """
 
 from __future__ import annotations
 
-import dataclasses
-import json
 import logging
-import types
-import typing
+import math
 from collections.abc import Iterable
 from typing import Any
 
-from visurf import messages
-from visurf.errors import RecordingError
+import msgspec
+
+from visurf import _schema, messages
+from visurf.errors import RecordingError, WireError
+from visurf.forms import form_from_dict
+from visurf.tools import ToolRegistry, default_registry
+from visurf.typing import FormLike, ToolSpecLike
 
 logger = logging.getLogger(__name__)
 
-FORM_FORMAT_TAG = "visurf.form"
+JSON_SCHEMA_DRAFT = "https://json-schema.org/draft/2020-12/schema"
 
 
-def message_types() -> tuple[type, ...]:
-    """Every dataclass message defined in :mod:`visurf.messages`, in definition order."""
+def message_types() -> tuple[type[messages.Message], ...]:
+    """Every message class defined in :mod:`visurf.messages`, in definition order."""
     return tuple(
         obj
         for obj in vars(messages).values()
         if isinstance(obj, type)
-        and dataclasses.is_dataclass(obj)
+        and issubclass(obj, messages.Message)
+        and obj is not messages.Message
         and obj.__module__ == messages.__name__
     )
 
 
-def _to_json(value: Any) -> Any:
-    if value is None or isinstance(value, bool | int | str):
-        return value
+class _Envelope(msgspec.Struct, array_like=True, frozen=True):
+    """A message on the wire: its type's name, its schema version and its fields."""
+
+    type: str
+    version: int
+    data: msgspec.Raw
+
+
+def _enc_hook(obj: Any) -> Any:
+    if isinstance(obj, FormLike):
+        return obj.to_dict()
+    if hasattr(obj, "tolist"):  # numpy arrays and scalars
+        return obj.tolist()
+    raise NotImplementedError(f"cannot encode {type(obj).__name__}")
+
+
+def _non_finite(value: Any, where: str) -> str:
+    """The first NaN or infinity in a message's plain fields ("" if none), by path."""
     if isinstance(value, float):
-        return float(value)
-    if isinstance(value, tuple | list):
-        return [_to_json(v) for v in value]
-    if isinstance(value, dict):
-        return {str(k): _to_json(v) for k, v in value.items()}
-    if hasattr(value, "to_dict"):
-        return _to_json(value.to_dict())
-    if hasattr(value, "tolist"):  # numpy arrays and scalars
-        return _to_json(value.tolist())
-    if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return {f.name: _to_json(getattr(value, f.name)) for f in dataclasses.fields(value)}
-    raise TypeError(f"cannot encode {type(value).__name__} as JSON")
-
-
-def _from_json(value: Any, hint: Any) -> Any:
-    origin = typing.get_origin(hint)
-    if hint is Any or hint is object:
-        if isinstance(value, dict) and value.get("format") == FORM_FORMAT_TAG:
-            from visurf.forms import form_from_dict
-
-            return form_from_dict(value)
-        return value
-    if origin is tuple:
-        args = typing.get_args(hint)
-        if not isinstance(value, list):
-            raise TypeError(f"expected an array, got {type(value).__name__}")
-        if len(args) == 2 and args[1] is Ellipsis:
-            return tuple(_from_json(v, args[0]) for v in value)
-        if len(args) != len(value):
-            raise ValueError(f"expected {len(args)} items, got {len(value)}")
-        return tuple(_from_json(v, a) for v, a in zip(value, args, strict=True))
-    if origin in (typing.Union, types.UnionType):
-        if value is None:
-            return None
-        members = [a for a in typing.get_args(hint) if a is not type(None)]
-        return _from_json(value, members[0]) if len(members) == 1 else value
-    if hint is float:
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            raise TypeError(f"expected a number, got {type(value).__name__}")
-        return float(value)
-    if hint is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise TypeError(f"expected an integer, got {type(value).__name__}")
-        return value
-    if hint in (str, bool):
-        if not isinstance(value, hint):
-            raise TypeError(f"expected {hint.__name__}, got {type(value).__name__}")
-        return value
-    if origin is dict or hint is dict:
-        if not isinstance(value, dict):
-            raise TypeError(f"expected an object, got {type(value).__name__}")
-        return value
-    if isinstance(hint, type) and dataclasses.is_dataclass(hint):
-        return _decode_fields(hint, value)
-    return value
-
-
-def _decode_fields(cls: type, data: Any) -> Any:
-    if not isinstance(data, dict):
-        raise TypeError(f"{cls.__name__}: expected an object, got {type(data).__name__}")
-    hints = typing.get_type_hints(cls)
-    names = {f.name for f in dataclasses.fields(cls)}
-    unknown = sorted(set(data) - names)
-    if unknown:
-        raise ValueError(f"{cls.__name__}: unknown fields {unknown}")
-    kwargs = {}
-    for name, raw in data.items():
-        try:
-            kwargs[name] = _from_json(raw, hints[name])
-        except (TypeError, ValueError) as err:
-            raise ValueError(f"{cls.__name__}.{name}: {err}") from err
-    return cls(**kwargs)
-
-
-def _schema_for(hint: Any) -> dict[str, Any]:
-    origin = typing.get_origin(hint)
-    if hint is float:
-        return {"type": "number"}
-    if hint is int:
-        return {"type": "integer"}
-    if hint is str:
-        return {"type": "string"}
-    if hint is bool:
-        return {"type": "boolean"}
-    if origin is tuple:
-        args = typing.get_args(hint)
-        if len(args) == 2 and args[1] is Ellipsis:
-            return {"type": "array", "items": _schema_for(args[0])}
-        return {
-            "type": "array",
-            "prefixItems": [_schema_for(a) for a in args],
-            "minItems": len(args),
-            "maxItems": len(args),
-        }
-    if origin is dict or hint is dict:
-        return {"type": "object"}
-    if origin in (typing.Union, types.UnionType):
-        return {"anyOf": [_schema_for(a) for a in typing.get_args(hint)]}
-    if hint is type(None):
-        return {"type": "null"}
-    return {}
+        return "" if math.isfinite(value) else f"{where} is {value}"
+    if isinstance(value, tuple):
+        for i, item in enumerate(value):
+            found = _non_finite(item, f"{where}[{i}]")
+            if found:
+                return found
+    elif isinstance(value, msgspec.Struct):
+        for name in value.__struct_fields__:
+            found = _non_finite(getattr(value, name), f"{where}.{name}")
+            if found:
+                return found
+    return ""  # a form checks its own numbers (a form is finite by construction)
 
 
 class MessageCodec:
@@ -154,14 +91,31 @@ class MessageCodec:
 
     Args:
         types_: the message classes (default: every class in :mod:`visurf.messages`).
+        registry: the tool registry that rebuilds tool specs (default
+            :func:`visurf.tools.default_registry`).
+
+    Raises:
+        TypeError: for a class that is not a msgspec Struct.
     """
 
-    def __init__(self, types_: Iterable[type] | None = None) -> None:
+    def __init__(
+        self,
+        types_: Iterable[type] | None = None,
+        registry: ToolRegistry | None = None,
+    ) -> None:
         self._types: dict[str, type] = {}
         for cls in types_ if types_ is not None else message_types():
-            if not dataclasses.is_dataclass(cls):
-                raise TypeError(f"{cls!r} is not a dataclass message")
+            if not (isinstance(cls, type) and issubclass(cls, msgspec.Struct)):
+                raise TypeError(f"{cls!r} is not a msgspec.Struct message")
             self._types[cls.__name__] = cls
+        self.registry = registry if registry is not None else default_registry()
+        self._json = msgspec.json.Encoder(enc_hook=_enc_hook)
+        self._msgpack = msgspec.msgpack.Encoder(enc_hook=_enc_hook)
+        self._envelope = msgspec.msgpack.Decoder(_Envelope)
+        self._json_decoders: dict[type, msgspec.json.Decoder[Any]] = {}
+        self._wire_decoders: dict[type, msgspec.msgpack.Decoder[Any]] = {}
+
+    # -- types -------------------------------------------------------------------------
 
     def type_names(self) -> list[str]:
         """Names of the known message classes."""
@@ -184,49 +138,167 @@ class MessageCodec:
                 f"unknown message type {name!r}; known: {', '.join(self.type_names())}"
             ) from None
 
+    def _dec_hook(self, type_: type, obj: Any) -> Any:
+        if type_ is FormLike:
+            return form_from_dict(obj)
+        return self.registry.dec_hook(type_, obj)
+
+    def _problem(self, err: msgspec.ValidationError, data: Any, cls: type) -> str:
+        path, reason = _schema.explain(err, data, cls, resolve=self.registry.resolve, noun="field")
+        return f"{path}: {reason}"
+
+    # -- JSON ------------------------------------------------------------------------
+
     def encode(self, message: Any) -> bytes:
         """Return ``message`` as compact JSON bytes.
 
         Raises:
             RecordingError: if the message holds a value JSON cannot carry (NaN,
-                an unknown object).
+                infinity, an unknown object).
         """
+        bad = _non_finite(message, "$")
+        if bad:
+            raise RecordingError(f"cannot encode {type(message).__name__}: {bad}")
         try:
-            return json.dumps(_to_json(message), separators=(",", ":"), allow_nan=False).encode()
-        except (TypeError, ValueError) as err:
+            return self._json.encode(message)
+        except (TypeError, ValueError, NotImplementedError) as err:
             raise RecordingError(f"cannot encode {type(message).__name__}: {err}") from err
 
     def decode(self, type_name: str, data: bytes) -> Any:
         """Rebuild a message of class ``type_name`` from JSON bytes.
 
         Raises:
-            RecordingError: if the type is unknown or the data does not fit it.
+            RecordingError: if the type is unknown or the data does not fit it
+                (the message names the field's path).
         """
         cls = self.lookup(type_name)
+        decoder = self._json_decoders.get(cls)
+        if decoder is None:
+            decoder = self._json_decoders[cls] = msgspec.json.Decoder(cls, dec_hook=self._dec_hook)
         try:
-            return _decode_fields(cls, json.loads(data))
-        except (TypeError, ValueError) as err:
+            return decoder.decode(data)
+        except msgspec.ValidationError as err:
+            raise RecordingError(
+                f"cannot decode a {type_name}: {self._problem(err, _plain_json(data), cls)}"
+            ) from err
+        except msgspec.DecodeError as err:
             raise RecordingError(f"cannot decode a {type_name}: {err}") from err
 
     def schema(self, cls: type) -> dict[str, Any]:
-        """A JSON schema (draft 2020-12) for message class ``cls``."""
-        hints = typing.get_type_hints(cls)
-        props = {}
-        required = []
-        for f in dataclasses.fields(cls):
-            prop = _schema_for(hints[f.name])
-            if f.name == "form":
-                prop = {"type": "object", "description": "form.to_dict() (visurf.form format)"}
-            props[f.name] = prop
-            if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
-                required.append(f.name)
-        doc = (cls.__doc__ or "").strip().splitlines()
-        return {
-            "$schema": "https://json-schema.org/draft/2020-12/schema",
-            "title": cls.__name__,
-            "description": doc[0] if doc else "",
-            "type": "object",
-            "properties": props,
-            "required": required,
-            "additionalProperties": False,
-        }
+        """A JSON schema (draft 2020-12) of message class ``cls``, self-contained.
+
+        Tool specs are described by the schemas of every kind the codec's
+        registry knows; a form by its ``visurf.form`` mapping.
+        """
+        spec_types = self.registry.spec_types()
+
+        def hook(type_: type) -> dict[str, Any]:
+            if type_ is FormLike:
+                return {"type": "object", "description": "a form: form.to_dict() (visurf.form)"}
+            if type_ is ToolSpecLike:
+                return {"anyOf": [{"$ref": f"#/$defs/{t.__name__}"} for t in spec_types]}
+            raise NotImplementedError(f"no schema for {type_.__name__}")
+
+        (_top, *_), defs = msgspec.json.schema_components(
+            [cls, *spec_types], schema_hook=hook, ref_template="#/$defs/{name}"
+        )
+        body = dict(defs.pop(cls.__name__))
+        kept = {name: defs[name] for name in sorted(_reachable(body, defs))}
+        out: dict[str, Any] = {"$schema": JSON_SCHEMA_DRAFT, **body}
+        if kept:
+            out["$defs"] = kept
+        return out
+
+    # -- MessagePack ---------------------------------------------------------------------
+
+    def encode_wire(self, message: Any) -> bytes:
+        """``message`` as a MessagePack envelope ``[type name, schema version, fields]``.
+
+        Raises:
+            WireError: for a message of a class the codec does not know, or one
+                holding a value it cannot encode.
+        """
+        cls = type(message)
+        if not self.knows(cls):
+            raise WireError(f"cannot send a {cls.__name__}: not a known message type")
+        try:
+            return self._msgpack.encode((cls.__name__, cls.schema_version, message))
+        except (TypeError, ValueError, NotImplementedError) as err:
+            raise WireError(f"cannot encode {cls.__name__}: {err}") from err
+
+    def decode_wire(self, data: bytes, expected: type | None = None) -> Any:
+        """Rebuild a message from :meth:`encode_wire`'s bytes.
+
+        Args:
+            data: the envelope.
+            expected: the only class the receiver takes (a topic's), or None.
+
+        Raises:
+            WireError: for bytes that are no envelope, an unknown type, another
+                schema version, a type other than ``expected``, or fields that do
+                not fit the type (named by path).
+        """
+        try:
+            envelope = self._envelope.decode(data)
+        except (msgspec.DecodeError, msgspec.ValidationError) as err:
+            raise WireError(f"refused a message that is not a ViSurf envelope: {err}") from err
+        cls = self._types.get(envelope.type)
+        if cls is None:
+            raise WireError(
+                f"refused a message of unknown type {envelope.type!r}; "
+                f"known: {', '.join(self.type_names())}"
+            )
+        version = getattr(cls, "schema_version", 1)
+        if envelope.version != version:
+            raise WireError(
+                f"refused a {envelope.type} of schema version {envelope.version}: this ViSurf "
+                f"reads version {version}; run the same ViSurf version on both ends"
+            )
+        if expected is not None and cls is not expected:
+            raise WireError(f"refused a {envelope.type}: expected a {expected.__name__}")
+        decoder = self._wire_decoders.get(cls)
+        if decoder is None:
+            decoder = self._wire_decoders[cls] = msgspec.msgpack.Decoder(
+                cls, dec_hook=self._dec_hook
+            )
+        try:
+            return decoder.decode(envelope.data)
+        except msgspec.ValidationError as err:
+            plain = msgspec.msgpack.decode(envelope.data)
+            raise WireError(f"refused a {envelope.type}: {self._problem(err, plain, cls)}") from err
+        except msgspec.DecodeError as err:
+            raise WireError(f"refused a {envelope.type}: {err}") from err
+
+
+def _plain_json(data: bytes) -> Any:
+    try:
+        return msgspec.json.decode(data)
+    except msgspec.DecodeError:
+        return None
+
+
+def _refs(schema: Any) -> set[str]:
+    """Names of the ``$defs`` a schema refers to."""
+    found: set[str] = set()
+    if isinstance(schema, dict):
+        ref = schema.get("$ref")
+        if isinstance(ref, str) and ref.startswith("#/$defs/"):
+            found.add(ref.removeprefix("#/$defs/"))
+        for value in schema.values():
+            found |= _refs(value)
+    elif isinstance(schema, list):
+        for value in schema:
+            found |= _refs(value)
+    return found
+
+
+def _reachable(body: dict[str, Any], defs: dict[str, Any]) -> set[str]:
+    """The ``$defs`` a schema needs: those it refers to, and theirs in turn."""
+    seen: set[str] = set()
+    todo = [name for name in _refs(body) if name in defs]
+    while todo:
+        name = todo.pop()
+        if name not in seen:
+            seen.add(name)
+            todo.extend(n for n in _refs(defs[name]) if n in defs)
+    return seen

@@ -18,14 +18,25 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import msgspec
+
 from visurf import names
 from visurf.actors import Actor, ActorSystem, OverflowPolicy, QoS, SimClock, Subscription, WallClock
 from visurf.errors import RecordingError
+from visurf.forms import as_form
 from visurf.messages import DeformRejected, DeformRequest, FormState
 from visurf.nodes import FormActor
 from visurf.recording._codec import MessageCodec
 from visurf.recording._mcap import RecordedMessage, RecordingReader, RecordingWriter
-from visurf.tools import DeformationProcess, Locus, ProcessStep, load_process
+from visurf.tools import (
+    DeformationProcess,
+    Locus,
+    ProcessStep,
+    ToolRegistry,
+    default_registry,
+    load_process,
+)
+from visurf.typing import ToolSpecLike
 
 logger = logging.getLogger(__name__)
 
@@ -278,30 +289,44 @@ def export_process(path: str | os.PathLike[str], form_id: str | None = None) -> 
         raise RecordingError(
             f"{path}: no state of form {form_id!r} recorded; forms: {sorted(initial) or 'none'}"
         )
-    steps: list[Any] = []
-    current_spec: dict[str, Any] | None = None
+    steps: list[ProcessStep] = []
+    current_spec: ToolSpecLike | None = None
     loci: list[Locus] = []
+
+    def close_step() -> None:
+        # a process file holds the spec as data: {"kind": ..., **params}
+        steps.append(ProcessStep(tool=msgspec.to_builtins(current_spec), loci=tuple(loci)))
+
     for req in _applied_requests(items, form_id):
         if current_spec is not None and req.tool != current_spec:
-            steps.append(ProcessStep(tool=current_spec, loci=tuple(loci)))
+            close_step()
             loci = []
         current_spec = req.tool
         loci.append(Locus(req.position_m, req.orientation_xyzw, req.stamp_s))
     if current_spec is not None:
-        steps.append(ProcessStep(tool=current_spec, loci=tuple(loci)))
-    return DeformationProcess(initial[form_id].form, tuple(steps))
+        close_step()
+    return DeformationProcess(as_form(initial[form_id].form), tuple(steps))
 
 
-def process_to_requests(process: Any, form_id: str) -> list[DeformRequest]:
-    """Flatten a deformation process into deform requests for form ``form_id``, in order."""
+def process_to_requests(
+    process: DeformationProcess, form_id: str, registry: ToolRegistry | None = None
+) -> list[DeformRequest]:
+    """Flatten a deformation process into deform requests for form ``form_id``, in order.
+
+    Raises:
+        ToolSpecError: for a step whose tool the registry (default
+            :func:`~visurf.tools.default_registry`) does not know or refuses.
+    """
+    registry = registry if registry is not None else default_registry()
     out: list[DeformRequest] = []
-    for step in process.steps:
+    for i, step in enumerate(process.steps):
+        spec = registry.spec(step.tool, source="process", path=f"$.steps[{i}].tool")
         for locus in step.loci:
             out.append(
                 DeformRequest(
                     stamp_s=float(locus.time_s),
                     form_id=form_id,
-                    tool=dict(step.tool),
+                    tool=spec,
                     position_m=tuple(locus.position_m),  # type: ignore[arg-type]
                     orientation_xyzw=tuple(locus.orientation_xyzw),  # type: ignore[arg-type]
                     seq=len(out) + 1,
@@ -314,7 +339,7 @@ async def replay_file(
     path: str | os.PathLike[str],
     speed: float | None = None,
     clock: Any = None,
-    registry: Any = None,
+    registry: ToolRegistry | None = None,
 ) -> tuple[ReplayReport, dict[str, FormState]]:
     """Replay a recording into a fresh system of form actors built from its first states.
 
@@ -346,7 +371,7 @@ async def replay_file(
 
 
 async def replay_process_file(
-    path: str | os.PathLike[str], form_id: str = "form", registry: Any = None
+    path: str | os.PathLike[str], form_id: str = "form", registry: ToolRegistry | None = None
 ) -> FormState:
     """Import a deformation process file and run it through a form actor.
 
@@ -359,9 +384,10 @@ async def replay_process_file(
     """
     process = load_process(path)
     async with ActorSystem(clock=SimClock(), auto_advance=True) as system:
+        registry = registry if registry is not None else default_registry()
         actor = FormActor(form_id, process.initial_form, registry=registry)
         system.spawn(actor)
-        for req in process_to_requests(process, form_id):
+        for req in process_to_requests(process, form_id, registry):
             out = await actor.ask(req, timeout_s=60.0)
             if isinstance(out, DeformRejected):
                 raise RecordingError(f"{path}: step with seq {req.seq} was refused: {out.reason}")

@@ -9,8 +9,11 @@ CAN or vispy here; the actors wrap these functions.
   :class:`GridTessellator` for incremental re-tessellation.
 * Variations: :func:`swell` (figure 4-b), :func:`make_angle` (figure 2-c).
 * Tools: the :class:`Tool` protocol, :class:`PushTool`, :class:`SwellTool`,
-  :class:`TrowelTool`, :class:`CurvingTool`, :class:`TwistTool`, and a :class:`ToolRegistry`
-  (:func:`default_registry`) for user-defined tools.
+  :class:`TrowelTool`, :class:`CurvingTool`, :class:`TwistTool`, their
+  parameters as frozen typed values (:class:`ToolSpec`: :class:`PushSpec`,
+  :class:`SwellSpec`, :class:`TrowelSpec`, :class:`CurvingSpec`,
+  :class:`TwistSpec`), and a :class:`ToolRegistry` (:func:`default_registry`)
+  for user-defined tools.
 * :class:`History` (undo/redo) and deformation processes
   (:class:`DeformationProcess`, :func:`save_process`, :func:`load_process`,
   :func:`replay_process`; format in :mod:`visurf.tools._process`).
@@ -36,6 +39,7 @@ from visurf.tools._push import PushTool, SwellTool
 from visurf.tools._rddm import RegionPush, regional_push
 from visurf.tools._region import DEFAULT_MIN_MOVABLE
 from visurf.tools._registry import ENTRY_POINT_GROUP, ToolRegistry, default_registry
+from visurf.tools._specs import CurvingSpec, PushSpec, SwellSpec, ToolSpec, TrowelSpec, TwistSpec
 from visurf.tools._tessellate import GridTessellator
 from visurf.tools._trowel import TrowelTool
 from visurf.tools._twist import TwistTool
@@ -47,6 +51,7 @@ __all__ = [
     "PROCESS_FORMAT",
     "PROCESS_VERSION",
     "ContactInfo",
+    "CurvingSpec",
     "CurvingTool",
     "DeformResult",
     "DeformationProcess",
@@ -54,12 +59,17 @@ __all__ = [
     "History",
     "Locus",
     "ProcessStep",
+    "PushSpec",
     "PushTool",
     "RegionPush",
+    "SwellSpec",
     "SwellTool",
     "Tool",
     "ToolRegistry",
+    "ToolSpec",
+    "TrowelSpec",
     "TrowelTool",
+    "TwistSpec",
     "TwistTool",
     "apply_step",
     "default_registry",

@@ -51,6 +51,7 @@ from visurf.tools._collide import (
 from visurf.tools._conform import conform_curve_region, conform_region, snap_box, widened_box
 from visurf.tools._curve_contact import curve_face_contact, penetrated_interval, sample_curve_face
 from visurf.tools._protocol import ContactInfo, DeformResult, Locus, SpecValue
+from visurf.tools._specs import CurvingSpec
 from visurf.tools._trowel import check_length
 from visurf.typing import FloatArray
 
@@ -159,6 +160,7 @@ class CurvingTool(SpecValue):
     """
 
     kind: ClassVar[str] = "curving"
+    spec_type: ClassVar[type[CurvingSpec]] = CurvingSpec
     __slots__ = (
         "_blend",
         "_continuity",
@@ -195,18 +197,17 @@ class CurvingTool(SpecValue):
         """Face radius, metres."""
         return self._radius_m
 
-    def spec(self) -> dict[str, Any]:
-        """JSON-safe parameters; ``CurvingTool(**spec minus kind)`` rebuilds this tool."""
-        return {
-            "kind": self.kind,
-            "radius_m": self._radius_m,
-            "face": self._face,
-            "length_m": self._length_m,
-            "blend": self._blend,
-            "resolution": self._resolution,
-            "min_movable": self._min_movable,
-            "continuity": self._continuity,
-        }
+    def spec(self) -> CurvingSpec:
+        """The parameters as a :class:`~visurf.tools.CurvingSpec` (it rebuilds this tool)."""
+        return CurvingSpec(
+            radius_m=self._radius_m,
+            face=self._face,
+            length_m=self._length_m,
+            blend=self._blend,
+            resolution=self._resolution,
+            min_movable=self._min_movable,
+            continuity=self._continuity,
+        )
 
     def __repr__(self) -> str:
         return f"CurvingTool(radius_m={self._radius_m}, face={self._face!r})"

@@ -7,7 +7,8 @@ asyncio, CAN or vispy.
 
 A user-defined tool implements :class:`Tool` and is registered by name in a
 :class:`visurf.tools.ToolRegistry` (directly, or through the ``visurf.tools``
-entry-point group), so designers add tools without editing ViSurf.
+entry-point group), so designers add tools without editing ViSurf. Its
+parameters are a :class:`visurf.tools.ToolSpec`, a frozen typed value.
 """
 
 from __future__ import annotations
@@ -15,6 +16,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from typing import Any, ClassVar, Protocol, runtime_checkable
+
+from visurf.typing import ToolSpecLike
 
 Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]
@@ -102,9 +105,10 @@ class Tool(Protocol):
 
     kind: ClassVar[str]
 
-    def spec(self) -> dict[str, Any]:
-        """Return a JSON-safe mapping with ``"kind"`` and every parameter, such
-        that ``registry.make(tool.spec())`` rebuilds an equal tool."""
+    def spec(self) -> ToolSpecLike:
+        """Return the tool's parameters as a frozen, typed spec (``kind`` and
+        every parameter), such that ``registry.make(tool.spec())`` rebuilds an
+        equal tool."""
         ...
 
     def collide(self, form: Any, locus: Locus) -> ContactInfo:
@@ -123,18 +127,19 @@ class Tool(Protocol):
 class SpecValue:
     """Value semantics for a tool from its :meth:`spec`: equal specs, equal tools.
 
-    ``spec()`` carries ``"kind"``, so tools of different kinds never compare
-    equal; the hash agrees with equality. Mix in before ``object`` (no slots).
+    Specs of different kinds are of different classes, so tools of different
+    kinds never compare equal; the hash agrees with equality. Mix in before
+    ``object`` (no slots).
     """
 
     __slots__ = ()
 
-    def spec(self) -> dict[str, Any]:  # pragma: no cover - every tool overrides it
-        """The tool's JSON-safe parameters, ``"kind"`` included."""
+    def spec(self) -> ToolSpecLike:  # pragma: no cover - every tool overrides it
+        """The tool's parameters as a frozen, typed spec."""
         raise NotImplementedError
 
     def __eq__(self, other: object) -> bool:
         return isinstance(other, SpecValue) and self.spec() == other.spec()
 
     def __hash__(self) -> int:
-        return hash(tuple(self.spec().items()))
+        return hash(self.spec())

@@ -35,6 +35,7 @@ import logging
 import math
 from typing import Any, ClassVar
 
+import msgspec
 import numpy as np
 
 from visurf.errors import DeformationError
@@ -44,6 +45,7 @@ from visurf.tools._formops import Form, check_form
 from visurf.tools._protocol import ContactInfo, DeformResult, Locus, SpecValue
 from visurf.tools._rddm import regional_push
 from visurf.tools._region import DEFAULT_MIN_MOVABLE
+from visurf.tools._specs import PushSpec, SwellSpec
 from visurf.tools._variations import swell
 from visurf.typing import FloatArray
 
@@ -92,6 +94,7 @@ class PushTool(SpecValue):
     """
 
     kind: ClassVar[str] = "push"
+    spec_type: ClassVar[type[PushSpec]] = PushSpec
     #: ``"regional"``: RDDM over ``size_m``; ``"weighted"`` / ``"nearest"``:
     #: DDM (figures 2-b / 2-a), whose region is the support of the moved
     #: control points (``size_m``, ``continuity``, ``min_movable`` unused).
@@ -120,19 +123,18 @@ class PushTool(SpecValue):
             raise ValueError(f"min_movable must be an int >= 1, got {min_movable!r}")
         self.min_movable = min_movable
 
-    def spec(self) -> dict[str, Any]:
-        """``{"kind", "size_m", "tip_radius_m", "continuity", "min_movable", "method"}``."""
-        return {
-            "kind": self.kind,
-            "size_m": self.size_m,
-            "tip_radius_m": self.tip_radius_m,
-            "continuity": self.continuity,
-            "min_movable": self.min_movable,
-            "method": self.method,
-        }
+    def spec(self) -> PushSpec:
+        """The parameters as a :class:`~visurf.tools.PushSpec` (a SwellSpec for a swell)."""
+        return self.spec_type(
+            size_m=self.size_m,
+            tip_radius_m=self.tip_radius_m,
+            continuity=self.continuity,
+            min_movable=self.min_movable,
+            method=self.method,  # type: ignore[arg-type]
+        )
 
     def __repr__(self) -> str:
-        params = ", ".join(f"{k}={v!r}" for k, v in self.spec().items() if k != "kind")
+        params = ", ".join(f"{k}={v!r}" for k, v in msgspec.structs.asdict(self.spec()).items())
         return f"{type(self).__name__}({params})"
 
     def collide(self, form: Any, locus: Locus) -> ContactInfo:
@@ -228,6 +230,7 @@ class SwellTool(PushTool):
     """The swelling variation (figure 4-b) as a tool (kind ``"swell"``); same parameters."""
 
     kind: ClassVar[str] = "swell"
+    spec_type: ClassVar[type[PushSpec]] = SwellSpec
     METHODS: ClassVar[tuple[str, ...]] = ("regional",)
     _method = staticmethod(swell)
 

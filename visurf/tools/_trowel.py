@@ -78,6 +78,7 @@ from visurf.tools._collide import (
 from visurf.tools._conform import snap_box
 from visurf.tools._curve_contact import blade_curve_hit, blade_segment_2d, curve_contact
 from visurf.tools._protocol import ContactInfo, DeformResult, Locus, SpecValue
+from visurf.tools._specs import TrowelSpec
 from visurf.typing import FloatArray
 
 logger = logging.getLogger(__name__)
@@ -121,6 +122,7 @@ class TrowelTool(SpecValue):
     """
 
     kind: ClassVar[str] = "trowel"
+    spec_type: ClassVar[type[TrowelSpec]] = TrowelSpec
     __slots__ = ("_confine", "_length_m", "_margin", "_width_m")
 
     def __init__(
@@ -155,15 +157,14 @@ class TrowelTool(SpecValue):
         """Which variant runs: ``"paper"`` or ``"strict"``."""
         return self._confine
 
-    def spec(self) -> dict[str, Any]:
-        """JSON-safe parameters; ``TrowelTool(**spec minus kind)`` rebuilds this tool."""
-        return {
-            "kind": self.kind,
-            "length_m": self._length_m,
-            "width_m": self._width_m,
-            "confine": self._confine,
-            "margin": self._margin,
-        }
+    def spec(self) -> TrowelSpec:
+        """The parameters as a :class:`~visurf.tools.TrowelSpec` (it rebuilds this tool)."""
+        return TrowelSpec(
+            length_m=self._length_m,
+            width_m=self._width_m,
+            confine=self._confine,
+            margin=self._margin,
+        )
 
     def __repr__(self) -> str:
         return (

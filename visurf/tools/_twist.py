@@ -53,6 +53,7 @@ from visurf.tools._curving import (
     check_surface,
 )
 from visurf.tools._protocol import ContactInfo, DeformResult, Locus, SpecValue
+from visurf.tools._specs import TwistSpec
 from visurf.tools._trowel import check_length
 from visurf.typing import FloatArray
 
@@ -92,6 +93,7 @@ class TwistTool(SpecValue):
     """
 
     kind: ClassVar[str] = "twist"
+    spec_type: ClassVar[type[TwistSpec]] = TwistSpec
     __slots__ = (
         "_blend",
         "_continuity",
@@ -119,18 +121,17 @@ class TwistTool(SpecValue):
         self._resolution = check_resolution(resolution)
         self._continuity = check_continuity(continuity)
 
-    def spec(self) -> dict[str, Any]:
-        """JSON-safe parameters; ``TwistTool(**spec minus kind)`` rebuilds this tool."""
-        return {
-            "kind": self.kind,
-            "length_m": self._length_m,
-            "width_m": self._width_m,
-            "reach_m": self._reach_m,
-            "blend": self._blend,
-            "resolution": self._resolution,
-            "min_movable": self._min_movable,
-            "continuity": self._continuity,
-        }
+    def spec(self) -> TwistSpec:
+        """The parameters as a :class:`~visurf.tools.TwistSpec` (it rebuilds this tool)."""
+        return TwistSpec(
+            length_m=self._length_m,
+            width_m=self._width_m,
+            reach_m=self._reach_m,
+            blend=self._blend,
+            resolution=self._resolution,
+            min_movable=self._min_movable,
+            continuity=self._continuity,
+        )
 
     def __repr__(self) -> str:
         return f"TwistTool(length_m={self._length_m}, width_m={self._width_m})"

@@ -23,7 +23,7 @@ import collections
 import logging
 import math
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -31,8 +31,9 @@ from scipy.spatial.transform import Rotation
 from vispy import app
 
 from visurf.messages import Pose, Quat, SelectTool, Vec3
+from visurf.typing import ToolSpecLike
 from visurf.viz._backend import use_backend
-from visurf.viz._model import ViewModel
+from visurf.viz._model import ViewModel, tool_data
 from visurf.viz._scene import FormView
 
 logger = logging.getLogger(__name__)
@@ -71,7 +72,7 @@ class DeviceStandIn:
         view: FormView,
         publish: Callable[[object], None],
         *,
-        tools: Sequence[Mapping[str, Any]] = (),
+        tools: Sequence[ToolSpecLike] = (),
         start_position_m: Vec3 = (0.0, 0.0, 0.05),
         step_m: float | None = None,
         clock: Callable[[], float] = time.monotonic,
@@ -79,11 +80,11 @@ class DeviceStandIn:
         if len(tools) > 9:
             raise ValueError(f"keys 1..9 select at most nine tools, got {len(tools)}")
         for k, spec in enumerate(tools):
-            if not isinstance(spec, Mapping) or not isinstance(spec.get("kind"), str):
+            if tool_data(spec) is None:
                 raise ValueError(f"tools[{k}] must be a tool spec with a 'kind', got {spec!r}")
         self.view = view
         self._publish = publish
-        self._tools = [dict(t) for t in tools]
+        self._tools = list(tools)
         self._step_m = step_m
         self._clock = clock
         self.position_m: Vec3 = tuple(float(c) for c in start_position_m)  # type: ignore[assignment]
@@ -139,7 +140,7 @@ class DeviceStandIn:
         """
         if not 0 <= index < len(self._tools):
             raise IndexError(f"no tool {index + 1}: {len(self._tools)} tools are configured")
-        msg = SelectTool(float(self._clock()), dict(self._tools[index]))
+        msg = SelectTool(float(self._clock()), self._tools[index])
         self._publish(msg)
         return msg
 
@@ -316,7 +317,7 @@ class WindowSession:
         view: FormView,
         publish: Callable[[object], None],
         *,
-        tools: Sequence[Mapping[str, Any]] = (),
+        tools: Sequence[ToolSpecLike] = (),
         model: ViewModel | None = None,
         pose_hz: float = 60.0,
         clock: Callable[[], float] = time.monotonic,
@@ -355,7 +356,7 @@ class WindowSession:
 def run_window(
     publish: Callable[[object], None],
     *,
-    tools: Sequence[Mapping[str, Any]] = (),
+    tools: Sequence[ToolSpecLike] = (),
     model: ViewModel | None = None,
     size: tuple[int, int] = (1024, 768),
     app_name: str | None = None,

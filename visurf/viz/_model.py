@@ -16,6 +16,8 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
+import msgspec
+
 from visurf.messages import (
     Contact,
     DeviceStatus,
@@ -26,6 +28,7 @@ from visurf.messages import (
     Vec3,
     Wrench,
 )
+from visurf.typing import ToolSpecLike
 
 logger = logging.getLogger(__name__)
 
@@ -102,6 +105,17 @@ class HudInfo:
         return "\n".join(lines)
 
 
+def tool_data(tool: object) -> dict[str, Any] | None:
+    """A tool spec as the data the glyphs read (``{"kind": ..., **params}``), or None.
+
+    Takes a typed spec (a msgspec Struct, as messages carry it) or a mapping.
+    """
+    data = msgspec.to_builtins(tool) if isinstance(tool, msgspec.Struct) else tool
+    if not isinstance(data, Mapping) or not isinstance(data.get("kind"), str):
+        return None
+    return dict(data)
+
+
 class ViewModel:
     """The latest state of every stream the viz shows.
 
@@ -112,11 +126,15 @@ class ViewModel:
     Args:
         hardness_n: the hardness to show in the HUD (a launch parameter; no
             message carries it), newtons, or None.
-        tool_spec: the initially active tool's spec, or None.
+        tool_spec: the initially active tool's spec (a tool spec, or its data
+            ``{"kind": ..., **params}``), or None.
     """
 
     def __init__(
-        self, *, hardness_n: float | None = None, tool_spec: Mapping[str, Any] | None = None
+        self,
+        *,
+        hardness_n: float | None = None,
+        tool_spec: ToolSpecLike | Mapping[str, Any] | None = None,
     ) -> None:
         self._forms: dict[str, FormState] = {}
         self._pose: Pose | None = None
@@ -130,7 +148,7 @@ class ViewModel:
         self._dirty_tool = self._dirty_force = self._dirty_hud = True
         self.hardness_n = hardness_n
         if tool_spec is not None:
-            self.consume(SelectTool(0.0, dict(tool_spec)))
+            self._select(tool_spec)
 
     # --- feeding ---------------------------------------------------------------------
     def consume(self, msg: object) -> bool:
@@ -165,18 +183,20 @@ class ViewModel:
             self._dirty_force = self._dirty_hud = True
             return True
         if isinstance(msg, SelectTool):
-            if not isinstance(msg.tool, Mapping) or not isinstance(msg.tool.get("kind"), str):
-                raise TypeError(
-                    f"SelectTool.tool must be a mapping with a 'kind', got {msg.tool!r}"
-                )
-            self._tool_spec = dict(msg.tool)
-            self._dirty_tool = self._dirty_hud = True
+            self._select(msg.tool)
             return True
         if isinstance(msg, DeviceStatus):
             self._device = msg
             self._dirty_hud = True
             return True
         return False
+
+    def _select(self, tool: object) -> None:
+        spec = tool_data(tool)
+        if spec is None:
+            raise TypeError(f"SelectTool.tool must be a tool spec with a 'kind', got {tool!r}")
+        self._tool_spec = spec
+        self._dirty_tool = self._dirty_hud = True
 
     def consume_all(self, messages: Iterable[object]) -> int:
         """Consume messages in order; returns how many changed the model."""

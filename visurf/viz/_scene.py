@@ -285,7 +285,7 @@ class FormView:
         return _FormVisuals(body, net, region, (empty[0], empty[1]), is_curve)
 
     def _fill_surface(self, fv: _FormVisuals, state: FormState) -> None:
-        form = state.form
+        form: Any = state.form  # a BSplineSurface: the model checked it
         (u0, u1), (v0, v1) = form.domain
         ru: tuple[float, ...] = ()
         rv: tuple[float, ...] = ()
@@ -345,7 +345,7 @@ class FormView:
         return np.concatenate(sides)
 
     def _fill_curve(self, fv: _FormVisuals, state: FormState) -> None:
-        form = state.form
+        form: Any = state.form  # a BSplineCurve: the model checked it
         t0, t1 = form.domain
         ts = np.linspace(t0, t1, 10 * self.samples)
         pts = _as_3d(np.asarray(form.evaluate_many(ts), dtype=np.float64))

@@ -15,9 +15,9 @@ from typing import Any, ClassVar
 import numpy as np
 
 from visurf.errors import DeformationError
-from visurf.tools import ContactInfo, DeformResult, Locus, regional_push
+from visurf.tools import ContactInfo, DeformResult, Locus, ToolSpec, regional_push
 
-__all__ = ["DimpleTool"]
+__all__ = ["DimpleSpec", "DimpleTool"]
 
 
 def _positive(value: Any, name: str) -> float:
@@ -26,6 +26,14 @@ def _positive(value: Any, name: str) -> float:
     if not math.isfinite(value):
         raise ValueError(f"{name} must be finite, got {value!r}")
     return float(value)
+
+
+class DimpleSpec(ToolSpec, frozen=True, tag="dimple"):
+    """The dimple's parameters as a typed value (what deform requests and files carry)."""
+
+    depth_m: float = 0.003
+    size_m: float = 0.04
+    probe_radius_m: float = 0.004
 
 
 class DimpleTool:
@@ -38,6 +46,7 @@ class DimpleTool:
     """
 
     kind: ClassVar[str] = "dimple"
+    spec_type: ClassVar[type[DimpleSpec]] = DimpleSpec
 
     def __init__(
         self, depth_m: float = 0.003, size_m: float = 0.04, probe_radius_m: float = 0.004
@@ -46,13 +55,10 @@ class DimpleTool:
         self.size_m = _positive(size_m, "size_m")
         self.probe_radius_m = _positive(probe_radius_m, "probe_radius_m")
 
-    def spec(self) -> dict[str, Any]:
-        return {
-            "kind": self.kind,
-            "depth_m": self.depth_m,
-            "size_m": self.size_m,
-            "probe_radius_m": self.probe_radius_m,
-        }
+    def spec(self) -> DimpleSpec:
+        return DimpleSpec(
+            depth_m=self.depth_m, size_m=self.size_m, probe_radius_m=self.probe_radius_m
+        )
 
     def collide(self, form: Any, locus: Locus) -> ContactInfo:
         centre = np.asarray(locus.position_m, dtype=float)[: form.dim]
