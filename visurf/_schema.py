@@ -149,9 +149,15 @@ def _value_at(data: Any, path: str) -> Any:
 
 
 def _unwrap(info: Any, value: Any, resolve: Resolver | None) -> Any:
-    """The type info that describes ``value``: past metadata, optional and tagged unions."""
+    """The type info that describes ``value``: past optional and tagged unions.
+
+    A :class:`msgspec.inspect.Metadata` with a description is kept (its words
+    describe the value); one without is looked through.
+    """
     while True:
         if isinstance(info, mi.Metadata):
+            if (info.extra_json_schema or {}).get("description"):
+                return info
             info = info.type
         elif isinstance(info, mi.UnionType):
             members = [t for t in info.types if not isinstance(t, mi.NoneType)]
@@ -178,6 +184,9 @@ def _type_at(info: Any, data: Any, path: str, resolve: Resolver | None) -> Any:
     node = data
     for seg in _segments(path):
         info = _unwrap(info, node, resolve)
+        tags = _tags(info)
+        if tags and seg == tags[0]:  # the tag of a tagged union none of whose tags matched
+            return mi.LiteralType(tuple(tags[1:]))
         if isinstance(info, mi.StructType) and isinstance(seg, str):
             if seg == info.tag_field:
                 return mi.LiteralType((info.tag,))
@@ -199,9 +208,20 @@ def _type_at(info: Any, data: Any, path: str, resolve: Resolver | None) -> Any:
     return _unwrap(info, node, resolve)
 
 
+def _tags(info: Any) -> list[Any]:
+    """``[tag field, tag, tag, ...]`` of a tagged union, or []."""
+    if not isinstance(info, mi.UnionType):
+        return []
+    members = [t for t in info.types if isinstance(t, mi.StructType) and t.tag_field is not None]
+    if not members:
+        return []
+    return [members[0].tag_field, *(t.tag for t in members)]
+
+
 def _keys(info: Any) -> list[str]:
+    """The keys a table takes (a field named ``_x`` is set by code, not by a file)."""
     if isinstance(info, mi.StructType):
-        return [f.encode_name for f in info.fields]
+        return [f.encode_name for f in info.fields if not f.encode_name.startswith("_")]
     return []
 
 
@@ -221,7 +241,9 @@ def describe(info: Any, noun: str = "key") -> str:
     """What a type takes, in words: ``a number >= 0``, ``"wall" or "sim"``, ``an array of 3 numbers``."""
     table = "a table" if noun == "key" else "an object"
     if isinstance(info, mi.Metadata):
-        return describe(info.type, noun)
+        # a type may say what it takes in words: Meta(description="a name without '/'")
+        words = (info.extra_json_schema or {}).get("description")
+        return str(words) if words else describe(info.type, noun)
     if isinstance(info, mi.FloatType | mi.IntType):
         word = "a number" if isinstance(info, mi.FloatType) else "an integer"
         bounds = _bounds(info)

@@ -56,16 +56,28 @@ def test_device_section_is_validated_with_the_key_named() -> None:
     assert spec.device is not None and spec.device.name == "device"
     assert spec.device.settle_s == 0.2 and spec.scripted == ()
     bad: list[tuple[dict[str, Any], dict[str, Any], str]] = [
-        ({"rig": rig, "hand": {"kind": "glove"}}, {}, r"device\.hand\.kind must be one of"),
+        (
+            {"rig": rig, "hand": {"kind": "glove"}},
+            {},
+            r"\$\.device\.hand\.kind: expected \"force\" or \"trajectory\", got \"glove\"",
+        ),
         (
             {"rig": rig, "hand": {"kind": "force", "keyframes": [{"t_s": 0, "force_n": [1, 2]}]}},
             {},
-            r"device\.hand\.keyframes\[0\]\.force_n must be a list of 3",
+            r"\$\.device\.hand\.keyframes\[0\]\.force_n: expected an array of 3 numbers",
         ),
-        ({"rig": rig, "haptics": {"contact": {"hardnes_n": 2}}}, {}, r"unknown key.*hardnes_n"),
-        ({"rig": rig, "gripper": 1}, {}, r"device\.gripper: unknown key"),
-        ({"hand": PUSH}, {}, r"device\.rig: is required"),
-        ({"rig": rig}, {"system": {"clock": "sim"}}, r"system\.clock: a \[device\] runs in real"),
+        (
+            {"rig": rig, "haptics": {"contact": {"hardnes_n": 2}}},
+            {},
+            r"\$\.device\.haptics\.contact\.hardnes_n: unknown key",
+        ),
+        ({"rig": rig, "gripper": 1}, {}, r"\$\.device\.gripper: unknown key"),
+        ({"hand": PUSH}, {}, r"\$\.device\.rig: is required"),
+        (
+            {"rig": rig},
+            {"system": {"clock": "sim"}},
+            r"\$\.system\.clock: a \[device\] runs in real",
+        ),
         (
             {"rig": rig},
             {

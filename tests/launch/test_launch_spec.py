@@ -50,34 +50,50 @@ def test_minimal_file_parses_with_defaults() -> None:
         (
             ["tools", 0, "stiffnes_n_per_m"],
             5.0,
-            r"x\.toml: tools\[0\]\.stiffnes_n_per_m: unknown key",
+            r"x\.toml: \$\.tools\[0\]\.stiffnes_n_per_m: unknown key \(allowed here: name,",
         ),
         (
             ["tools", 0, "stiffness_n_per_m"],
             "hard",
-            r"tools\[0\]\.stiffness_n_per_m: must be int or float, got str",
+            r"x\.toml: \$\.tools\[0\]\.stiffness_n_per_m: expected a number >= 0, got \"hard\"$",
         ),
         (
             ["tools", 0, "forms"],
             ["lid"],
-            r"tools\[0\]\.forms: unknown form 'lid'; declared forms: plate",
+            r"\$\.tools\[0\]\.forms: unknown form 'lid'; declared forms: plate",
         ),
-        (["forms", 0, "hardness_n"], -1, r"forms\[0\]\.hardness_n: must be >= 0"),
+        (
+            ["forms", 0, "hardness_n"],
+            -1,
+            r"\$\.forms\[0\]\.hardness_n: expected a number >= 0, got -1",
+        ),
         (
             ["scripted", 0, "rate_hz"],
             True,
-            r"scripted\[0\]\.rate_hz: must be int or float, got bool",
+            r"\$\.scripted\[0\]\.rate_hz: expected a number > 0, got true",
         ),
-        (["scripted", 0, "waypoints", 1, "t_s"], 0.0, r"waypoints\[1\]\.t_s: must be later"),
+        (
+            ["scripted", 0, "waypoints", 1, "t_s"],
+            0.0,
+            r"\$\.scripted\[0\]\.waypoints\[1\]\.t_s: must be later",
+        ),
         (
             ["scripted", 0, "waypoints", 0, "position_m"],
             [0, 0],
-            r"position_m: must be a list of 3 numbers",
+            r"\$\.scripted\[0\]\.waypoints\[0\]\.position_m: expected an array of 3 numbers",
         ),
-        (["system"], {"clock": "sundial"}, r"system\.clock: must be 'wall' or 'sim'"),
+        (
+            ["system"],
+            {"clock": "sundial"},
+            r"\$\.system\.clock: expected \"sim\" or \"wall\", got \"sundial\"",
+        ),
         (["system"], {"supervision": {"strategy": "pray"}}, r"system\.supervision\.strategy"),
-        (["tools", 0, "forms"], [], r"tools\[0\]\.forms: must be a non-empty list"),
-        (["bogus"], 1, r"x\.toml: bogus: unknown key"),
+        (
+            ["tools", 0, "forms"],
+            [],
+            r"\$\.tools\[0\]\.forms: expected a non-empty array of strings, got \[\]",
+        ),
+        (["bogus"], 1, r"x\.toml: \$\.bogus: unknown key"),
     ],
 )
 def test_bad_values_are_rejected_naming_key(
@@ -120,3 +136,55 @@ def test_shipped_launch_files_are_valid() -> None:
         assert spec.forms and (spec.scripted or spec.device)  # a pose source
     # the name without suffix resolves too, as `visurf launch configs/launch/<name>` does
     assert load_launch(files[0].with_suffix("")).source == str(files[0])
+
+
+def test_every_bad_file_gets_one_line_naming_file_path_and_reason(tmp_path: Path) -> None:
+    demo = (REPO / "configs" / "launch" / "demo.toml").read_text(encoding="utf-8")
+    bad = tmp_path / "demo.toml"
+    bad.write_text(demo.replace("stiffness_n_per_m = 1000.0", 'stiffness_n_per_m = "x"'))
+    with pytest.raises(ConfigError) as info:
+        load_launch(bad)
+    assert str(info.value) == (
+        f'{bad}: $.tools[0].stiffness_n_per_m: expected a number >= 0, got "x"'
+    )
+    cases = [
+        (
+            ["tools", 0, "tool"],
+            {"kind": "push", "size_m": "big"},
+            r"\$\.tools\[0\]\.tool\.size_m: expected a number, got \"big\"",
+        ),
+        (
+            ["tools", 0, "tool"],
+            {"kind": "pushh"},
+            r"\$\.tools\[0\]\.tool: unknown tool kind 'pushh'; known: ",
+        ),
+        (
+            ["tools", 0, "tool"],
+            {"kind": "push", "size_m": -1.0},
+            r"\$\.tools\[0\]\.tool: tool 'push': size_m must be",
+        ),
+        (
+            ["record"],
+            {"path": "r.mcap", "topics": ["/form/plate/state"]},
+            r"\$\.record\.topics\[0\]: no topic named '/form/plate/state'; did you mean",
+        ),
+        (
+            ["forms", 0, "id"],
+            "a/b",
+            r"\$\.forms\[0\]\.id: expected a non-empty name without '/', got \"a/b\"",
+        ),
+        (
+            ["params"],
+            {"/plate/x": [1]},
+            r"\$\.params\['/plate/x'\]: expected a number, string or boolean",
+        ),
+    ]
+    for path, value, message in cases:
+        with pytest.raises(ConfigError, match=message) as info:
+            parse_launch(with_(path, value), "x.toml")
+        assert "\n" not in str(info.value)
+
+
+def test_a_record_table_names_declared_topics() -> None:
+    spec = parse_launch(with_(["record"], {"path": "r.mcap", "topics": ["/device/pose"]}), "x.toml")
+    assert spec.record is not None and [t.name for t in spec.record.topics] == ["/device/pose"]

@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-import dataclasses
 import time
 import uuid
 from collections.abc import AsyncIterator, Callable
@@ -29,6 +28,7 @@ from pathlib import Path
 from typing import Any
 
 import can
+import msgspec
 
 from visurf.actors import ActorSystem, WallClock
 from visurf.drivers.canopen import Command, DeviceSample, FastVirtualBus, RigConfig, load_rig
@@ -243,4 +243,4 @@ async def closed_loop(
 
 def with_safety(params: HapticsParams, **changes: Any) -> HapticsParams:
     """``params`` with some safety limits changed."""
-    return dataclasses.replace(params, safety=dataclasses.replace(params.safety, **changes))
+    return msgspec.structs.replace(params, safety=msgspec.structs.replace(params.safety, **changes))

@@ -8,7 +8,8 @@ from __future__ import annotations
 
 import argparse
 import asyncio
-import dataclasses
+
+import msgspec
 
 from visurf import names
 from visurf.actors import SimClock
@@ -37,7 +38,7 @@ def run(args: argparse.Namespace) -> int:
         topics = tuple(names.topic(t) for t in args.topic)
     except ValueError as err:
         raise UsageError(f"--topic: {err}") from err
-    spec = dataclasses.replace(spec, record=RecordSpec(args.output, topics))
+    spec = msgspec.structs.replace(spec, record=RecordSpec(path=args.output, topics=topics))
     clock = SimClock() if args.sim else None
     result = asyncio.run(run_launch(spec, clock=clock, handle_sigint=True))
     print_result(result, args.info)

@@ -10,14 +10,30 @@
 See ``configs/launch/*.toml`` for examples.
 """
 
-from visurf.launch._run import LaunchResult, make_form, run_launch
-from visurf.launch._spec import LaunchSpec, RecordSpec, load_launch, parse_launch
+from visurf.launch._run import LaunchResult, make_device_node, make_form, run_launch
+from visurf.launch._spec import (
+    DeviceSpec,
+    FormSpec,
+    LaunchSpec,
+    RecordSpec,
+    ScriptedSpec,
+    SystemSpec,
+    ToolNodeSpec,
+    load_launch,
+    parse_launch,
+)
 
 __all__ = [
+    "DeviceSpec",
+    "FormSpec",
     "LaunchResult",
     "LaunchSpec",
     "RecordSpec",
+    "ScriptedSpec",
+    "SystemSpec",
+    "ToolNodeSpec",
     "load_launch",
+    "make_device_node",
     "make_form",
     "parse_launch",
     "run_launch",

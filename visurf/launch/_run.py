@@ -27,12 +27,13 @@ from visurf.actors import (
     introspect,
 )
 from visurf.drivers.canopen import load_rig
-from visurf.drivers.haptics import hand_from_mapping, load_haptics, merge_haptics
+from visurf.drivers.haptics import hand_from_spec, load_haptics, merge_haptics
 from visurf.errors import AskTimeoutError, ConfigError
 from visurf.launch._spec import DeviceSpec, FormSpec, LaunchSpec
 from visurf.messages import DeviceStatus, FormState
 from visurf.nodes import DeviceNode, FormActor, ScriptedPoseSource, ToolActor, WarmUp
 from visurf.recording import RecorderActor
+from visurf.tools import ToolRegistry, default_registry
 
 logger = logging.getLogger(__name__)
 
@@ -89,7 +90,9 @@ class LaunchResult:
     device: DeviceStatus | None = None
 
 
-async def _spawn_nodes(system: ActorSystem, spec: LaunchSpec, registry: Any) -> list[FormActor]:
+async def _spawn_nodes(
+    system: ActorSystem, spec: LaunchSpec, registry: ToolRegistry
+) -> list[FormActor]:
     form_actors = []
     for f in spec.forms:
         form = make_form(f, spec.source)
@@ -109,7 +112,7 @@ async def _spawn_nodes(system: ActorSystem, spec: LaunchSpec, registry: Any) -> 
                 mailbox_capacity=t.mailbox_capacity,
             )
         except (KeyError, TypeError, ValueError) as err:
-            raise ConfigError(f"{spec.source}: tools[{t.name}].tool: {err}") from err
+            raise ConfigError(f"{spec.source}: $.tools[{t.name!r}].tool: {err}") from err
         system.spawn(tool_actor)
     # prime every tool a script will use before the device moves (numba compiles on first use)
     await system.wait_idle()
@@ -126,19 +129,26 @@ async def _spawn_nodes(system: ActorSystem, spec: LaunchSpec, registry: Any) -> 
             )
         )
     if spec.device is not None:
-        system.spawn(make_device_node(spec.device))
+        system.spawn(make_device_node(spec.device, spec.source))
     return form_actors
 
 
-def make_device_node(spec: DeviceSpec) -> Any:
+def make_device_node(spec: DeviceSpec, source: str = "<launch>") -> DeviceNode:
     """Build the ``[device]`` node: rig file, its ``haptics`` section plus overrides, hand.
 
     Raises:
         ConfigError: for an unreadable or invalid rig file, hand or override.
     """
     rig = load_rig(spec.rig)
-    params = merge_haptics(load_haptics(spec.rig), spec.haptics, where="device.haptics")
-    hand, end_s = (None, None) if spec.hand is None else hand_from_mapping(spec.hand)
+    params = merge_haptics(
+        load_haptics(spec.rig), spec.haptics, source=source, path="$.device.haptics"
+    )
+    hand, end_s = None, None
+    if spec.hand is not None:
+        try:
+            hand, end_s = hand_from_spec(spec.hand)
+        except ValueError as err:
+            raise ConfigError(f"{source}: $.device.hand: {err}") from err
     try:
         return DeviceNode(
             spec.name,
@@ -149,14 +159,14 @@ def make_device_node(spec: DeviceSpec) -> Any:
             events=spec.events,
         )
     except ValueError as err:
-        raise ConfigError(f"device: {err}") from err
+        raise ConfigError(f"{source}: $.device: {err}") from err
 
 
 async def run_launch(
     spec: LaunchSpec,
     clock: Clock | None = None,
     record_path: str | None = None,
-    registry: Any = None,
+    registry: ToolRegistry | None = None,
     handle_sigint: bool = False,
     on_started: Callable[[ActorSystem], Any] | None = None,
 ) -> LaunchResult:
@@ -166,7 +176,8 @@ async def run_launch(
         spec: the validated launch file.
         clock: override the file's clock choice.
         record_path: record to this file (overrides ``[record].path``).
-        registry: tool registry (default ``visurf.tools.default_registry()``).
+        registry: tool registry (default ``visurf.tools.default_registry()``),
+            one for every node, so each tool is built once.
         handle_sigint: make Ctrl-C stop the system cleanly instead of cancelling it.
         on_started: called with the running system once every node is spawned.
 
@@ -196,7 +207,9 @@ async def run_launch(
                 topics = spec.record.topics if spec.record else ()
                 system.spawn(RecorderActor(path, topics))
                 result.recording = path
-            form_actors = await _spawn_nodes(system, spec, registry)
+            form_actors = await _spawn_nodes(
+                system, spec, registry if registry is not None else default_registry()
+            )
             if on_started is not None:
                 on_started(system)
             timeout = spec.duration_s if spec.duration_s is not None else float("inf")

@@ -2,419 +2,328 @@
 
 A launch file declares the system (clock, supervision), the forms, the tool
 actors, the scripted input nodes or the haptic device (``[device]``, see
-:mod:`visurf.nodes._device`), parameters and recording. Everything is
-data: TOML through :mod:`tomllib`, YAML through ``yaml.safe_load``. Unknown
-keys and wrong types are rejected with :class:`~visurf.errors.ConfigError`
-naming the file, the key (``tools[0].stiffness_n_per_m``) and the reason.
+:class:`visurf.nodes.DeviceNode`), parameters and recording. Everything is
+data: TOML through :mod:`tomllib`, YAML through ``yaml.safe_load``.
+
+The classes below are the file's schema (frozen ``msgspec.Struct``\\ s, which
+embed the nodes' own: :class:`~visurf.nodes.Waypoint`,
+:class:`~visurf.nodes.SelectEvent`, the tool specs and the scripted hands):
+an unknown key, a wrong type or a value out of range is refused with one
+:class:`~visurf.errors.ConfigError` line naming the file, the key's JSON path
+and the reason::
+
+    demo.toml: $.tools[0].stiffness_n_per_m: expected a number >= 0, got "x"
+
+Checks across keys (a tool's forms are declared, names are unique, waypoint
+times increase) run after the conversion and name their path the same way.
 See ``configs/launch/*.toml`` for examples.
 """
 
 from __future__ import annotations
 
+import itertools
 import logging
 import os
 import tomllib
-from dataclasses import dataclass, field, replace
+import typing
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any, Literal, NoReturn
 
+import msgspec
 import yaml
+from msgspec import Meta
 
-from visurf import names
-from visurf.drivers.haptics import HapticsParams, hand_from_mapping, merge_haptics
+from visurf import _schema, names
+from visurf.drivers.haptics import HandSpec, HapticsParams, merge_haptics
 from visurf.errors import ConfigError
 from visurf.nodes import SelectEvent, Waypoint
-from visurf.tools import default_registry
+from visurf.tools import ToolRegistry, default_registry
 from visurf.typing import ToolSpecLike
 
 logger = logging.getLogger(__name__)
 
-_NUM = (int, float)
+NonNegative = Annotated[float, Meta(ge=0)]
+Positive = Annotated[float, Meta(gt=0)]
+#: A node or form name: a plain name, no ``/`` (it becomes part of topic names).
+Name = Annotated[
+    str, Meta(min_length=1, pattern=r"^[^/]+$", description="a non-empty name without '/'")
+]
 
 
-@dataclass(frozen=True, slots=True)
-class FormSpec:
-    """A form node: ``shape`` (factory call) or ``file`` (a saved form)."""
-
-    id: str
-    shape: dict[str, Any] | None
-    file: str | None
-    hardness_n: float
-    history_limit: int
+class _Table(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
+    """A table of a launch file: unknown keys are refused."""
 
 
-@dataclass(frozen=True, slots=True)
-class ToolSpec:
-    """A tool actor node."""
+class SupervisionSpec(_Table, frozen=True):
+    """``[system.supervision]``: what happens when an actor fails (see :class:`~visurf.actors.SupervisionPolicy`)."""
 
-    name: str
+    strategy: Literal["restart", "stop"] = "restart"
+    max_restarts: Annotated[int, Meta(ge=0)] = 3
+    window_s: Positive = 60.0
+
+
+class SystemSpec(_Table, frozen=True):
+    """``[system]``: the clock, supervision and a cap on the run's length."""
+
+    clock: Literal["wall", "sim"] = "wall"
+    supervision: SupervisionSpec = SupervisionSpec()
+    duration_s: Positive | None = None
+
+
+class FormSpec(_Table, frozen=True):
+    """A form node: ``shape`` (a factory call) or ``file`` (a saved form)."""
+
+    id: Name
+    shape: dict[str, Any] | None = None
+    file: str | None = None
+    hardness_n: NonNegative = 2.0
+    history_limit: Annotated[int, Meta(gt=0)] = 100
+
+    def __post_init__(self) -> None:
+        if (self.shape is None) == (self.file is None):
+            raise ValueError(
+                "give exactly one of 'shape' (e.g. {kind = \"flat_patch\", ...}) or 'file'"
+            )
+        if self.shape is not None and not isinstance(self.shape.get("kind"), str):
+            raise ValueError("shape must have a string 'kind'")
+
+
+class ToolNodeSpec(_Table, frozen=True):
+    """A tool actor node: its name, its tool, the forms it may touch."""
+
+    name: Name
     tool: ToolSpecLike
-    forms: tuple[str, ...]
-    stiffness_n_per_m: float
-    mailbox_capacity: int
+    forms: Annotated[tuple[str, ...], Meta(min_length=1)]
+    stiffness_n_per_m: NonNegative = 1000.0
+    mailbox_capacity: Annotated[int, Meta(gt=0)] = 64
 
 
-@dataclass(frozen=True, slots=True)
-class ScriptedSpec:
-    """A scripted pose source node."""
+class ScriptedSpec(_Table, frozen=True):
+    """A scripted pose source node: a trajectory of waypoints and timed tool switches."""
 
-    name: str
-    rate_hz: float
-    waypoints: tuple[Waypoint, ...]
-    events: tuple[SelectEvent, ...]
+    name: Name
+    rate_hz: Positive = 500.0
+    waypoints: tuple[Waypoint, ...] = ()
+    events: tuple[SelectEvent, ...] = ()
 
 
-@dataclass(frozen=True, slots=True)
-class DeviceSpec:
+class DeviceSpec(_Table, frozen=True):
     """The ``[device]`` node: the haptic rig with the haptic loop (replaces ``[[scripted]]``).
 
     Attributes:
         name: node name (``"device"`` unless given).
         rig: the rig file, resolved against the launch file's folder.
-        hand: the simulated rig's scripted hand as data (see
-            :func:`visurf.drivers.haptics.hand_from_mapping`), or None.
-        haptics: overrides of the rig file's ``haptics`` section.
+        hand: the simulated rig's scripted hand, or None.
+        haptics: overrides of the rig file's ``haptics`` section (checked
+            against its schema when the file is read).
         settle_s: how long the node keeps running after the hand's script ends.
         events: timed tool switches, on the rig's time.
     """
 
-    name: str
-    rig: str
-    hand: dict[str, Any] | None
-    haptics: dict[str, Any]
-    settle_s: float
+    rig: Annotated[str, Meta(min_length=1)]
+    name: Name = "device"
+    hand: HandSpec | None = None
+    haptics: dict[str, Any] = msgspec.field(default_factory=dict)
+    settle_s: NonNegative = 0.5
     events: tuple[SelectEvent, ...] = ()
 
 
-@dataclass(frozen=True, slots=True)
-class RecordSpec:
-    """Recording: where, and which topics (empty = all)."""
+class RecordSpec(_Table, frozen=True):
+    """``[record]``: where, and which topics (empty = all)."""
 
     path: str
-    topics: tuple[names.Topic[Any], ...]
+    topics: tuple[names.Topic[Any], ...] = ()
 
 
-@dataclass(frozen=True, slots=True)
-class LaunchSpec:
-    """A validated launch file."""
+class LaunchSpec(_Table, frozen=True):
+    """A validated launch file.
 
-    source: str
-    clock: str
-    strategy: str
-    max_restarts: int
-    window_s: float
-    duration_s: float | None
-    forms: tuple[FormSpec, ...]
-    tools: tuple[ToolSpec, ...]
-    scripted: tuple[ScriptedSpec, ...]
-    params: dict[str, Any] = field(default_factory=dict)
-    record: RecordSpec | None = None
+    Attributes:
+        system: clock, supervision, duration.
+        forms: the form nodes (at least one).
+        tools: the tool actor nodes.
+        scripted: the scripted pose sources.
+        device: the haptic device node, or None.
+        params: parameters preset by name (numbers, strings, booleans).
+        record: recording, or None.
+    """
+
+    forms: Annotated[tuple[FormSpec, ...], Meta(min_length=1)]
+    system: SystemSpec = SystemSpec()
+    tools: tuple[ToolNodeSpec, ...] = ()
+    scripted: tuple[ScriptedSpec, ...] = ()
     device: DeviceSpec | None = None
+    params: dict[str, Any] = msgspec.field(default_factory=dict)
+    record: RecordSpec | None = None
+    _source: str = ""
+
+    @property
+    def source(self) -> str:
+        """The file it was read from (for messages)."""
+        return self._source
+
+    @property
+    def clock(self) -> str:
+        """``"wall"`` or ``"sim"``."""
+        return self.system.clock
+
+    @property
+    def strategy(self) -> str:
+        """The supervision strategy."""
+        return self.system.supervision.strategy
+
+    @property
+    def max_restarts(self) -> int:
+        """Restarts allowed within :attr:`window_s`."""
+        return self.system.supervision.max_restarts
+
+    @property
+    def window_s(self) -> float:
+        """The window over which restarts are counted, s."""
+        return self.system.supervision.window_s
+
+    @property
+    def duration_s(self) -> float | None:
+        """The cap on the run, s (None: until done)."""
+        return self.system.duration_s
 
 
-class _Checker:
-    """Reads a mapping key by key, complaining in the launch file's terms."""
+class _Hooks:
+    """msgspec's hooks for the launch file's custom types: tool specs and topic names."""
 
-    def __init__(self, source: str, data: Any, where: str) -> None:
-        self.source = source
-        self.where = where
-        if not isinstance(data, dict):
-            self.fail(where or "(top level)", f"must be a table, got {type(data).__name__}")
-        self.data: dict[str, Any] = data
-        self.used: set[str] = set()
+    def __init__(self, registry: ToolRegistry) -> None:
+        self.registry = registry
 
-    def fail(self, key: str, reason: str) -> None:
-        raise ConfigError(f"{self.source}: {key}: {reason}")
+    def dec_hook(self, type_: type, obj: Any) -> Any:
+        if typing.get_origin(type_) is names.Topic:
+            if not isinstance(obj, str):
+                raise ValueError(f"expected a topic name, got {obj!r}")
+            return names.topic(obj)  # ValueError naming the closest names
+        return self.registry.dec_hook(type_, obj)
 
-    def key(self, name: str) -> str:
-        return f"{self.where}.{name}" if self.where else name
-
-    def get(
-        self, name: str, types: type | tuple[type, ...], default: Any = ..., check: Any = None
-    ) -> Any:
-        self.used.add(name)
-        if name not in self.data:
-            if default is ...:
-                self.fail(self.key(name), "is required")
-            return default
-        value = self.data[name]
-        ok = isinstance(value, types) and not (
-            isinstance(value, bool) and bool not in _as_tuple(types)
-        )
-        if not ok:
-            kinds = " or ".join(t.__name__ for t in _as_tuple(types))
-            self.fail(self.key(name), f"must be {kinds}, got {type(value).__name__} {value!r}")
-        if check is not None:
-            reason = check(value)
-            if reason:
-                self.fail(self.key(name), reason)
-        return value
-
-    def sub(self, name: str, default: Any = ...) -> _Checker | None:
-        value = self.get(name, dict, default)
-        return None if value is None else _Checker(self.source, value, self.key(name))
-
-    def items(self, name: str) -> list[_Checker]:
-        value = self.get(name, list, [])
-        return [_Checker(self.source, v, f"{self.key(name)}[{i}]") for i, v in enumerate(value)]
-
-    def done(self) -> None:
-        unknown = sorted(set(self.data) - self.used)
-        if unknown:
-            self.fail(
-                self.key(unknown[0]),
-                f"unknown key (allowed here: {', '.join(sorted(self.used))})",
-            )
+    def resolve(self, type_: type, value: Any) -> Any:
+        if typing.get_origin(type_) is names.Topic:
+            return str
+        return self.registry.resolve(type_, value)
 
 
-def _as_tuple(types: type | tuple[type, ...]) -> tuple[type, ...]:
-    return types if isinstance(types, tuple) else (types,)
-
-
-def _positive(v: Any) -> str:
-    return "" if v > 0 else f"must be > 0, got {v}"
-
-
-def _non_negative(v: Any) -> str:
-    return "" if v >= 0 else f"must be >= 0, got {v}"
-
-
-def _vec(n: int) -> Any:
-    def check(v: Any) -> str:
-        if len(v) != n or not all(isinstance(x, _NUM) and not isinstance(x, bool) for x in v):
-            return f"must be a list of {n} numbers, got {v!r}"
-        return ""
-
-    return check
-
-
-def _tool_dict(v: Any) -> str:
-    return "" if isinstance(v.get("kind"), str) else "must have a string 'kind'"
-
-
-def _form_spec(c: _Checker) -> FormSpec:
-    fid = c.get(
-        "id",
-        str,
-        check=lambda v: "" if v and "/" not in v else "must be a non-empty name without '/'",
-    )
-    shape = c.get("shape", dict, None, check=_tool_dict)
-    file = c.get("file", str, None)
-    if (shape is None) == (file is None):
-        c.fail(c.where, "give exactly one of 'shape' (e.g. {kind = \"flat_patch\", ...}) or 'file'")
-    spec = FormSpec(
-        id=fid,
-        shape=shape,
-        file=file,
-        hardness_n=float(c.get("hardness_n", _NUM, 2.0, check=_non_negative)),
-        history_limit=c.get("history_limit", int, 100, check=_positive),
-    )
-    c.done()
-    return spec
-
-
-def _tool_spec(c: _Checker, form_ids: set[str]) -> ToolSpec:
-    forms = c.get(
-        "forms",
-        list,
-        check=lambda v: (
-            ""
-            if v and all(isinstance(x, str) for x in v)
-            else "must be a non-empty list of form ids"
-        ),
-    )
-    for f in forms:
-        if f not in form_ids:
-            c.fail(
-                c.key("forms"),
-                f"unknown form {f!r}; declared forms: {', '.join(sorted(form_ids)) or 'none'}",
-            )
-    spec = ToolSpec(
-        name=c.get("name", str, check=lambda v: "" if v else "must not be empty"),
-        tool=default_registry().spec(c.get("tool", dict, check=_tool_dict)),
-        forms=tuple(forms),
-        stiffness_n_per_m=float(c.get("stiffness_n_per_m", _NUM, 1000.0, check=_non_negative)),
-        mailbox_capacity=c.get("mailbox_capacity", int, 64, check=_positive),
-    )
-    c.done()
-    return spec
-
-
-def _scripted_spec(c: _Checker, tool_names: set[str]) -> ScriptedSpec:
-    name = c.get("name", str, check=lambda v: "" if v else "must not be empty")
-    rate = float(c.get("rate_hz", _NUM, 500.0, check=_positive))
-    waypoints = []
-    for w in c.items("waypoints"):
-        waypoints.append(
-            Waypoint(
-                t_s=float(w.get("t_s", _NUM, check=_non_negative)),
-                position_m=tuple(float(x) for x in w.get("position_m", list, check=_vec(3))),  # type: ignore[arg-type]
-                orientation_xyzw=tuple(  # type: ignore[arg-type]
-                    float(x)
-                    for x in w.get("orientation_xyzw", list, [0.0, 0.0, 0.0, 1.0], check=_vec(4))
-                ),
-            )
-        )
-        w.done()
-    if len(waypoints) < 2:
-        c.fail(c.key("waypoints"), f"needs at least 2 waypoints, got {len(waypoints)}")
-    for i in range(1, len(waypoints)):
-        if not waypoints[i].t_s > waypoints[i - 1].t_s:
-            c.fail(
-                c.key(f"waypoints[{i}].t_s"),
-                f"must be later than waypoints[{i - 1}].t_s ({waypoints[i - 1].t_s})",
-            )
-    events = _events(c, tool_names)
-    c.done()
-    return ScriptedSpec(name, rate, tuple(waypoints), events)
-
-
-def _events(c: _Checker, tool_names: set[str]) -> tuple[SelectEvent, ...]:
-    events = []
-    for e in c.items("events"):
-        target = e.get("tool_actor", str)
-        if target not in tool_names:
-            e.fail(
-                e.key("tool_actor"),
-                f"unknown tool actor {target!r}; declared: {', '.join(sorted(tool_names)) or 'none'}",
-            )
-        events.append(
-            SelectEvent(
-                float(e.get("t_s", _NUM, check=_non_negative)),
-                target,
-                default_registry().spec(e.get("tool", dict, check=_tool_dict)),
-            )
-        )
-        e.done()
-    return tuple(events)
-
-
-def _device_spec(c: _Checker, tool_names: set[str]) -> DeviceSpec:
-    name = c.get("name", str, "device", check=lambda v: "" if v else "must not be empty")
-    rig = c.get("rig", str, check=lambda v: "" if v else "must name a rig file")
-    hand = c.get("hand", dict, None)
-    haptics = c.get("haptics", dict, {})
-    try:
-        if hand is not None:
-            hand_from_mapping(hand, where=c.key("hand"))
-        merge_haptics(HapticsParams(), haptics, where=c.key("haptics"))
-    except ConfigError as err:
-        raise ConfigError(f"{c.source}: {err}") from err
-    spec = DeviceSpec(
-        name=name,
-        rig=rig,
-        hand=None if hand is None else dict(hand),
-        haptics=dict(haptics),
-        settle_s=float(c.get("settle_s", _NUM, 0.5, check=_non_negative)),
-        events=_events(c, tool_names),
-    )
-    c.done()
-    return spec
-
-
-def parse_launch(data: Any, source: str = "<launch>") -> LaunchSpec:
+def parse_launch(
+    data: Any, source: str = "<launch>", registry: ToolRegistry | None = None
+) -> LaunchSpec:
     """Validate an already-parsed launch mapping.
 
+    Args:
+        data: the parsed file.
+        source: its name, for messages.
+        registry: the tool registry that knows the tool kinds (default
+            :func:`visurf.tools.default_registry`).
+
     Raises:
-        ConfigError: naming ``source``, the key and the reason.
+        ConfigError: one line naming ``source``, the key's JSON path and the reason.
     """
-    top = _Checker(source, data, "")
-    system = top.sub("system", {}) or _Checker(source, {}, "system")
-    clock = system.get(
-        "clock",
-        str,
-        "wall",
-        check=lambda v: "" if v in ("wall", "sim") else f"must be 'wall' or 'sim', got {v!r}",
-    )
-    sup = system.sub("supervision", {}) or _Checker(source, {}, "system.supervision")
-    strategy = sup.get(
-        "strategy",
-        str,
-        "restart",
-        check=lambda v: (
-            "" if v in ("restart", "stop") else f"must be 'restart' or 'stop', got {v!r}"
-        ),
-    )
-    max_restarts = sup.get("max_restarts", int, 3, check=_non_negative)
-    window_s = float(sup.get("window_s", _NUM, 60.0, check=_positive))
-    sup.done()
-    duration = system.get("duration_s", _NUM, None, check=_positive)
-    system.done()
-
-    forms = tuple(_form_spec(c) for c in top.items("forms"))
-    if not forms:
-        top.fail("forms", "at least one form is required")
-    form_ids = [f.id for f in forms]
-    if len(set(form_ids)) != len(form_ids):
-        top.fail("forms", f"form ids must be unique, got {form_ids}")
-    tools = tuple(_tool_spec(c, set(form_ids)) for c in top.items("tools"))
-    tool_names = [t.name for t in tools]
-    scripted = tuple(_scripted_spec(c, set(tool_names)) for c in top.items("scripted"))
-    dev = top.sub("device", None)
-    device = None if dev is None else _device_spec(dev, set(tool_names))
-    if device is not None and clock == "sim":
-        top.fail("system.clock", 'a [device] runs in real time: use clock = "wall"')
-    if device is not None and scripted:
-        top.fail(
-            "scripted",
-            "a launch with a [device] takes its poses from the device; remove [[scripted]] "
-            "(or the [device] section)",
-        )
-    all_names = tool_names + [s.name for s in scripted] + ([device.name] if device else [])
-    if len(set(all_names)) != len(all_names):
-        top.fail("tools/scripted", f"node names must be unique, got {all_names}")
-
-    params = top.get("params", dict, {})
-    for k, v in params.items():
-        if not isinstance(k, str) or not k.startswith("/"):
-            top.fail(f"params.{k}", "parameter names start with '/'")
-        if not isinstance(v, int | float | str | bool):
-            top.fail(f"params.{k}", f"must be a number, string or boolean, got {type(v).__name__}")
-    rec = top.sub("record", None)
-    record = None
-    if rec is not None:
-        topics = rec.get(
-            "topics",
-            list,
-            [],
-            check=lambda v: (
-                ""
-                if all(isinstance(x, str) and x.startswith("/") for x in v)
-                else "must be a list of topic names starting with '/'"
-            ),
-        )
-        resolved = []
-        for i, name in enumerate(topics):
-            try:
-                resolved.append(names.topic(name))
-            except ValueError as err:
-                rec.fail(rec.key(f"topics[{i}]"), str(err))
-        record = RecordSpec(rec.get("path", str), tuple(resolved))
-        rec.done()
-    top.done()
-    return LaunchSpec(
+    registry = registry if registry is not None else default_registry()
+    if isinstance(data, Mapping) and "_source" in data:
+        _fail(source, "$._source", "unknown key")
+    hooks = _Hooks(registry)
+    spec = _schema.convert(
+        data,
+        LaunchSpec,
         source=source,
-        clock=clock,
-        strategy=strategy,
-        max_restarts=max_restarts,
-        window_s=window_s,
-        duration_s=None if duration is None else float(duration),
-        forms=forms,
-        tools=tools,
-        scripted=scripted,
-        params=dict(params),
-        record=record,
-        device=device,
+        error=ConfigError,
+        dec_hook=hooks.dec_hook,
+        resolve=hooks.resolve,
     )
+    spec = msgspec.structs.replace(spec, _source=source)
+    _check(spec, registry)
+    return spec
 
 
-def load_launch(path: str | os.PathLike[str]) -> LaunchSpec:
+def _fail(source: str, path: str, reason: str) -> NoReturn:
+    _schema.fail(ConfigError, source, path, reason)
+
+
+def _declared(known: set[str]) -> str:
+    return ", ".join(sorted(known)) or "none"
+
+
+def _check(spec: LaunchSpec, registry: ToolRegistry) -> None:
+    """The rules across keys, each failure named by its path."""
+    src = spec.source
+    form_ids = [f.id for f in spec.forms]
+    if len(set(form_ids)) != len(form_ids):
+        _fail(src, "$.forms", f"form ids must be unique, got {form_ids}")
+    tool_names = {t.name for t in spec.tools}
+    for i, t in enumerate(spec.tools):
+        for f in t.forms:
+            if f not in form_ids:
+                _fail(
+                    src,
+                    f"$.tools[{i}].forms",
+                    f"unknown form {f!r}; declared forms: {_declared(set(form_ids))}",
+                )
+        try:
+            registry.make(t.tool)  # the tool's own checks of its values, before anything runs
+        except ConfigError as err:
+            _fail(src, f"$.tools[{i}].tool", str(err))
+    for i, s in enumerate(spec.scripted):
+        where = f"$.scripted[{i}]"
+        if len(s.waypoints) < 2:
+            _fail(src, f"{where}.waypoints", f"needs at least 2 waypoints, got {len(s.waypoints)}")
+        for j, (a, b) in enumerate(itertools.pairwise(s.waypoints)):
+            if not b.t_s > a.t_s:
+                _fail(
+                    src,
+                    f"{where}.waypoints[{j + 1}].t_s",
+                    f"must be later than waypoints[{j}].t_s ({a.t_s})",
+                )
+        _check_events(src, f"{where}.events", s.events, tool_names)
+    device = spec.device
+    if device is not None:
+        _check_events(src, "$.device.events", device.events, tool_names)
+        merge_haptics(HapticsParams(), device.haptics, source=src, path="$.device.haptics")
+        if spec.clock == "sim":
+            _fail(src, "$.system.clock", 'a [device] runs in real time: use clock = "wall"')
+        if spec.scripted:
+            _fail(
+                src,
+                "$.scripted",
+                "a launch with a [device] takes its poses from the device; remove [[scripted]] "
+                "(or the [device] section)",
+            )
+    all_names = [t.name for t in spec.tools] + [s.name for s in spec.scripted]
+    all_names += [device.name] if device is not None else []
+    if len(set(all_names)) != len(all_names):
+        _fail(src, "$.tools/scripted", f"node names must be unique, got {all_names}")
+    for key, value in spec.params.items():
+        where = f"$.params[{key!r}]"
+        if not key.startswith("/"):
+            _fail(src, where, "parameter names start with '/'")
+        if not isinstance(value, int | float | str | bool):
+            _fail(src, where, f"expected a number, string or boolean, got {_schema.show(value)}")
+
+
+def _check_events(
+    source: str, where: str, events: tuple[SelectEvent, ...], tool_names: set[str]
+) -> None:
+    for k, event in enumerate(events):
+        if event.tool_actor not in tool_names:
+            _fail(
+                source,
+                f"{where}[{k}].tool_actor",
+                f"unknown tool actor {event.tool_actor!r}; declared: {_declared(tool_names)}",
+            )
+
+
+def load_launch(path: str | os.PathLike[str], registry: ToolRegistry | None = None) -> LaunchSpec:
     """Read and validate a launch file (``.toml``, ``.yaml`` or ``.yml``).
 
-    Relative ``file`` paths of forms are resolved against the launch file's folder.
+    Relative ``file`` paths of forms and the device's ``rig`` are resolved
+    against the launch file's folder.
 
     Raises:
-        ConfigError: for a missing file, a syntax error, an unknown key or a wrong type.
+        ConfigError: for a missing file, a syntax error, an unknown key or a
+            wrong value (one line naming the file, the key's path and the reason).
     """
     p = Path(path)
     if not p.exists() and not p.suffix:
@@ -435,22 +344,12 @@ def load_launch(path: str | os.PathLike[str]) -> LaunchSpec:
             raise ConfigError(f"{p}: launch files are .toml, .yaml or .yml, not {p.suffix!r}")
     except (tomllib.TOMLDecodeError, yaml.YAMLError) as err:
         raise ConfigError(f"{p}: syntax error: {err}") from err
-    spec = parse_launch(data, str(p))
-    resolved = tuple(
-        FormSpec(
-            f.id,
-            f.shape,
-            str((p.parent / f.file).resolve()) if f.file else None,
-            f.hardness_n,
-            f.history_limit,
-        )
+    spec = parse_launch(data, str(p), registry)
+    forms = tuple(
+        msgspec.structs.replace(f, file=str((p.parent / f.file).resolve())) if f.file else f
         for f in spec.forms
     )
     device = spec.device
     if device is not None:
-        device = replace(device, rig=str((p.parent / device.rig).resolve()))
-    return LaunchSpec(**{**_fields(spec), "forms": resolved, "device": device})
-
-
-def _fields(spec: LaunchSpec) -> dict[str, Any]:
-    return {name: getattr(spec, name) for name in LaunchSpec.__dataclass_fields__}
+        device = msgspec.structs.replace(device, rig=str((p.parent / device.rig).resolve()))
+    return msgspec.structs.replace(spec, forms=forms, device=device)

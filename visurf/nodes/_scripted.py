@@ -18,7 +18,10 @@ import logging
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Annotated, Any
+
+import msgspec
+from msgspec import Meta
 
 from visurf import names
 from visurf.actors import Actor, OverflowPolicy
@@ -28,9 +31,8 @@ from visurf.typing import ToolSpecLike
 logger = logging.getLogger(__name__)
 
 
-@dataclass(frozen=True, slots=True)
-class Waypoint:
-    """A point of the trajectory.
+class Waypoint(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
+    """A point of the trajectory (a launch file's ``waypoints`` entry).
 
     Attributes:
         t_s: time since the script started, seconds.
@@ -38,16 +40,21 @@ class Waypoint:
         orientation_xyzw: tool orientation quaternion (x, y, z, w).
     """
 
-    t_s: float
+    t_s: Annotated[float, Meta(ge=0)]
     position_m: Vec3
     orientation_xyzw: Quat = IDENTITY_QUAT
 
 
-@dataclass(frozen=True, slots=True)
-class SelectEvent:
-    """At ``t_s``, make tool actor ``tool_actor`` switch to ``tool`` (a spec)."""
+class SelectEvent(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
+    """At ``t_s``, make tool actor ``tool_actor`` switch to ``tool`` (a spec).
 
-    t_s: float
+    Attributes:
+        t_s: time since the script started (scripted) or rig time (device), s.
+        tool_actor: the tool actor's node name.
+        tool: the tool to switch to.
+    """
+
+    t_s: Annotated[float, Meta(ge=0)]
     tool_actor: str
     tool: ToolSpecLike
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 from dataclasses import replace
 
+import msgspec
 import pytest
 
 from visurf.drivers.haptics import (
@@ -77,7 +78,7 @@ class Plant:
 
 
 def make(**safety) -> tuple[HapticsParams, AdmittanceController]:
-    params = HapticsParams(safety=replace(SafetyParams(), **safety))
+    params = HapticsParams(safety=msgspec.structs.replace(SafetyParams(), **safety))
     return params, AdmittanceController(params, CYCLE_S)
 
 
@@ -211,14 +212,25 @@ def test_params_from_rig_file_section_are_validated():
     params = haptics_params_from_mapping(
         {"contact": {"hardness_n": 12.0}, "safety": {"workspace_min_m": [-0.1, -0.1, -0.2]}}
     )
-    assert params.contact == replace(ContactParams(), hardness_n=12.0)
+    assert params.contact == msgspec.structs.replace(ContactParams(), hardness_n=12.0)
     assert params.safety.workspace_min_m == (-0.1, -0.1, -0.2)
-    with pytest.raises(ConfigError, match=r"haptics.contact: unknown key\(s\) \['hardnes'\]"):
+    with pytest.raises(ConfigError, match=r"\$\.haptics\.contact\.hardnes: unknown key"):
         haptics_params_from_mapping({"contact": {"hardnes": 3}})
-    with pytest.raises(ConfigError, match=r"haptics\.admittance\.mass_kg must be > 0"):
+    with pytest.raises(
+        ConfigError, match=r"\$\.haptics\.admittance\.mass_kg: expected a number > 0, got 0"
+    ):
         haptics_params_from_mapping({"admittance": {"mass_kg": 0}})
-    with pytest.raises(ConfigError, match=r"haptics\.safety\.overrun_limit must be an integer"):
+    with pytest.raises(
+        ConfigError,
+        match=r"\$\.haptics\.safety\.overrun_limit: expected an integer >= 1, got 2\.5",
+    ):
         haptics_params_from_mapping({"safety": {"overrun_limit": 2.5}})
+    with pytest.raises(
+        ConfigError, match=r"rig\.yaml: \$\.haptics\.contact: max_age_s must be a finite"
+    ):
+        haptics_params_from_mapping({"contact": {"max_age_s": math.inf}}, source="rig.yaml")
+    with pytest.raises(ConfigError, match="workspace_min_m must be below workspace_max_m"):
+        haptics_params_from_mapping({"safety": {"workspace_max_m": [0.1, 0.1, -0.2]}})
 
 
 def test_a_yielding_form_is_felt_at_its_hardness_even_when_a_deformation_clears_the_contact():
@@ -258,7 +270,7 @@ def test_position_tracking_makes_up_for_a_compliant_drive():
     # 33 % faster than F / D; with it, at F / D.
     def run(gain):
         params = HapticsParams(
-            admittance=replace(HapticsParams().admittance, tracking_gain_per_s=gain)
+            admittance=msgspec.structs.replace(HapticsParams().admittance, tracking_gain_per_s=gain)
         )
         ctrl = AdmittanceController(params, CYCLE_S)
         z, v, force = -0.1, 0.0, 2.0  # up from below: stays inside the workspace

@@ -18,7 +18,15 @@ from visurf.drivers.haptics._admittance import (
     HapticInput,
     HapticOutput,
 )
-from visurf.drivers.haptics._config import hand_from_mapping, load_haptics, merge_haptics
+from visurf.drivers.haptics._config import (
+    ForceHandSpec,
+    HandSpec,
+    TrajectoryHandSpec,
+    hand_from_mapping,
+    hand_from_spec,
+    load_haptics,
+    merge_haptics,
+)
 from visurf.drivers.haptics._loop import HapticLoop, PoseRing
 from visurf.drivers.haptics._params import (
     AdmittanceParams,
@@ -33,13 +41,17 @@ __all__ = [
     "AdmittanceParams",
     "ContactParams",
     "ContactSample",
+    "ForceHandSpec",
+    "HandSpec",
     "HapticInput",
     "HapticLoop",
     "HapticOutput",
     "HapticsParams",
     "PoseRing",
     "SafetyParams",
+    "TrajectoryHandSpec",
     "hand_from_mapping",
+    "hand_from_spec",
     "haptics_params_from_mapping",
     "load_haptics",
     "merge_haptics",

@@ -10,22 +10,73 @@ gives the simulated rig its scripted hand as data::
     hand = {kind = "trajectory", stiffness_n_per_m = 200.0, max_force_n = 5.0,
             waypoints = [{t_s = 0.0, position_m = [0, 0, 0]},
                          {t_s = 2.0, position_m = [0, 0, -0.02]}]}
+
+Both are msgspec Structs (:data:`HandSpec`); a launch file's schema embeds
+them, so a bad hand is named by its path in the launch file.
 """
 
 from __future__ import annotations
 
-import dataclasses
-import math
 import os
 from collections.abc import Mapping
-from typing import Any
+from typing import Annotated, Any
 
+import msgspec
 import yaml
+from msgspec import Meta
 
-from visurf.drivers.haptics._params import HapticsParams, haptics_params_from_mapping
+from visurf import _schema
+from visurf.drivers.haptics._params import (
+    FiniteTable,
+    HapticsParams,
+    haptics_params_from_mapping,
+)
 from visurf.errors import ConfigError
 
-HAND_KINDS = ("force", "trajectory")
+Vec3 = tuple[float, float, float]
+ZERO3: Vec3 = (0.0, 0.0, 0.0)
+Time = Annotated[float, Meta(ge=0)]
+
+
+class ForceKeyframe(FiniteTable, frozen=True):
+    """One keyframe of a force script: the hand's wrench at ``t_s`` (rig time, s)."""
+
+    t_s: Time
+    force_n: Vec3
+    torque_nm: Vec3 = ZERO3
+
+
+class ForceHandSpec(
+    msgspec.Struct, frozen=True, forbid_unknown_fields=True, tag_field="kind", tag="force"
+):
+    """``kind = "force"``: a scripted wrench, piecewise linear between keyframes."""
+
+    keyframes: Annotated[tuple[ForceKeyframe, ...], Meta(min_length=1)]
+
+
+class HandWaypoint(FiniteTable, frozen=True):
+    """One waypoint of a hand that pulls the handle along a trajectory."""
+
+    t_s: Time
+    position_m: Vec3
+
+
+class TrajectoryHandSpec(
+    msgspec.Struct, frozen=True, forbid_unknown_fields=True, tag_field="kind", tag="trajectory"
+):
+    """``kind = "trajectory"``: a spring-damper hand pulling the handle along waypoints.
+
+    Options left out take the simulator's defaults (:class:`~visurf.drivers.canopen.TrajectoryHand`).
+    """
+
+    waypoints: Annotated[tuple[HandWaypoint, ...], Meta(min_length=1)]
+    stiffness_n_per_m: float | msgspec.UnsetType = msgspec.UNSET
+    damping_n_s_per_m: float | msgspec.UnsetType = msgspec.UNSET
+    max_force_n: float | msgspec.UnsetType = msgspec.UNSET
+
+
+#: A simulated rig's scripted hand as data (a launch file's ``[device] hand``).
+HandSpec = ForceHandSpec | TrajectoryHandSpec
 
 
 def load_haptics(rig_path: str | os.PathLike[str]) -> HapticsParams:
@@ -43,62 +94,37 @@ def load_haptics(rig_path: str | os.PathLike[str]) -> HapticsParams:
     except yaml.YAMLError as err:
         raise ConfigError(f"{path}: not valid YAML: {err}") from err
     section = data.get("haptics") if isinstance(data, Mapping) else None
-    return haptics_params_from_mapping(section, where=f"{path}: haptics")
+    return haptics_params_from_mapping(section, source=path)
 
 
-def merge_haptics(base: HapticsParams, overrides: Any, *, where: str = "haptics") -> HapticsParams:
+def merge_haptics(
+    base: HapticsParams,
+    overrides: Any,
+    *,
+    source: str = "haptics overrides",
+    path: str = "$.haptics",
+) -> HapticsParams:
     """``base`` with the keys of ``overrides`` (same layout as the rig file's section) replaced.
 
     Raises:
-        ConfigError: naming the key for an unknown key or a bad value.
+        ConfigError: one line naming the source, the key's path and the reason.
     """
     if overrides is None:
         return base
-    if not isinstance(overrides, Mapping):
-        raise ConfigError(f"{where} must be a mapping, got {type(overrides).__name__}")
-    merged: dict[str, Any] = dataclasses.asdict(base)
-    for section, values in overrides.items():
-        if section in merged and isinstance(values, Mapping):
-            merged[section] = {**merged[section], **values}
-        else:
-            merged[section] = values  # rejected below with the key's name
-    return haptics_params_from_mapping(merged, where=where)
+    merged: dict[str, Any] = msgspec.to_builtins(base)
+    if isinstance(overrides, Mapping):
+        for section, values in overrides.items():
+            if section in merged and isinstance(values, Mapping):
+                merged[section] = {**merged[section], **values}
+            else:
+                merged[section] = values  # refused below with the key's path
+    else:
+        merged = overrides  # refused below: not a table
+    return haptics_params_from_mapping(merged, source=source, path=path)
 
 
-def _vec3(raw: Any, where: str) -> tuple[float, float, float]:
-    if not (
-        isinstance(raw, list | tuple)
-        and len(raw) == 3
-        and all(
-            isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) for v in raw
-        )
-    ):
-        raise ConfigError(f"{where} must be a list of 3 finite numbers, got {raw!r}")
-    return (float(raw[0]), float(raw[1]), float(raw[2]))
-
-
-def _items(data: Mapping[str, Any], key: str, where: str) -> list[Mapping[str, Any]]:
-    raw = data.get(key)
-    if not isinstance(raw, list) or not raw or not all(isinstance(r, Mapping) for r in raw):
-        raise ConfigError(f"{where}.{key} must be a non-empty list of tables")
-    return raw
-
-
-def _time(item: Mapping[str, Any], where: str) -> float:
-    t = item.get("t_s")
-    if isinstance(t, bool) or not isinstance(t, int | float) or not math.isfinite(t) or t < 0:
-        raise ConfigError(f"{where}.t_s must be a number >= 0, got {t!r}")
-    return float(t)
-
-
-def _only(item: Mapping[str, Any], allowed: tuple[str, ...], where: str) -> None:
-    unknown = sorted(set(item) - set(allowed))
-    if unknown:
-        raise ConfigError(f"{where}: unknown key(s) {unknown}; allowed: {', '.join(allowed)}")
-
-
-def hand_from_mapping(data: Any, *, where: str = "hand") -> tuple[Any, float]:
-    """Build a simulated rig's scripted hand from data.
+def hand_from_spec(spec: HandSpec) -> tuple[Any, float]:
+    """Build a simulated rig's scripted hand.
 
     Returns:
         The hand (:class:`~visurf.drivers.canopen.ForceScript` or
@@ -106,46 +132,32 @@ def hand_from_mapping(data: Any, *, where: str = "hand") -> tuple[Any, float]:
         ends, s.
 
     Raises:
-        ConfigError: naming the key for a missing or bad value.
+        ValueError: a rule the simulator checks (times that do not increase).
     """
-    from visurf.drivers import canopen
+    from visurf.drivers import canopen  # the simulator only when a hand is asked for
 
-    if not isinstance(data, Mapping):
-        raise ConfigError(f"{where} must be a table with a 'kind', got {type(data).__name__}")
-    kind = data.get("kind")
-    if kind not in HAND_KINDS:
-        raise ConfigError(f"{where}.kind must be one of {', '.join(HAND_KINDS)}, got {kind!r}")
+    if isinstance(spec, ForceHandSpec):
+        frames = tuple((k.t_s, k.force_n, k.torque_nm) for k in spec.keyframes)
+        return canopen.ForceScript(frames), frames[-1][0]
+    options = {
+        name: getattr(spec, name)
+        for name in ("stiffness_n_per_m", "damping_n_s_per_m", "max_force_n")
+        if getattr(spec, name) is not msgspec.UNSET
+    }
+    waypoints = tuple((w.t_s, w.position_m) for w in spec.waypoints)
+    return canopen.TrajectoryHand(waypoints, **options), waypoints[-1][0]
+
+
+def hand_from_mapping(
+    data: Any, *, source: str = "hand", path: str = "$.hand"
+) -> tuple[Any, float]:
+    """Build a simulated rig's scripted hand from data (see :func:`hand_from_spec`).
+
+    Raises:
+        ConfigError: one line naming the source, the key's path and the reason.
+    """
+    spec: HandSpec = _schema.convert(data, HandSpec, source=source, path=path, error=ConfigError)  # type: ignore[arg-type]
     try:
-        if kind == "force":
-            _only(data, ("kind", "keyframes"), where)
-            frames = []
-            for i, item in enumerate(_items(data, "keyframes", where)):
-                at = f"{where}.keyframes[{i}]"
-                _only(item, ("t_s", "force_n", "torque_nm"), at)
-                frames.append(
-                    (
-                        _time(item, at),
-                        _vec3(item.get("force_n"), f"{at}.force_n"),
-                        _vec3(item.get("torque_nm", [0.0, 0.0, 0.0]), f"{at}.torque_nm"),
-                    )
-                )
-            return canopen.ForceScript(tuple(frames)), frames[-1][0]
-        keys = ("stiffness_n_per_m", "damping_n_s_per_m", "max_force_n")
-        _only(data, ("kind", "waypoints", *keys), where)
-        waypoints = []
-        for i, item in enumerate(_items(data, "waypoints", where)):
-            at = f"{where}.waypoints[{i}]"
-            _only(item, ("t_s", "position_m"), at)
-            waypoints.append((_time(item, at), _vec3(item.get("position_m"), f"{at}.position_m")))
-        options = {}
-        for key in keys:
-            if key in data:
-                value = data[key]
-                if isinstance(value, bool) or not isinstance(value, int | float):
-                    raise ConfigError(f"{where}.{key} must be a number, got {value!r}")
-                options[key] = float(value)
-        return canopen.TrajectoryHand(tuple(waypoints), **options), waypoints[-1][0]
+        return hand_from_spec(spec)
     except ValueError as err:
-        if isinstance(err, ConfigError):
-            raise
-        raise ConfigError(f"{where}: {err}") from err
+        raise ConfigError(f"{source}: {path}: {err}") from err

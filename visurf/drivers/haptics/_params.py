@@ -1,19 +1,44 @@
-"""Parameters of the haptic loop, read from the rig file's ``haptics`` section."""
+"""Parameters of the haptic loop, read from the rig file's ``haptics`` section.
+
+Each section is a frozen ``msgspec.Struct`` whose types are its schema:
+unknown keys are refused, a rate or gain must be > 0 (a deadband, a ramp or
+the tracking gain may be 0), a count >= 1, every number finite; a bad value
+gets one line naming the file, the key's path and the reason (see
+:mod:`visurf._schema`).
+"""
 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
-from dataclasses import dataclass, fields
-from typing import Any
+from typing import Annotated, Any
 
+import msgspec
+from msgspec import Meta
+
+from visurf import _schema
 from visurf.errors import ConfigError
 
 Vec3 = tuple[float, float, float]
+#: A value that must be > 0 (and finite, see :class:`FiniteTable`).
+Positive = Annotated[float, Meta(gt=0)]
+#: A value that may be 0 (a deadband, a ramp, a gain that turns a feature off).
+NonNegative = Annotated[float, Meta(ge=0)]
+#: A number of cycles or readings.
+Count = Annotated[int, Meta(ge=1)]
 
 
-@dataclass(frozen=True, slots=True)
-class AdmittanceParams:
+class FiniteTable(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
+    """A table of the haptics configuration: unknown keys refused, every number finite."""
+
+    def __post_init__(self) -> None:
+        for name in self.__struct_fields__:
+            value = getattr(self, name)
+            values = value if isinstance(value, tuple) else (value,)
+            if any(isinstance(v, float) and not math.isfinite(v) for v in values):
+                raise ValueError(f"{name} must be a finite number, got {value!r}")
+
+
+class AdmittanceParams(FiniteTable, frozen=True):
     """The virtual mass-damper that turns force into commanded velocity.
 
     ``M dv/dt + D v = F_hand + F_contact`` per axis, integrated semi-implicitly
@@ -34,18 +59,17 @@ class AdmittanceParams:
             handle by more than this (anti wind-up against a limit or a stop).
     """
 
-    mass_kg: float = 1.0
-    damping_n_s_per_m: float = 40.0
-    inertia_kg_m2: float = 0.01
-    damping_nm_s_per_rad: float = 0.5
-    deadband_n: float = 0.1
-    deadband_nm: float = 0.005
-    tracking_gain_per_s: float = 30.0
-    tracking_error_max_m: float = 0.005
+    mass_kg: Positive = 1.0
+    damping_n_s_per_m: Positive = 40.0
+    inertia_kg_m2: Positive = 0.01
+    damping_nm_s_per_rad: Positive = 0.5
+    deadband_n: NonNegative = 0.1
+    deadband_nm: NonNegative = 0.005
+    tracking_gain_per_s: NonNegative = 30.0
+    tracking_error_max_m: Positive = 0.005
 
 
-@dataclass(frozen=True, slots=True)
-class ContactParams:
+class ContactParams(FiniteTable, frozen=True):
     """How the surface pushes back (paper, section 3: hardness is controllable).
 
     Attributes:
@@ -55,13 +79,12 @@ class ContactParams:
         max_age_s: a contact older than this counts as no contact (never a stale push).
     """
 
-    stiffness_n_per_m: float = 2000.0
-    hardness_n: float = 8.0
-    max_age_s: float = 0.05
+    stiffness_n_per_m: Positive = 2000.0
+    hardness_n: Positive = 8.0
+    max_age_s: Positive = 0.05
 
 
-@dataclass(frozen=True, slots=True)
-class SafetyParams:
+class SafetyParams(FiniteTable, frozen=True):
     """Limits modelled on OpenHaptics / CHAI3D device safety.
 
     Attributes:
@@ -79,19 +102,23 @@ class SafetyParams:
             stuck sensor (a live sensor always shows some noise).
     """
 
-    force_max_n: float = 20.0
-    ramp_s: float = 0.2
-    velocity_max_m_per_s: float = 0.3
-    angular_velocity_max_rad_per_s: float = 2.0
+    force_max_n: Positive = 20.0
+    ramp_s: NonNegative = 0.2
+    velocity_max_m_per_s: Positive = 0.3
+    angular_velocity_max_rad_per_s: Positive = 2.0
     workspace_min_m: Vec3 = (-0.14, -0.14, -0.14)
     workspace_max_m: Vec3 = (0.14, 0.14, 0.14)
-    overrun_limit: int = 20
-    wrench_max_n: float = 300.0
-    stuck_cycles: int = 100
+    overrun_limit: Count = 20
+    wrench_max_n: Positive = 300.0
+    stuck_cycles: Count = 100
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if any(lo >= hi for lo, hi in zip(self.workspace_min_m, self.workspace_max_m, strict=True)):
+            raise ValueError("workspace_min_m must be below workspace_max_m on every axis")
 
 
-@dataclass(frozen=True, slots=True)
-class HapticsParams:
+class HapticsParams(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
     """Everything the haptic loop needs."""
 
     admittance: AdmittanceParams = AdmittanceParams()
@@ -99,49 +126,9 @@ class HapticsParams:
     safety: SafetyParams = SafetyParams()
 
 
-_MAY_BE_ZERO = ("deadband_n", "deadband_nm", "ramp_s", "tracking_gain_per_s")
-
-
-def _section(cls: type, data: Any, where: str) -> Any:
-    if data is None:
-        return cls()
-    if not isinstance(data, Mapping):
-        raise ConfigError(f"{where} must be a mapping, got {type(data).__name__}")
-    known = {f.name: f for f in fields(cls)}
-    unknown = sorted(set(data) - set(known))
-    if unknown:
-        raise ConfigError(f"{where}: unknown key(s) {unknown}; known keys are {sorted(known)}")
-    values: dict[str, Any] = {}
-    for key, raw in data.items():
-        default = getattr(cls(), key)
-        if isinstance(default, tuple):
-            if not (isinstance(raw, list | tuple) and len(raw) == 3):
-                raise ConfigError(f"{where}.{key} must be a list of 3 numbers, got {raw!r}")
-            values[key] = tuple(_number(v, f"{where}.{key}") for v in raw)
-        elif isinstance(default, int):
-            if isinstance(raw, bool) or not isinstance(raw, int) or raw < 1:
-                raise ConfigError(f"{where}.{key} must be an integer >= 1, got {raw!r}")
-            values[key] = raw
-        else:
-            value = _number(raw, f"{where}.{key}")
-            if value < 0 or (value == 0 and key not in _MAY_BE_ZERO):
-                raise ConfigError(f"{where}.{key} must be > 0, got {raw!r}")
-            values[key] = value
-    obj = cls(**values)
-    if cls is SafetyParams and any(
-        lo >= hi for lo, hi in zip(obj.workspace_min_m, obj.workspace_max_m, strict=True)
-    ):
-        raise ConfigError(f"{where}: workspace_min_m must be below workspace_max_m on every axis")
-    return obj
-
-
-def _number(raw: Any, where: str) -> float:
-    if isinstance(raw, bool) or not isinstance(raw, int | float) or not math.isfinite(raw):
-        raise ConfigError(f"{where} must be a finite number, got {raw!r}")
-    return float(raw)
-
-
-def haptics_params_from_mapping(data: Any, *, where: str = "haptics") -> HapticsParams:
+def haptics_params_from_mapping(
+    data: Any, *, source: str = "haptics section", path: str = "$.haptics"
+) -> HapticsParams:
     """Validate a rig file's ``haptics`` section.
 
     Layout::
@@ -151,20 +138,14 @@ def haptics_params_from_mapping(data: Any, *, where: str = "haptics") -> Haptics
           contact:    {stiffness_n_per_m: 2000.0, hardness_n: 8.0, max_age_s: 0.05}
           safety:     {force_max_n: 20.0, ramp_s: 0.2, velocity_max_m_per_s: 0.3, ...}
 
+    Args:
+        data: the section (None: every default).
+        source: the file it came from, for messages.
+        path: its JSON path there.
+
     Raises:
-        ConfigError: naming the key and the reason for any unknown key or bad value.
+        ConfigError: one line naming the source, the key's path and the reason.
     """
     if data is None:
         return HapticsParams()
-    if not isinstance(data, Mapping):
-        raise ConfigError(f"{where} must be a mapping, got {type(data).__name__}")
-    unknown = sorted(set(data) - {"admittance", "contact", "safety"})
-    if unknown:
-        raise ConfigError(
-            f"{where}: unknown key(s) {unknown}; known keys are admittance, contact, safety"
-        )
-    return HapticsParams(
-        admittance=_section(AdmittanceParams, data.get("admittance"), f"{where}.admittance"),
-        contact=_section(ContactParams, data.get("contact"), f"{where}.contact"),
-        safety=_section(SafetyParams, data.get("safety"), f"{where}.safety"),
-    )
+    return _schema.convert(data, HapticsParams, source=source, path=path, error=ConfigError)
