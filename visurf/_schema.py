@@ -21,12 +21,10 @@ from __future__ import annotations
 import json
 import re
 from collections.abc import Callable, Mapping, Sequence
-from typing import Any, NoReturn, TypeVar
+from typing import Any, NoReturn
 
 import msgspec
 import msgspec.inspect as mi
-
-T = TypeVar("T")
 
 #: Resolves a custom type at a path (a protocol a hook decodes) to the type
 #: the value there is decoded as, or None: ``resolve(custom_type, value)``.
@@ -39,7 +37,7 @@ _MISSING = object()
 
 def convert(
     data: Any,
-    type_: type[T],
+    type_: Any,
     *,
     source: str,
     path: str = "$",
@@ -47,12 +45,12 @@ def convert(
     dec_hook: Callable[[type, Any], Any] | None = None,
     resolve: Resolver | None = None,
     noun: str = "key",
-) -> T:
+) -> Any:
     """``data`` as a ``type_`` value, or ``error`` with one line naming source, path and reason.
 
     Args:
         data: parsed data (dicts, lists, scalars).
-        type_: the msgspec type (a Struct, usually).
+        type_: the msgspec type (a Struct, or a union of tagged Structs).
         source: what the data came from, for the message (a file name).
         path: the JSON path of ``data`` in its source (``$.device.haptics``).
         error: the exception class to raise (``ConfigError``, ``RecordingError``...).

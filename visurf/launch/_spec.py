@@ -55,7 +55,7 @@ class _Table(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=Tr
     """A table of a launch file: unknown keys are refused."""
 
 
-class SupervisionSpec(_Table, frozen=True):
+class SupervisionSpec(_Table, frozen=True, kw_only=True):
     """``[system.supervision]``: what happens when an actor fails (see :class:`~visurf.actors.SupervisionPolicy`)."""
 
     strategy: Literal["restart", "stop"] = "restart"
@@ -63,7 +63,7 @@ class SupervisionSpec(_Table, frozen=True):
     window_s: Positive = 60.0
 
 
-class SystemSpec(_Table, frozen=True):
+class SystemSpec(_Table, frozen=True, kw_only=True):
     """``[system]``: the clock, supervision and a cap on the run's length."""
 
     clock: Literal["wall", "sim"] = "wall"
@@ -71,7 +71,7 @@ class SystemSpec(_Table, frozen=True):
     duration_s: Positive | None = None
 
 
-class FormSpec(_Table, frozen=True):
+class FormSpec(_Table, frozen=True, kw_only=True):
     """A form node: ``shape`` (a factory call) or ``file`` (a saved form)."""
 
     id: Name
@@ -89,7 +89,7 @@ class FormSpec(_Table, frozen=True):
             raise ValueError("shape must have a string 'kind'")
 
 
-class ToolNodeSpec(_Table, frozen=True):
+class ToolNodeSpec(_Table, frozen=True, kw_only=True):
     """A tool actor node: its name, its tool, the forms it may touch."""
 
     name: Name
@@ -99,7 +99,7 @@ class ToolNodeSpec(_Table, frozen=True):
     mailbox_capacity: Annotated[int, Meta(gt=0)] = 64
 
 
-class ScriptedSpec(_Table, frozen=True):
+class ScriptedSpec(_Table, frozen=True, kw_only=True):
     """A scripted pose source node: a trajectory of waypoints and timed tool switches."""
 
     name: Name
@@ -108,7 +108,7 @@ class ScriptedSpec(_Table, frozen=True):
     events: tuple[SelectEvent, ...] = ()
 
 
-class DeviceSpec(_Table, frozen=True):
+class DeviceSpec(_Table, frozen=True, kw_only=True):
     """The ``[device]`` node: the haptic rig with the haptic loop (replaces ``[[scripted]]``).
 
     Attributes:
@@ -129,14 +129,14 @@ class DeviceSpec(_Table, frozen=True):
     events: tuple[SelectEvent, ...] = ()
 
 
-class RecordSpec(_Table, frozen=True):
+class RecordSpec(_Table, frozen=True, kw_only=True):
     """``[record]``: where, and which topics (empty = all)."""
 
     path: str
     topics: tuple[names.Topic[Any], ...] = ()
 
 
-class LaunchSpec(_Table, frozen=True):
+class LaunchSpec(_Table, frozen=True, kw_only=True):
     """A validated launch file.
 
     Attributes:
@@ -226,7 +226,7 @@ def parse_launch(
     if isinstance(data, Mapping) and "_source" in data:
         _fail(source, "$._source", "unknown key")
     hooks = _Hooks(registry)
-    spec = _schema.convert(
+    spec: LaunchSpec = _schema.convert(
         data,
         LaunchSpec,
         source=source,

@@ -66,13 +66,25 @@ def test_the_drives_come_out_in_kinematic_order_whatever_the_file_order() -> Non
 @pytest.mark.parametrize(
     ("edit", "message"),
     [
-        (lambda d: d["nodes"]["axis_x"].update(node_id=0), "nodes.axis_x.node_id: must be 1..127"),
+        (
+            lambda d: d["nodes"]["axis_x"].update(node_id=0),
+            "$.nodes.axis_x.node_id: expected an integer in [1, 127], got 0",
+        ),
         (lambda d: d["nodes"]["axis_y"].update(node_id=1), "already used by axis_x"),
         (lambda d: d["nodes"].pop("axis_rz"), "missing: rotary z"),
         (lambda d: d["nodes"]["axis_x"].update(bus="can9"), "no bus named 'can9'"),
-        (lambda d: d["rig"].update(cycle_hz="fast"), "rig.cycle_hz: must be float"),
-        (lambda d: d["rig"].update(mode="torque"), "rig.mode: must be one of csv, csp"),
-        (lambda d: d["rig"].update(cylce_hz=500), "unknown key(s) cylce_hz"),
+        (
+            lambda d: d["rig"].update(cycle_hz="fast"),
+            '$.rig.cycle_hz: expected a number in [1, 10000], got "fast"',
+        ),
+        (
+            lambda d: d["rig"].update(mode="torque"),
+            '$.rig.mode: expected "csp" or "csv", got "torque"',
+        ),
+        (
+            lambda d: d["rig"].update(cylce_hz=500),
+            "$.rig.cylce_hz: unknown key (allowed here: backend, cycle_hz,",
+        ),
         (lambda d: d["rig"].update(mode="csp"), "mode csp needs target_position mapped"),
         (
             lambda d: d["nodes"]["ft_sensor"].update(rpdo=[["controlword"]]),
@@ -84,7 +96,7 @@ def test_the_drives_come_out_in_kinematic_order_whatever_the_file_order() -> Non
         ),
         (
             lambda d: d["nodes"]["axis_x"].update(role="gripper"),
-            "role: must be one of drive, ft_sensor",
+            '$.nodes.axis_x.role: expected "drive" or "ft_sensor", got "gripper"',
         ),
         (lambda d: d["nodes"]["axis_ry"]["joint"].update(position_max=1.6), "gimbal singularity"),
         (
@@ -95,7 +107,25 @@ def test_the_drives_come_out_in_kinematic_order_whatever_the_file_order() -> Non
             lambda d: d["rig"].update(heartbeat_consumer_ms=50),
             "must exceed rig.heartbeat_producer_ms",
         ),
-        (lambda d: d.pop("buses"), "<top>.buses: is required"),
+        (lambda d: d.pop("buses"), "$.buses: is required"),
+        (
+            lambda d: d["nodes"]["axis_x"].update(
+                tpdo=[{"objects": ["statusword"], "cob_id": 0x100}]
+            ),
+            "$.nodes.axis_x.tpdo[0]: cob_id 0x100 is outside the PDO range 0x181..0x57F",
+        ),
+        (
+            lambda d: d["buses"]["can0"].update(bitrate=5),
+            "$.buses.can0.bitrate: expected an integer in [10000, 1000000], got 5",
+        ),
+        (
+            lambda d: d["sim"].update(handle_mass_kg=-1),
+            "$.sim.handle_mass_kg: expected a number in [0.001, 1000], got -1",
+        ),
+        (
+            lambda d: d["defaults"]["drive"].update(eds=3),
+            "$.nodes.axis_x.eds: expected a string, got 3",
+        ),
     ],
 )
 def test_bad_rig_files_name_the_key_and_the_fix(edit: Any, message: str) -> None:
@@ -104,7 +134,8 @@ def test_bad_rig_files_name_the_key_and_the_fix(edit: Any, message: str) -> None
     with pytest.raises(ConfigError) as info:
         _parse(data)
     assert message in str(info.value)
-    assert "test.yaml" in str(info.value)
+    assert str(info.value).startswith("test.yaml: $.")  # one line: file, JSON path, reason
+    assert "\n" not in str(info.value)
 
 
 def test_unreadable_and_non_yaml_files_are_config_errors(tmp_path: Path) -> None:

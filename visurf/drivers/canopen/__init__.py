@@ -30,7 +30,16 @@ from ._eds import PdoLayout, load_eds, pdo_layouts
 from ._emcy import EmcyRecord, describe_emcy
 from ._master import CanopenMaster
 from ._realtime import make_realtime
-from ._rigfile import BusConfig, JointConfig, NodeConfig, RigConfig, SimConfig, load_rig, parse_rig
+from ._rigfile import load_rig, parse_rig
+from ._rigmodel import (
+    BusConfig,
+    JointConfig,
+    NodeConfig,
+    PdoConfig,
+    RigConfig,
+    RigSettings,
+    SimConfig,
+)
 from ._sample import DeviceSample
 from ._vbus import FastVirtualBus
 
@@ -62,8 +71,10 @@ __all__ = [
     "LatestValue",
     "NodeConfig",
     "NodeLocks",
+    "PdoConfig",
     "PdoLayout",
     "RigConfig",
+    "RigSettings",
     "SimBackend",
     "SimConfig",
     "SimRig",

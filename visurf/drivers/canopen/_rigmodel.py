@@ -1,16 +1,31 @@
-"""The validated rig: buses, nodes, PDOs, joints and simulator parameters.
+r"""The validated rig: buses, nodes, PDOs, joints and simulator parameters.
 
-Built by :func:`~visurf.drivers.canopen._rigfile.load_rig`; every value here has
-passed validation, so the driver and the simulator use it without re-checking.
+Built by :func:`~visurf.drivers.canopen.load_rig`; every value here has passed
+validation, so the driver and the simulator use it without re-checking. The
+tables a rig file holds as they are (the ``rig`` settings, a node's ``joint``,
+``sim``) are frozen ``msgspec.Struct``\ s: their types and bounds are the file's
+schema (see :mod:`visurf.drivers.canopen._rigfile`); the rest (buses and nodes
+by name, PDOs with their COB-IDs) is built from the file by the parser.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass, field
-from typing import Any
+from dataclasses import dataclass
+from typing import Annotated, Any, Literal
+
+import msgspec
+from msgspec import Meta
 
 from visurf.errors import ConfigError
+
+
+def _within(low: float, high: float) -> Any:
+    return Meta(ge=low, le=high)
+
+
+class _Table(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
+    """A table of the rig file: unknown keys are refused."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -45,9 +60,8 @@ class PdoConfig:
     objects: tuple[tuple[int, int], ...]
 
 
-@dataclass(frozen=True, slots=True)
-class JointConfig:
-    """Scaling, direction and limits of one axis. Units: m for linear, rad for rotary.
+class JointConfig(_Table, frozen=True, kw_only=True):
+    """Scaling, direction and limits of one axis (a node's ``joint``). Units: m for linear, rad for rotary.
 
     Attributes:
         kind: ``"linear"`` or ``"rotary"``.
@@ -61,15 +75,31 @@ class JointConfig:
         accel_max: acceleration limit, m/s² (or rad/s²).
     """
 
-    kind: str
-    axis: str
-    direction: int
-    position_counts_per_unit: float
-    velocity_counts_per_unit_per_s: float
-    position_min: float
-    position_max: float
-    velocity_max: float
-    accel_max: float
+    kind: Literal["linear", "rotary"]
+    axis: Literal["x", "y", "z"]
+    direction: Literal[1, -1] = 1
+    position_counts_per_unit: Annotated[float, _within(1e-6, 1e12)]
+    velocity_counts_per_unit_per_s: Annotated[float, _within(1e-6, 1e12)]
+    position_min: Annotated[float, _within(-1e6, 1e6)]
+    position_max: Annotated[float, _within(-1e6, 1e6)]
+    velocity_max: Annotated[float, _within(1e-9, 1e6)]
+    accel_max: Annotated[float, _within(1e-9, 1e9)]
+
+    def __post_init__(self) -> None:
+        if self.position_min >= self.position_max:
+            raise ValueError(
+                f"position_min must be below position_max "
+                f"({self.position_min} >= {self.position_max})"
+            )
+        if (
+            self.kind == "rotary"
+            and self.axis == "y"
+            and max(abs(self.position_min), abs(self.position_max)) >= 1.5
+        ):
+            raise ValueError(
+                "position_max: the rotary y axis must stay within ±1.5 rad "
+                "(gimbal singularity at π/2)"
+            )
 
 
 @dataclass(frozen=True, slots=True)
@@ -103,9 +133,8 @@ class NodeConfig:
     sensor_frame: str = "tool"
 
 
-@dataclass(frozen=True, slots=True)
-class SimConfig:
-    """Parameters of the simulated rig (ignored by the hardware backend).
+class SimConfig(_Table, frozen=True, kw_only=True):
+    """Parameters of the simulated rig (the ``sim`` table; ignored by the hardware backend).
 
     Attributes:
         seed: seed of the sensor-noise generator.
@@ -117,15 +146,30 @@ class SimConfig:
     """
 
     seed: int = 1
-    handle_mass_kg: float = 0.8
-    handle_inertia_kg_m2: float = 0.002
-    velocity_loop_gain_per_s: float = 150.0
-    force_noise_n: float = 0.02
-    torque_noise_nm: float = 0.0005
+    handle_mass_kg: Annotated[float, _within(1e-3, 1e3)] = 0.8
+    handle_inertia_kg_m2: Annotated[float, _within(1e-7, 1e3)] = 0.002
+    velocity_loop_gain_per_s: Annotated[float, _within(1.0, 1e5)] = 150.0
+    force_noise_n: Annotated[float, _within(0.0, 1e3)] = 0.02
+    torque_noise_nm: Annotated[float, _within(0.0, 1e3)] = 0.0005
 
 
-@dataclass(frozen=True, slots=True)
-class RigConfig:
+class RigSettings(_Table, frozen=True, kw_only=True):
+    """The master's settings: the ``rig`` table of a rig file (see :class:`RigConfig`)."""
+
+    backend: str = "sim"
+    cycle_hz: Annotated[float, _within(1.0, 10_000.0)] = 500.0
+    mode: Literal["csv", "csp"] = "csv"
+    bus_load_ceiling: Annotated[float, _within(0.01, 1.0)] = 0.70
+    bit_stuffing: Literal["none", "worst_case"] = "none"
+    boot_timeout_s: Annotated[float, _within(0.01, 60.0)] = 2.0
+    sdo_timeout_s: Annotated[float, _within(0.005, 10.0)] = 0.3
+    state_timeout_s: Annotated[float, _within(0.01, 60.0)] = 0.5
+    heartbeat_producer_ms: Annotated[int, _within(1, 65535)] = 100
+    heartbeat_consumer_ms: Annotated[int, _within(1, 65535)] = 350
+    pdo_miss_limit: Annotated[int, _within(1, 1_000_000)] = 50
+
+
+class RigConfig(RigSettings, frozen=True, kw_only=True):
     """A validated rig file. Build one with :func:`load_rig` or :func:`parse_rig`.
 
     Attributes:
@@ -146,21 +190,10 @@ class RigConfig:
         sim: simulated-rig parameters.
     """
 
-    source: str
-    backend: str
-    cycle_hz: float
-    mode: str
-    bus_load_ceiling: float
-    bit_stuffing: str
-    boot_timeout_s: float
-    sdo_timeout_s: float
-    state_timeout_s: float
-    heartbeat_producer_ms: int
-    heartbeat_consumer_ms: int
-    pdo_miss_limit: int
-    buses: tuple[BusConfig, ...]
-    nodes: tuple[NodeConfig, ...]
-    sim: SimConfig = field(default_factory=SimConfig)
+    source: str = "<rig>"
+    buses: tuple[BusConfig, ...] = ()
+    nodes: tuple[NodeConfig, ...] = ()
+    sim: SimConfig = SimConfig()
 
     @property
     def cycle_s(self) -> float:
@@ -202,11 +235,11 @@ class RigConfig:
             else b
             for b in self.buses
         )
-        return dataclasses.replace(self, buses=buses)
+        return msgspec.structs.replace(self, buses=buses)
 
     def replace(self, **changes: Any) -> RigConfig:
         """A copy with top-level fields changed (``cycle_hz``, ``mode``, ...)."""
-        return dataclasses.replace(self, **changes)
+        return msgspec.structs.replace(self, **changes)
 
     def _bus_names(self) -> str:
         return ", ".join(b.name for b in self.buses)

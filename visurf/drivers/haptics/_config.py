@@ -38,7 +38,7 @@ ZERO3: Vec3 = (0.0, 0.0, 0.0)
 Time = Annotated[float, Meta(ge=0)]
 
 
-class ForceKeyframe(FiniteTable, frozen=True):
+class ForceKeyframe(FiniteTable, frozen=True, kw_only=True):
     """One keyframe of a force script: the hand's wrench at ``t_s`` (rig time, s)."""
 
     t_s: Time
@@ -54,7 +54,7 @@ class ForceHandSpec(
     keyframes: Annotated[tuple[ForceKeyframe, ...], Meta(min_length=1)]
 
 
-class HandWaypoint(FiniteTable, frozen=True):
+class HandWaypoint(FiniteTable, frozen=True, kw_only=True):
     """One waypoint of a hand that pulls the handle along a trajectory."""
 
     t_s: Time
@@ -156,7 +156,7 @@ def hand_from_mapping(
     Raises:
         ConfigError: one line naming the source, the key's path and the reason.
     """
-    spec: HandSpec = _schema.convert(data, HandSpec, source=source, path=path, error=ConfigError)  # type: ignore[arg-type]
+    spec: HandSpec = _schema.convert(data, HandSpec, source=source, path=path, error=ConfigError)
     try:
         return hand_from_spec(spec)
     except ValueError as err:

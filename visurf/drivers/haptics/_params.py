@@ -38,7 +38,7 @@ class FiniteTable(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fiel
                 raise ValueError(f"{name} must be a finite number, got {value!r}")
 
 
-class AdmittanceParams(FiniteTable, frozen=True):
+class AdmittanceParams(FiniteTable, frozen=True, kw_only=True):
     """The virtual mass-damper that turns force into commanded velocity.
 
     ``M dv/dt + D v = F_hand + F_contact`` per axis, integrated semi-implicitly
@@ -69,7 +69,7 @@ class AdmittanceParams(FiniteTable, frozen=True):
     tracking_error_max_m: Positive = 0.005
 
 
-class ContactParams(FiniteTable, frozen=True):
+class ContactParams(FiniteTable, frozen=True, kw_only=True):
     """How the surface pushes back (paper, section 3: hardness is controllable).
 
     Attributes:
@@ -84,7 +84,7 @@ class ContactParams(FiniteTable, frozen=True):
     max_age_s: Positive = 0.05
 
 
-class SafetyParams(FiniteTable, frozen=True):
+class SafetyParams(FiniteTable, frozen=True, kw_only=True):
     """Limits modelled on OpenHaptics / CHAI3D device safety.
 
     Attributes:
@@ -148,4 +148,7 @@ def haptics_params_from_mapping(
     """
     if data is None:
         return HapticsParams()
-    return _schema.convert(data, HapticsParams, source=source, path=path, error=ConfigError)
+    params: HapticsParams = _schema.convert(
+        data, HapticsParams, source=source, path=path, error=ConfigError
+    )
+    return params
