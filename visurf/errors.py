@@ -24,17 +24,21 @@ expects those keeps working::
     ├── ExportError                   (ValueError)  unknown export format, unwritable path
     ├── DisplayError                                   no usable vispy / OpenGL backend (viz)
     ├── UsageError                    (ValueError)  command-line options that cannot be honoured
-    └── DeviceError
+    └── DeviceError                                  ``code``: the device's error code, if any
         ├── CanBusError                              python-can / canopen failures, wrapped
         ├── NodeTimeoutError          (TimeoutError) SDO / NMT / state machine waits
         ├── DriveFaultError                          a CiA 402 drive reported a fault
-        ├── EmergencyError                           an EMCY frame arrived
+        │                                            (``code``: its last EMCY code)
+        ├── EmergencyError                           an EMCY frame arrived (``code``,
+        │                                            ``register``, ``node``)
         ├── HeartbeatLostError                       a node fell silent
         ├── BusLoadError              (ValueError)  the PDO configuration overloads the bus
         └── SafetyStopError                          the haptic loop went to quick stop
 
 Foreign exceptions are wrapped with ``raise ... from err`` so the cause stays
-visible.
+visible. A device error keeps the device's own error code (``EmergencyError(
+"...", code=0x2310)``); its readable name is canopen's
+(:class:`canopen.emcy.EmcyError`), shown in the message.
 """
 
 from __future__ import annotations
@@ -94,7 +98,19 @@ class WireError(VisurfError, ValueError):
 
 
 class DeviceError(VisurfError):
-    """A failure on the device side (CAN bus, drives, sensor, haptic loop)."""
+    """A failure on the device side (CAN bus, drives, sensor, haptic loop).
+
+    Args:
+        message: what happened and what to do.
+        code: the device's error code (an EMCY code), or None.
+
+    Attributes:
+        code: the device's error code, or None.
+    """
+
+    def __init__(self, message: str = "", *, code: int | None = None) -> None:
+        super().__init__(message)
+        self.code = code
 
 
 class CanBusError(DeviceError):
@@ -110,7 +126,25 @@ class DriveFaultError(DeviceError):
 
 
 class EmergencyError(DeviceError):
-    """A node sent an EMCY frame."""
+    """A node sent an EMCY frame.
+
+    Attributes:
+        code: the EMCY error code.
+        register: the error register (object 0x1001), or None.
+        node: the sending node's rig-file name ("" when unknown).
+    """
+
+    def __init__(
+        self,
+        message: str = "",
+        *,
+        code: int | None = None,
+        register: int | None = None,
+        node: str = "",
+    ) -> None:
+        super().__init__(message, code=code)
+        self.register = register
+        self.node = node
 
 
 class HeartbeatLostError(DeviceError):

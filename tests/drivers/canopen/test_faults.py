@@ -53,7 +53,8 @@ async def test_a_drive_fault_quick_stops_the_rig_and_reset_recovers(
     fault = stepped.fault
     assert isinstance(fault, DriveFaultError)
     assert "drive axis_x (id 1 on bus can0) is in FAULT" in str(fault)
-    assert "EMCY 0x2310 (continuous over-current)" in str(fault)
+    assert "EMCY 0x2310 (Current)" in str(fault)  # canopen's name for the 0x2xxx class
+    assert fault.code == 0x2310  # the drive's own code, kept on the error
     assert sample.state == "fault" and sample.status().reason == str(fault)
     assert sample.drive_states[0] is State.FAULT
     assert sim.joint_velocities() == (0.0,) * 6  # everything stopped
@@ -69,11 +70,12 @@ async def test_an_emcy_is_decoded_and_stops_the_rig(stepped: CanopenMaster, step
     await _moving(stepped, stepping)
     sim_of(stepped).emcy("ft_sensor", 0x4210, 0x08, b"\x01\x02")
     sample = _until_stopped(stepped)
-    assert isinstance(stepped.fault, EmergencyError)
-    assert str(stepped.fault) == (
-        "node ft_sensor sent EMCY 0x4210 (excess temperature device), error register 0x08, "
-        "data 0102000000"
+    fault = stepped.fault
+    assert isinstance(fault, EmergencyError)
+    assert str(fault) == (
+        "node ft_sensor sent EMCY 0x4210 (Temperature), error register 0x08, data 0102000000"
     )
+    assert (fault.code, fault.register, fault.node) == (0x4210, 0x08, "ft_sensor")
     assert sample.state == "fault"
 
 

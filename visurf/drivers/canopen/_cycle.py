@@ -430,7 +430,12 @@ class CycleEngine:
             if state is State.FAULT or state is State.FAULT_REACTION_ACTIVE:
                 last = self.last_emcy.get(link.name)
                 cause = f"; last EMCY: {last}" if last else ""
-                self.trip(DriveFaultError(f"drive {link.where()} is in {state.name}{cause}"))
+                self.trip(
+                    DriveFaultError(
+                        f"drive {link.where()} is in {state.name}{cause}",
+                        code=last.code if last else None,
+                    )
+                )
             elif self.state == "enabled" and state is not State.OPERATION_ENABLED:
                 self.trip(
                     DriveFaultError(
@@ -438,7 +443,9 @@ class CycleEngine:
                     )
                 )
         if emcy is not None:
-            self.trip(EmergencyError(str(emcy)))
+            self.trip(
+                EmergencyError(str(emcy), code=emcy.code, register=emcy.register, node=emcy.node)
+            )
         for link in self.links:
             if self._heartbeat_silent_s(link) > self.rig.heartbeat_consumer_ms / 1000.0:
                 self.trip(
