@@ -66,5 +66,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_USAGE if isinstance(err, ValueError | OSError) else EXIT_FAILED
 
 
+__all__ = [
+    "EXIT_FAILED",
+    "EXIT_INTERRUPTED",
+    "EXIT_OK",
+    "EXIT_USAGE",
+    "SUBCOMMANDS",
+    "build_parser",
+    "main",
+]
+
+
 if __name__ == "__main__":  # pragma: no cover
     sys.exit(main())

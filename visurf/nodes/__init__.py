@@ -15,9 +15,6 @@ from visurf.nodes._scripted import ScriptedPoseSource, SelectEvent, Waypoint
 from visurf.nodes._tool_actor import ToolActor, WarmUp
 
 __all__ = [
-    "FORCE_TOPIC",
-    "STATUS_TOPIC",
-    "TWIST_TOPIC",
     "DeviceNode",
     "FormActor",
     "ScriptedPoseSource",
@@ -25,11 +22,4 @@ __all__ = [
     "ToolActor",
     "WarmUp",
     "Waypoint",
-    "form_actor_name",
-    "form_deform_topic",
-    "form_rejected_topic",
-    "form_state_topic",
-    "form_unchanged_topic",
-    "hardness_param",
-    "stiffness_param",
 ]
