@@ -14,7 +14,6 @@ makes its canvas.
 
 from __future__ import annotations
 
-import json
 import logging
 import math
 from dataclasses import dataclass
@@ -177,7 +176,7 @@ class FormView:
         self._framed = False
         self._extent_m = 0.1
         self._hardness_n: float | None = None
-        self._tool_mesh: tuple[str, FloatArray, IntArray] | None = None
+        self._tool_mesh: tuple[dict[str, Any], FloatArray, IntArray] | None = None
         self._faces: tuple[tuple[int, int], IntArray] | None = None
         self.tool = scene.visuals.Mesh(shading="smooth", parent=self.view.scene)
         self.tool.visible = False
@@ -365,10 +364,9 @@ class FormView:
         if spec is None or pose is None:
             self.tool.visible = False
             return
-        key = json.dumps(spec, sort_keys=True, default=str)
-        if self._tool_mesh is None or self._tool_mesh[0] != key:
+        if self._tool_mesh is None or self._tool_mesh[0] != spec:
             # The shape changes only with the tool; a new pose just moves it.
-            self._tool_mesh = (key, *tool_mesh(spec))
+            self._tool_mesh = (spec, *tool_mesh(spec))
         _, verts, faces = self._tool_mesh
         world = place(verts, pose.position_m, pose.orientation_xyzw)
         self.tool.set_data(vertices=world.astype(np.float32), faces=faces, color=TOOL_COLOR)
