@@ -28,7 +28,7 @@ from visurf.nodes import (
     FormActor,
     ToolActor,
 )
-from visurf.tools import DeformResult, Locus, TrowelSpec, default_registry
+from visurf.tools import DeformResult, Locus, PushSpec, PushTool, TrowelSpec, default_registry
 
 PUSH = {"kind": "push"}
 
@@ -249,3 +249,29 @@ async def test_a_request_that_changes_nothing_is_settled_and_later_pushes_deform
     system.bus.publish(names.POSE, Pose(0.1, (0.0, 0.0, 0.001)))  # the next push deforms
     await system.wait_idle()
     assert form.version == 1
+
+
+async def test_a_tool_is_built_once_for_the_tool_actor_and_the_form_actor(
+    system: ActorSystem,
+) -> None:
+    built: list[PushTool] = []
+
+    class CountedPush(PushTool):
+        def __init__(self, **params: Any) -> None:
+            super().__init__(**params)
+            built.append(self)
+
+    registry = default_registry(entry_points=False)
+    registry.register("push", CountedPush, replace=True)
+    system.params.preset(names.hardness("plate"), 0.5)  # every contact yields
+    form = FormActor("plate", plate(), registry=registry)
+    hand = ToolActor("hand", {"kind": "push", "size_m": 0.04}, ["plate"], registry=registry)
+    system.spawn(form)
+    system.spawn(hand)
+    await system.wait_idle()
+    for i in range(3):
+        system.bus.publish(names.POSE, Pose(0.1 * i, (0.02 * i, 0.0, 0.002)))
+        await system.wait_idle()
+    assert form.version >= 2  # the form deformed with the requests' tool
+    assert len(built) == 1 and hand.tool is built[0]  # one tool for both actors
+    assert isinstance(hand.spec, PushSpec) and hand.spec.size_m == 0.04
