@@ -24,6 +24,7 @@ expects those keeps working::
     ├── UsageError                    (ValueError)  command-line options that cannot be honoured
     └── DeviceError
         ├── CanBusError                              python-can / canopen failures, wrapped
+        │   └── BusConflictError                     frames another master sent (SYNC, NMT, RPDO)
         ├── NodeTimeoutError          (TimeoutError) SDO / NMT / state machine waits
         ├── DriveFaultError                          a CiA 402 drive reported a fault
         ├── EmergencyError                           an EMCY frame arrived
@@ -92,6 +93,10 @@ class DeviceError(VisurfError):
 
 class CanBusError(DeviceError):
     """python-can or canopen failed; the original error is the ``__cause__``."""
+
+
+class BusConflictError(CanBusError):
+    """Another producer is on the bus: SYNC, NMT or RPDO frames this master did not send."""
 
 
 class NodeTimeoutError(DeviceError, TimeoutError):

@@ -203,6 +203,11 @@ class DeviceStatus:
         reason: why the device is in this state (empty when nominal).
         cycle_hz: measured cycle rate, hertz.
         skipped_cycles: cycles skipped after stalls since start.
+        malformed_frames: received frames that broke their protocol's rules
+            (wrong length for their COB-ID) and were ignored, since start.
+        warnings: what the driver saw on the bus that did not stop the device
+            but an operator should know (another SYNC producer, malformed
+            frames by service), one line each.
     """
 
     stamp_s: float
@@ -210,6 +215,8 @@ class DeviceStatus:
     reason: str = ""
     cycle_hz: float = 0.0
     skipped_cycles: int = 0
+    malformed_frames: int = 0
+    warnings: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True, slots=True)

@@ -40,6 +40,10 @@ def test_default_rig_is_six_csv_drives_and_a_sensor_at_500_hz() -> None:
     # default cob ids follow CiA 301: TPDO1 0x180+id, RPDO1 0x200+id, TPDO2 0x280+id
     assert rig.drives[0].tpdos[0].cob_id == 0x181 and rig.drives[0].rpdos[0].cob_id == 0x201
     assert rig.sensor.tpdos[1].cob_id == 0x287
+    assert rig.foreign_sync == "warn"  # another producer's SYNCs are reported, not a stop
+    data = _data()
+    data["rig"]["foreign_sync"] = "quick_stop"
+    assert _parse(data).foreign_sync == "quick_stop"
 
 
 def test_split_rig_puts_the_axes_on_two_buses_at_a_faster_cycle() -> None:
@@ -96,6 +100,10 @@ def test_the_drives_come_out_in_kinematic_order_whatever_the_file_order() -> Non
             "must exceed rig.heartbeat_producer_ms",
         ),
         (lambda d: d.pop("buses"), "<top>.buses: is required"),
+        (
+            lambda d: d["rig"].update(foreign_sync="ignore"),
+            "rig.foreign_sync: must be one of warn, quick_stop",
+        ),
     ],
 )
 def test_bad_rig_files_name_the_key_and_the_fix(edit: Any, message: str) -> None:

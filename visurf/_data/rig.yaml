@@ -22,6 +22,7 @@ rig:
   heartbeat_producer_ms: 100
   heartbeat_consumer_ms: 350
   pdo_miss_limit: 50        # consecutive cycles without a node's TPDO -> fault
+  foreign_sync: warn        # SYNC frames another producer sent: warn, or quick_stop
 
 buses:
   can0:

@@ -1,5 +1,11 @@
 """One control cycle: SYNC out, every TPDO in, sample and hook, RPDOs out.
 
+A cycle never raises: whatever fails inside it (a handler, the hook, the bus)
+trips the device, and the RPDOs of that same cycle carry the quick-stop
+controlword to every drive. Frames are checked before they are used (see
+:mod:`._frames` and :class:`~._busmonitor.BusMonitor`): a TPDO whose length is
+not its mapping's is no fresh data.
+
 :class:`CycleEngine` runs on the clock thread (or on the caller's thread when a
 test steps it). TPDO callbacks on the Notifier threads only copy the frame bytes
 into a slot and count arrivals; all decoding happens on the cycle thread. A
@@ -15,6 +21,7 @@ cycle thread also services the device side right after SYNC (:attr:`CycleEngine.
 from __future__ import annotations
 
 import collections
+import dataclasses
 import logging
 import threading
 import time
@@ -37,8 +44,10 @@ from visurf.messages import PositionCommand, VelocityCommand
 from . import _kinematics as kin
 from . import _od
 from ._boot import NodeLink
+from ._busmonitor import BusMonitor
 from ._cia402 import Command, State, decode_statusword
 from ._emcy import EmcyRecord
+from ._network import GuardedNetwork
 from ._rigfile import RigConfig
 from ._sample import DeviceSample, Joints
 
@@ -72,7 +81,7 @@ class CycleEngine:
         rig: RigConfig,
         drives: Sequence[NodeLink],
         sensor: NodeLink,
-        networks: Sequence[canopen.Network],
+        networks: Sequence[GuardedNetwork],
         hook: CycleHook | None = None,
     ) -> None:
         self.rig = rig
@@ -117,20 +126,39 @@ class CycleEngine:
         #: are awaited: a simulated device side in lockstep answers there (see
         #: ``SimRig.start_lockstep``). None (hardware, and the default): nothing.
         self.service: Callable[[], None] | None = None
+        self._last_sample: DeviceSample | None = None
         self._tpdo_callbacks: dict[int, FrameCallback] = {}
         for link in self.links:
             for layout in link.tx:
-                callback = self._tpdo_callback(link.network)
+                callback = self._tpdo_callback(link.network, layout.size_bytes)
                 self._tpdo_callbacks[layout.cob_id] = callback
                 link.network.subscribe(layout.cob_id, callback)
             link.remote.emcy.add_callback(self._emcy_callback(link.name))
+        #: The watch on the buses: malformed frames, other producers (see ``_busmonitor``).
+        self.monitor = BusMonitor(
+            {(link.config.bus, link.config.node_id): link.name for link in self.links},
+            {
+                (link.config.bus, layout.cob_id): link.name
+                for link in self.links
+                for layout in link.rx
+            },
+            self.trip,
+            lambda: self.cycles_total,
+            cycle_hz=rig.cycle_hz,
+            foreign_sync=rig.foreign_sync,
+        )
+        self.monitor.attach(self.networks)
 
     # -- Notifier-thread callbacks ----------------------------------------------------
 
-    def _tpdo_callback(self, network: canopen.Network) -> FrameCallback:
+    def _tpdo_callback(self, network: canopen.Network, size: int) -> FrameCallback:
         key_net = id(network)
+        bus = getattr(network, "name", "?")
 
         def on_tpdo(can_id: int, data: bytearray, timestamp: float) -> None:
+            if len(data) != size:  # CiA 301: not processed; the node counts as silent
+                self.monitor.on_bad_pdo(bus, can_id, bytes(data), size)
+                return
             key = (key_net, can_id)
             payload = bytes(data)  # copy: the bytearray belongs to python-can's message
             with self._lock:
@@ -148,10 +176,11 @@ class CycleEngine:
         return on_emcy
 
     def detach(self) -> None:
-        """Unsubscribe the TPDO callbacks (the networks are closing)."""
+        """Unsubscribe the TPDO callbacks and the bus monitor (the networks are closing)."""
         for link in self.links:
             for layout in link.tx:
                 link.network.subscribers.pop(layout.cob_id, None)
+        self.monitor.detach()
 
     # -- commands (any thread) ----------------------------------------------------------
 
@@ -219,14 +248,82 @@ class CycleEngine:
     # -- the cycle ----------------------------------------------------------------------
 
     def run_cycle(self, index: int, start_s: float, wait_s: float | None = None) -> DeviceSample:
-        """Run cycle ``index`` whose SYNC goes out now; returns its sample.
+        """Run cycle ``index`` whose SYNC goes out now; returns its sample. Never raises.
 
         Args:
             index: the cycle index.
             start_s: monotonic time of the cycle's start.
             wait_s: how long to wait for the TPDOs; by default until
                 ``WAIT_FRACTION`` of the period has passed since ``start_s``.
+
+        An exception anywhere in the cycle trips the device (the first fault
+        wins) and this cycle's RPDOs still go out, carrying QUICK_STOP; the
+        sample returned then repeats the last good values, marked incomplete,
+        with the fault as its state.
         """
+        try:
+            sample = self._run_cycle(index, start_s, wait_s)
+        except Exception as err:
+            return self._failed_cycle(index, start_s, err)
+        self._last_sample = sample
+        return sample
+
+    def _failed_cycle(self, index: int, start_s: float, err: Exception) -> DeviceSample:
+        logger.error("cycle %d failed", index, exc_info=True)
+        self.trip(DeviceError(f"cycle {index} failed: {type(err).__name__}: {err}"))
+        try:
+            self._send_rpdos()
+        except Exception:  # _send_rpdos wraps bus errors; anything else is logged once more
+            logger.exception("cycle %d: cannot send the quick-stop RPDOs", index)
+        self.cycles_total += 1
+        return self._fallback_sample(index, start_s)
+
+    def send_quick_stop_now(self) -> None:
+        """Send every drive's RPDO with QUICK_STOP now, outside the cycle (never raises).
+
+        For a cycle clock that stopped: its last cycle's quick stop may not
+        have gone out. Trips first if the device is not faulted yet.
+        """
+        if self.fault is None:
+            self.trip(DeviceError("the cycle stopped"))
+        try:
+            self._send_rpdos()
+        except Exception:
+            logger.exception("cannot send the quick-stop RPDOs")
+
+    def _fallback_sample(self, index: int, start_s: float) -> DeviceSample:
+        """The last good sample again, for a cycle that failed: incomplete, in fault."""
+        last = self._last_sample
+        if last is None:
+            zero = (0.0, 0.0, 0.0)
+            q: Joints = (self._q[0], self._q[1], self._q[2], self._q[3], self._q[4], self._q[5])
+            last = DeviceSample(
+                cycle=index,
+                stamp_s=start_s,
+                complete=False,
+                joint_position=q,
+                joint_velocity=(0.0,) * 6,
+                position_m=(q[0], q[1], q[2]),
+                orientation_xyzw=kin.orientation(q[3], q[4], q[5]),
+                linear_m_per_s=zero,
+                angular_rad_per_s=zero,
+                force_n=zero,
+                torque_nm=zero,
+                drive_states=tuple(self._states),
+                state=self.state,
+            )
+        return dataclasses.replace(
+            last,
+            cycle=index,
+            stamp_s=start_s,
+            complete=False,
+            state=self.state,
+            reason=self.reason,
+            skipped_cycles=self.skipped_cycles,
+            cycle_hz=self.measured_hz,
+        )
+
+    def _run_cycle(self, index: int, start_s: float, wait_s: float | None) -> DeviceSample:
         period = self.rig.cycle_s
         if self._last_start_s is not None and start_s > self._last_start_s:
             # an exponential average over ~50 cycles of the start-to-start period
@@ -320,10 +417,10 @@ class CycleEngine:
             if msg is None:
                 break
             callback = callbacks.get(msg.arbitration_id)
-            if callback is not None:
-                callback(msg.arbitration_id, msg.data, msg.timestamp)
+            if callback is None or msg.is_error_frame or msg.is_remote_frame or msg.is_extended_id:
+                network.receive(msg)  # checked and dispatched as the Notifier would (never raises)
             else:
-                network.notify(msg.arbitration_id, msg.data, msg.timestamp)
+                callback(msg.arbitration_id, msg.data, msg.timestamp)
         return self._all_in.is_set()
 
     def _build_sample(
@@ -439,6 +536,8 @@ class CycleEngine:
                 )
         if emcy is not None:
             self.trip(EmergencyError(str(emcy)))
+        for fault in self.monitor.drain_faults():
+            self.trip(fault)
         for link in self.links:
             if self._heartbeat_silent_s(link) > self.rig.heartbeat_consumer_ms / 1000.0:
                 self.trip(

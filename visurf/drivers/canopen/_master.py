@@ -24,7 +24,6 @@ import time
 from collections.abc import Sequence
 
 import can
-import canopen
 
 from visurf.errors import CanBusError, DeviceError, HeartbeatLostError, SafetyStopError
 from visurf.messages import DeviceStatus, PositionCommand, VelocityCommand
@@ -36,7 +35,7 @@ from ._cia402 import State, drive_to
 from ._clock import CycleClock
 from ._cycle import CycleEngine, CycleHook
 from ._eds import PdoLayout, check_od, load_eds, pdo_layouts
-from ._network import close_network, open_network
+from ._network import GuardedNetwork, close_network, open_network
 from ._rigfile import RigConfig
 from ._sample import DeviceSample
 
@@ -109,7 +108,7 @@ class CanopenMaster:
             self._layouts[node.name] = (pdo_layouts(od, node, True), pdo_layouts(od, node, False))
         self.bus_loads: tuple[BusLoad, ...] = check_bus_load(rig, self._layouts)
         self._locks = NodeLocks()
-        self._networks: dict[str, canopen.Network] = {}
+        self._networks: dict[str, GuardedNetwork] = {}
         self._links: list[_boot.NodeLink] = []
         self._engine: CycleEngine | None = None
         self._clock = CycleClock(
@@ -326,8 +325,10 @@ class CanopenMaster:
         self._publish(engine.run_cycle(index, start_s))
 
     def _clock_failed(self, err: BaseException) -> None:
+        """The clock thread is ending: its last cycle's quick stop may not be out, send it."""
         if self._engine is not None:
             self._engine.trip(CanBusError(f"the cycle clock stopped: {type(err).__name__}: {err}"))
+            self._engine.send_quick_stop_now()
 
     async def _cycles(self, count: int) -> None:
         stream = self.subscribe()
@@ -395,8 +396,15 @@ class CanopenMaster:
         stamp = self.latest.stamp_s if self.latest else time.monotonic()
         if engine is None:
             return DeviceStatus(stamp, "offline")
+        monitor = engine.monitor
         return DeviceStatus(
-            stamp, engine.state, engine.reason, engine.measured_hz, self._clock.skipped
+            stamp,
+            engine.state,
+            engine.reason,
+            engine.measured_hz,
+            self._clock.skipped,
+            monitor.malformed_total,
+            monitor.warnings(),
         )
 
     # -- CiA 402 ------------------------------------------------------------------------

@@ -42,6 +42,7 @@ JOINT_ORDER: tuple[tuple[str, str], ...] = (
 ROLES = ("drive", "ft_sensor")
 MODES = ("csv", "csp")
 STUFFING = ("none", "worst_case")
+FOREIGN_SYNC = ("warn", "quick_stop")
 
 
 class _Section:
@@ -158,6 +159,7 @@ def parse_rig(data: Any, *, source: str = "<rig>", base_dir: str = ".") -> RigCo
         buses=buses,
         nodes=ordered,
         sim=sim,
+        foreign_sync=rig.choice("foreign_sync", FOREIGN_SYNC, "warn"),
     )
     rig.done()
     top.done()

@@ -141,6 +141,8 @@ class RigConfig:
         heartbeat_producer_ms: heartbeat period written to every node, ms.
         heartbeat_consumer_ms: a node silent this long is lost, ms.
         pdo_miss_limit: consecutive cycles without a node's TPDO before it is a fault.
+        foreign_sync: what SYNC frames this master did not send do: ``"warn"``
+            (reported on the device status and logged) or ``"quick_stop"``.
         buses: the buses.
         nodes: every node; drives in kinematic order, then the sensor.
         sim: simulated-rig parameters.
@@ -161,6 +163,7 @@ class RigConfig:
     buses: tuple[BusConfig, ...]
     nodes: tuple[NodeConfig, ...]
     sim: SimConfig = field(default_factory=SimConfig)
+    foreign_sync: str = "warn"
 
     @property
     def cycle_s(self) -> float:

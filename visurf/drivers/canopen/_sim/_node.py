@@ -22,12 +22,19 @@ from canopen.sdo import SdoAbortedError
 
 from .. import _od
 from .._eds import od_variable, struct_format
+from .._frames import RateLimitedLog
+from ._sdo import SimSdoServer
 
 logger = logging.getLogger(__name__)
 
 ABORT_CANNOT_MAP = 0x06040041
 ABORT_PDO_TOO_LONG = 0x06040042
 ABORT_DEVICE_STATE = 0x08000022
+#: EMCY codes of CiA 301 for an RPDO of the wrong length.
+EMCY_PDO_LENGTH_ERROR = 0x8210
+EMCY_PDO_LENGTH_EXCEEDED = 0x8220
+#: Error register bit 4: communication error (CiA 301, object 0x1001).
+ERROR_REGISTER_COMMUNICATION = 0x11
 
 _NMT_RESET_NODE = 0x81
 _NMT_RESET_COMMUNICATION = 0x82
@@ -89,6 +96,9 @@ class SimNode:
         self.name = name
         self.node_id = node_id
         self.local = canopen.LocalNode(node_id, od)
+        self.local.sdo = SimSdoServer(
+            self.local, node_id
+        )  # answers malformed requests, never raises
         self.od = od
         self.values: dict[tuple[int, int], int] = {obj: 0 for obj in process_objects}
         self.lock = threading.RLock()
@@ -97,6 +107,7 @@ class SimNode:
         self.network: canopen.Network | None = None
         self.silent = False
         self.drop_tpdo_frames = 0
+        self._log = RateLimitedLog(logger)
         self.local.add_read_callback(self._on_read)
         self.local.add_write_callback(self._on_write)
 
@@ -143,7 +154,7 @@ class SimNode:
         self.local.nmt.send_command(0x80)  # INITIALISING -> PRE-OPERATIONAL, heartbeat from 0x1017
 
     def _on_nmt(self, can_id: int, data: bytearray, timestamp: float) -> None:
-        if self.silent or len(data) < 2:
+        if self.silent or len(data) != 2:  # CiA 301: an NMT frame has exactly 2 bytes
             return
         command, target = data[0], data[1]
         if target not in (0, self.node_id):
@@ -263,14 +274,36 @@ class SimNode:
                 self.network.unsubscribe(pdo.cob_id, self._on_rpdo_frame)
 
     def _on_rpdo_frame(self, can_id: int, data: bytearray, timestamp: float) -> None:
+        """An RPDO arrived. CiA 301: one shorter than mapped is not processed and
+        raises EMCY 0x8210; from a longer one the mapped bytes are taken and
+        EMCY 0x8220 is sent."""
         if self.silent or not self.operational:
             return
         with self.lock:
             for pdo in self.rpdos:
-                if pdo.cob_id == can_id and len(data) >= pdo.codec.size:
-                    for obj, value in zip(pdo.objects, pdo.codec.unpack_from(data), strict=True):
-                        self.values[obj] = int(value)
-                    self.on_rpdo()
+                if pdo.cob_id != can_id:
+                    continue
+                size = pdo.codec.size
+                if len(data) != size:
+                    self._log.log(
+                        logging.INFO,
+                        ("rpdo", can_id),
+                        "%s: RPDO 0x%03X with %d bytes, %d mapped: EMCY",
+                        self.name,
+                        can_id,
+                        len(data),
+                        size,
+                    )
+                    short = len(data) < size
+                    self.send_emcy(
+                        EMCY_PDO_LENGTH_ERROR if short else EMCY_PDO_LENGTH_EXCEEDED,
+                        ERROR_REGISTER_COMMUNICATION,
+                    )
+                    if short:
+                        continue
+                for obj, value in zip(pdo.objects, pdo.codec.unpack_from(data), strict=True):
+                    self.values[obj] = int(value)
+                self.on_rpdo()
 
     def on_rpdo(self) -> None:
         """New RPDO values are in :attr:`values`. Subclasses react (e.g. controlword)."""

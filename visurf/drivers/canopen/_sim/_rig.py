@@ -8,19 +8,20 @@ import threading
 from collections.abc import Callable, Sequence
 
 import can
-import canopen
 
 from visurf.messages import Vec3
 
 from .. import _od
 from .._eds import load_eds
+from .._frames import MalformedFrame, Service
 from .._kinematics import rotation_matrix
-from .._network import close_network, open_network
+from .._network import GuardedNetwork, close_network, open_network
 from .._realtime import make_process_realtime
 from .._rigfile import RigConfig
 from ._drive import SimDrive
 from ._hand import ForceScript, Hand
 from ._node import SimNode
+from ._sdo import SimSdoServer
 from ._sensor import SimSensor
 
 logger = logging.getLogger(__name__)
@@ -75,7 +76,7 @@ class SimRig:
         self.realtime_priority = realtime_priority
         self.hand: Hand = hand or ForceScript()
         self.notifier_cycle_s = notifier_cycle_s
-        self.networks: dict[str, canopen.Network] = {}
+        self.networks: dict[str, GuardedNetwork] = {}
         self.drives: list[SimDrive] = []
         self.sensor: SimSensor | None = None
         self.nodes: dict[str, SimNode] = {}
@@ -92,6 +93,7 @@ class SimRig:
                 self.sensor = SimSensor(config, od, rig.sim)
                 self.nodes[config.name] = self.sensor
         self._bus_of = {config.name: config.bus for config in rig.nodes}
+        self._by_address = {(c.bus, c.node_id): self.nodes[c.name] for c in rig.nodes}
 
     # -- lifecycle ----------------------------------------------------------------
 
@@ -109,6 +111,8 @@ class SimRig:
                     make_process_realtime(self.realtime_priority)
                 self._sync_counts[bus.name] = 0
                 network.subscribe(_od.SYNC_ID, self._sync_handler(bus.name))
+                network.malformed_listeners.append(self._on_malformed)
+                network.malformed_log_level = logging.DEBUG  # the master reports them
             for name, node in self.nodes.items():
                 node.attach(self.networks[self._bus_of[name]])
         except BaseException:
@@ -169,7 +173,7 @@ class SimRig:
             if bus is None:
                 continue
             while (msg := bus.recv(0.0)) is not None:
-                network.notify(msg.arbitration_id, msg.data, msg.timestamp)
+                network.receive(msg)  # checked and dispatched as the Notifier would
 
     def __enter__(self) -> SimRig:
         self.start()
@@ -177,6 +181,17 @@ class SimRig:
 
     def __exit__(self, *exc: object) -> None:
         self.stop()
+
+    def _on_malformed(self, frame: MalformedFrame) -> None:
+        """A frame of the wrong length on the rig's bus: a drive answers an SDO
+        request it cannot read with an abort; every other kind it ignores."""
+        if frame.service is not Service.SDO_RX:
+            return
+        node = self._by_address.get((frame.bus, frame.node_id))
+        if node is not None and not node.silent and node.network is not None:
+            sdo = node.local.sdo
+            if isinstance(sdo, SimSdoServer):
+                sdo.abort_malformed(frame.data)
 
     # -- state for tests and the demo ---------------------------------------------
 
