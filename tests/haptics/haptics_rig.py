@@ -32,7 +32,14 @@ import can
 
 from visurf.actors import ActorSystem, FormActor, ToolActor, WallClock
 from visurf.actors._tool_actor import WarmUp
-from visurf.drivers.canopen import Command, DeviceSample, FastVirtualBus, RigConfig, load_rig
+from visurf.drivers.canopen import (
+    Command,
+    DeviceSample,
+    FastVirtualBus,
+    ForceScript,
+    RigConfig,
+    load_rig,
+)
 from visurf.drivers.haptics import DeviceNode, HapticOutput, HapticsParams, load_haptics
 from visurf.forms import flat_patch
 
@@ -43,21 +50,26 @@ STIFFNESS_N_PER_M = 2000.0
 CYCLE_HZ = 250.0
 SYNC_ID = 0x080
 RPDO1_BASE = 0x200
+_Z0 = (0.0, 0.0, 0.0)
+#: The hand rests 0.4 s, then pushes down with 4 N (over the plate's 3 N hardness).
+PUSH = ForceScript(((0.0, _Z0, _Z0), (0.4, _Z0, _Z0), (0.5, (0.0, 0.0, -4.0), _Z0)))
 
 
-def make_rig() -> RigConfig:
+def make_rig(**changes: Any) -> RigConfig:
     """configs/rig.yaml at 250 Hz on a fresh virtual channel, with timeouts a loaded
-    2-core machine cannot trip by accident (tests that want a fault inject one)."""
+    2-core machine cannot trip by accident (tests that want a fault inject one);
+    ``changes`` replace more of its settings."""
     rig = load_rig(CONFIGS / "rig.yaml")
     channel = f"visurf-haptics-{uuid.uuid4().hex[:12]}"
     rig = rig.with_bus(rig.buses[0].name, interface="virtual", channel=channel)
-    return rig.replace(
-        cycle_hz=CYCLE_HZ,
-        boot_timeout_s=1.0,
-        state_timeout_s=1.0,
-        heartbeat_consumer_ms=1000,
-        pdo_miss_limit=250,
-    )
+    settings: dict[str, Any] = {
+        "cycle_hz": CYCLE_HZ,
+        "boot_timeout_s": 1.0,
+        "state_timeout_s": 1.0,
+        "heartbeat_consumer_ms": 1000,
+        "pdo_miss_limit": 250,
+    }
+    return rig.replace(**(settings | changes))
 
 
 @dataclass(slots=True)
@@ -71,6 +83,12 @@ class Row:
     quick_stop: bool  # the law faulted in this very cycle
 
 
+def _cycle_start(m: can.Message) -> bool:
+    """A SYNC of the master's (it sends no SYNC counter; tests injecting another
+    producer's SYNCs give them a counter byte, so they do not count as cycles)."""
+    return m.arbitration_id == SYNC_ID and not m.data
+
+
 @dataclass
 class Wire:
     """Every frame on the rig's bus, in send order."""
@@ -79,29 +97,39 @@ class Wire:
 
     def cycle_of(self, index: int) -> int:
         """How many SYNCs went out before frame ``index`` (its cycle on the wire)."""
-        return sum(1 for m in self.frames[:index] if m.arbitration_id == SYNC_ID)
+        return sum(1 for m in self.frames[:index] if _cycle_start(m))
 
     def cycle_at(self, wall_s: float) -> int:
         """How many SYNCs went out up to ``wall_s``."""
-        return sum(1 for m in self.frames if m.arbitration_id == SYNC_ID and m.timestamp <= wall_s)
+        return sum(1 for m in self.frames if _cycle_start(m) and m.timestamp <= wall_s)
 
     def controlwords(self, cycle: int) -> list[int]:
         """The controlwords of the RPDOs sent after SYNC number ``cycle`` (1-based)."""
-        seen, words = 0, []
+        return [word for word, _ in self.commands(cycle)]
+
+    def commands(self, cycle: int) -> list[tuple[int, int]]:
+        """(controlword, target velocity counts) of each RPDO sent after SYNC ``cycle``."""
+        seen, out = 0, []
         for m in self.frames:
-            if m.arbitration_id == SYNC_ID:
+            if _cycle_start(m):
                 seen += 1
                 if seen > cycle:
                     break
             elif seen == cycle and RPDO1_BASE < m.arbitration_id <= RPDO1_BASE + 0x7F:
-                words.append(int.from_bytes(m.data[:2], "little"))
-        return words
+                data = bytes(m.data)
+                target = int.from_bytes(data[2:6], "little", signed=True)
+                out.append((int.from_bytes(data[:2], "little"), target))
+        return out
+
+    def syncs(self) -> int:
+        """How many SYNCs are on the wire."""
+        return sum(1 for m in self.frames if _cycle_start(m))
 
     def first_quick_stop_cycle(self) -> int | None:
         """The first cycle whose RPDOs command QUICK_STOP."""
         seen = 0
         for m in self.frames:
-            if m.arbitration_id == SYNC_ID:
+            if _cycle_start(m):
                 seen += 1
             elif (
                 RPDO1_BASE < m.arbitration_id <= RPDO1_BASE + 0x7F
@@ -126,6 +154,7 @@ class ClosedLoop:
         form: FormActor,
         tool: ToolActor,
         sniffer: can.BusABC,
+        injector: can.BusABC,
     ) -> None:
         self.system = system
         self.rig = rig
@@ -133,6 +162,7 @@ class ClosedLoop:
         self.form = form
         self.tool = tool
         self.sniffer = sniffer
+        self.injector = injector
         self.trace: list[Row] = []
         self.tamper: Callable[[DeviceSample], DeviceSample] | None = None
         self.stall_s = 0.0
@@ -189,6 +219,12 @@ class ClosedLoop:
         """Trace rows with rig time in [t0, t1]."""
         return [r for r in self.trace if t0_s <= r.sim_t_s <= t1_s]
 
+    def send(self, can_id: int, data: bytes = b"", **flags: Any) -> None:
+        """Put a frame on the rig's bus from another device (``flags``: python-can
+        Message flags such as ``is_extended_id``, ``is_remote_frame``)."""
+        flags.setdefault("is_extended_id", False)
+        self.injector.send(can.Message(arbitration_id=can_id, data=data, **flags))
+
     def drain_wire(self) -> Wire:
         """Everything the sniffer received so far, appended to :attr:`wire`."""
         while True:
@@ -205,11 +241,16 @@ async def closed_loop(
     params: HapticsParams | None = None,
     surface_z_m: float = SURFACE_Z_M,
     hardness_n: float = HARDNESS_N,
+    rig: RigConfig | None = None,
 ) -> AsyncIterator[ClosedLoop]:
-    """Boot the closed loop with ``hand`` on the handle; yields once the drives are enabled."""
-    rig = make_rig()
+    """Boot the closed loop with ``hand`` on the handle; yields once the drives are enabled.
+
+    ``rig`` (default :func:`make_rig`) must be on a channel no other test uses.
+    """
+    rig = rig or make_rig()
     params = params or load_haptics(CONFIGS / "rig.yaml")
     sniffer = FastVirtualBus(rig.buses[0].channel)  # no Queue lock shared with the cycle thread
+    injector = FastVirtualBus(rig.buses[0].channel)
     try:
         async with ActorSystem(clock=WallClock()) as system:
             plate = flat_patch(32, 32, size_m=(0.2, 0.2), center_m=(0.0, 0.0, surface_z_m))
@@ -225,7 +266,7 @@ async def closed_loop(
             await system.wait_idle()
             await tool.ask(WarmUp(), timeout_s=120.0)  # compile the kernels before the rig moves
             node = DeviceNode("device", rig, params, hand=hand, notifier_cycle_s=0.02)
-            loop = ClosedLoop(system, rig, node, form, tool, sniffer)
+            loop = ClosedLoop(system, rig, node, form, tool, sniffer, injector)
             system.spawn(node)
             await loop.until_true(
                 lambda: node.status is not None and node.status.state == "enabled", 20.0
@@ -239,8 +280,14 @@ async def closed_loop(
                 system.stop()
     finally:
         sniffer.shutdown()
+        injector.shutdown()
 
 
 def with_safety(params: HapticsParams, **changes: Any) -> HapticsParams:
     """``params`` with some safety limits changed."""
     return dataclasses.replace(params, safety=dataclasses.replace(params.safety, **changes))
+
+
+def published(rig: ClosedLoop, topic: str) -> int:
+    """How many messages the closed loop's system published on ``topic``."""
+    return next(t.published for t in rig.system.bus.topics() if t.name == topic)

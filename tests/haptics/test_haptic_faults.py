@@ -23,15 +23,13 @@ from typing import Any
 
 import numpy as np
 import pytest
-from haptics_rig import CONFIGS, ClosedLoop, closed_loop, with_safety
+from haptics_rig import CONFIGS, PUSH, ClosedLoop, closed_loop, published, with_safety
 
 from visurf.actors import POSE_TOPIC
-from visurf.drivers.canopen import ForceScript, State
+from visurf.drivers.canopen import State
 from visurf.drivers.haptics import load_haptics
 from visurf.errors import SafetyStopError
 
-Z0 = (0.0, 0.0, 0.0)
-PUSH = ForceScript(((0.0, Z0, Z0), (0.4, Z0, Z0), (0.5, (0.0, 0.0, -4.0), Z0)))
 INJECT_AT_S = 1.0
 STUCK_CYCLES = 20
 EMCY_BASE = 0x080
@@ -152,7 +150,7 @@ async def test_fault_quick_stops_within_one_cycle_and_keeps_the_form(fault: str)
         with pytest.raises(SafetyStopError, match=reason):
             rig.node.check()
         version_at_fault = rig.form.version
-        poses = _published(rig, POSE_TOPIC)
+        poses = published(rig, POSE_TOPIC)
         q_at = rig.sim_time()
         await rig.until(q_at + 0.4)
         # the drives stopped and the handle stands still
@@ -162,7 +160,7 @@ async def test_fault_quick_stops_within_one_cycle_and_keeps_the_form(fault: str)
         await rig.until(rig.sim_time() + 0.1)
         assert np.allclose(rig.sim.joint_positions(), before, atol=1e-9)
         # no pose after the fault, so no deformation from it: the last good state stays
-        assert _published(rig, POSE_TOPIC) == poses
+        assert published(rig, POSE_TOPIC) == poses
         assert rig.form.version <= version_at_fault + 1  # one request may have been in flight
         assert np.all(np.isfinite(rig.form.form.control_points))
         # and the quick stop went out within one cycle
@@ -170,7 +168,3 @@ async def test_fault_quick_stops_within_one_cycle_and_keeps_the_form(fault: str)
         q = wire.first_quick_stop_cycle()
         assert q is not None, "no QUICK_STOP controlword on the wire"
         check_wire(rig, q)
-
-
-def _published(rig: ClosedLoop, topic: str) -> int:
-    return next(t.published for t in rig.system.bus.topics() if t.name == topic)

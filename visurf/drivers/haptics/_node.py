@@ -27,7 +27,9 @@ Stamps are the cycle's SYNC time on the monotonic clock, which is the
 :class:`~visurf.actors.WallClock`'s time: a device runs in real time only.
 
 On a fault (heartbeat lost, EMCY, drive fault, stuck sensor, non-finite
-input, loop overruns) the drives are quick-stopped in the cycle that saw it;
+input, loop overruns, a malformed EMCY, another master's NMT or RPDO frames,
+a cycle that failed) the drives are quick-stopped in the cycle that saw it
+(a cycle clock that stopped: as soon as the node's watchdog sees it);
 the node then publishes the ``fault`` status with the reason, keeps
 :attr:`DeviceNode.error` (a :class:`~visurf.errors.SafetyStopError`), stops
 publishing the pose (so no tool deforms a form after the fault: every form
@@ -51,6 +53,7 @@ scripted hand runs until stopped or ``system.duration_s``).
 
 from __future__ import annotations
 
+import asyncio
 import contextlib
 import gc
 import logging
@@ -65,7 +68,7 @@ from visurf.actors._tool_actor import stiffness_param
 from visurf.drivers.canopen import CanopenMaster, DeviceSample, RigConfig, open_device
 from visurf.drivers.haptics._loop import HapticLoop
 from visurf.drivers.haptics._params import HapticsParams
-from visurf.errors import ActorError, SafetyStopError
+from visurf.errors import ActorError, DeviceError, SafetyStopError
 from visurf.messages import Contact, DeviceStatus, ForceCommand, SelectTool
 
 logger = logging.getLogger(__name__)
@@ -77,6 +80,10 @@ FORCE_TOPIC = "/device/force"
 HARDWARE_SWITCH_INTERVAL_S = 0.0005
 #: The thread switch interval a node sets on the simulated rig, s.
 SIM_SWITCH_INTERVAL_S = 0.001
+#: With no new cycle for this many periods (and at least CYCLE_WATCHDOG_MIN_S), the
+#: node checks that the cycle still runs; a cycle that stopped is a fault.
+CYCLE_WATCHDOG_CYCLES = 50
+CYCLE_WATCHDOG_MIN_S = 0.5
 
 
 class DeviceNode(Actor):
@@ -157,6 +164,7 @@ class DeviceNode(Actor):
         self.samples = 0
         self.done = False
         self._stack: contextlib.AsyncExitStack | None = None
+        self._stopping = False
         self._next_event = 0
 
     # -- lifecycle --------------------------------------------------------------------
@@ -207,6 +215,7 @@ class DeviceNode(Actor):
     async def on_stop(self) -> None:
         """Quick-stop the drives if moving and close the rig. Raises nothing it can avoid."""
         stack, self._stack = self._stack, None
+        self._stopping = True  # the orderly quick stop on the way out is not a fault
         if stack is not None:
             await stack.aclose()
         self.done = True
@@ -248,8 +257,57 @@ class DeviceNode(Actor):
         )
 
     async def _pump(self, stream: Any) -> None:
-        async for sample in stream:
+        """Publish every cycle's sample; watch that cycles keep coming.
+
+        The master's cycle never raises, but its clock thread can still end (or
+        stall for good): then no sample comes, and nothing would tell the
+        user. After :data:`CYCLE_WATCHDOG_CYCLES` periods without one, the node
+        looks at the master: a clock that stopped or a cycle count that did not
+        move is a fault (drives quick-stopped, status ``fault``, reason said).
+        An event loop that was merely busy finds the count moved and goes on.
+        """
+        timeout_s = max(CYCLE_WATCHDOG_MIN_S, CYCLE_WATCHDOG_CYCLES * self.rig.cycle_s)
+        seen = -1
+        while True:
+            try:
+                sample = await asyncio.wait_for(stream.get(), timeout_s)
+            except StopAsyncIteration:
+                return
+            except TimeoutError:
+                seen = self._watch_cycles(seen, timeout_s)
+                continue
             await self._on_sample(sample)
+
+    def _watch_cycles(self, seen: int, timeout_s: float) -> int:
+        """No sample for ``timeout_s``: a fault unless the cycle count moved past ``seen``."""
+        master = self.master
+        if master is None:
+            return seen
+        latest = master.latest
+        cycle = -1 if latest is None else latest.cycle
+        if master.clock.running and cycle != seen:
+            return cycle
+        reason = (
+            f"no control cycle for {timeout_s:.2f} s (the cycle clock "
+            f"{'stalled' if master.clock.running else 'stopped'})"
+        )
+        master.engine.trip(DeviceError(reason))
+        master.engine.send_quick_stop_now()
+        status = master.status()
+        self.status = status
+        self._stopped(cycle, status.reason or reason)
+        self.publish(STATUS_TOPIC, status)
+        return cycle
+
+    def _stopped(self, cycle: int, reason: str) -> None:
+        """The drives were quick-stopped: latch the reason, stop publishing poses."""
+        if self.error is not None:
+            return
+        self.loop.fault(reason)
+        self.loop.record_fault(cycle, reason)
+        self.error = SafetyStopError(f"{self.name}: quick stop: {reason}")
+        self.done = True
+        logger.error("%s: %s", self.name, self.error)
 
     async def _on_sample(self, sample: DeviceSample) -> None:
         master = self.master
@@ -258,14 +316,8 @@ class DeviceNode(Actor):
         self.samples += 1
         status = master.status()
         self.status = status
-        stopped = status.state in ("fault", "quick_stop")
-        if stopped and self.error is None:
-            reason = status.reason or status.state
-            self.loop.fault(reason)
-            self.loop.record_fault(sample.cycle, reason)
-            self.error = SafetyStopError(f"{self.name}: quick stop: {reason}")
-            self.done = True
-            logger.error("%s: %s", self.name, self.error)
+        if status.state in ("fault", "quick_stop") and not self._stopping:
+            self._stopped(sample.cycle, status.reason or status.state)
         if not self.done:
             t_s = sample.cycle * self.rig.cycle_s
             await self._fire_events(t_s)
