@@ -81,6 +81,37 @@ class LaunchResult:
     reason: str = ""
     recording: str | None = None
     device: DeviceStatus | None = None
+    duration_s: float | None = None
+    end: str = "done"
+    recorder: str | None = None
+
+    def problem(self) -> str | None:
+        """Why the run did not end as it should, in one line; None when it did.
+
+        A run fails when the device stopped on a fault or quick stop, the
+        recorder failed (the recording is incomplete), supervision stopped the
+        system, or it reached its ``duration_s`` cap where the launch file's
+        ``system.end`` is ``"done"``. A stopped run (Ctrl-C) is no failure here.
+        """
+        device = self.device
+        if device is not None and device.state in ("fault", "quick_stop"):
+            return f"the device stopped: {device.reason or device.state}"
+        for f in self.failures:
+            if f.actor == self.recorder:
+                return (
+                    f"the recorder failed in {f.where}: {type(f.error).__name__}: {f.error}; "
+                    f"the recording {self.recording} is incomplete"
+                )
+        for f in self.failures:
+            if f.action == "stopped system":
+                return f"{f.actor} failed in {f.where}: {type(f.error).__name__}: {f.error}"
+        if self.reason == "duration" and self.end != "duration":
+            return (
+                f"the run did not finish within system.duration_s = {self.duration_s:g} s, its "
+                'safety cap (write system.end = "duration" where the duration is the run\'s '
+                "normal end)"
+            )
+        return None
 
 
 async def _spawn_nodes(system: ActorSystem, spec: LaunchSpec, registry: Any) -> list[FormActor]:
@@ -179,7 +210,7 @@ async def run_launch(
             '(system.clock = "wall", no --sim)'
         )
     policy = SupervisionPolicy(spec.strategy, spec.max_restarts, spec.window_s)  # type: ignore[arg-type]
-    result = LaunchResult()
+    result = LaunchResult(duration_s=spec.duration_s, end=spec.end)
     system = ActorSystem(clock=clock, supervision=policy, auto_advance=isinstance(clock, SimClock))
     loop = asyncio.get_running_loop()
     async with system:
@@ -191,8 +222,10 @@ async def run_launch(
             path = record_path or (spec.record.path if spec.record else None)
             if path:
                 topics = spec.record.topics if spec.record else ()
-                system.spawn(RecorderActor(path, topics))
+                recorder = RecorderActor(path, topics)
+                system.spawn(recorder)
                 result.recording = path
+                result.recorder = recorder.name
             form_actors = await _spawn_nodes(system, spec, registry)
             if on_started is not None:
                 on_started(system)

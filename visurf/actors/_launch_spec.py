@@ -106,6 +106,14 @@ class LaunchSpec:
     params: dict[str, Any] = field(default_factory=dict)
     record: RecordSpec | None = None
     device: DeviceSpec | None = None
+    #: How the run ends as it should: ``"done"`` (every script played, every
+    #: actor idle; reaching ``duration_s`` is then a failure, the cap is a
+    #: safety net) or ``"duration"`` (the run lasts ``duration_s``).
+    end: str = "done"
+
+
+#: The values of ``system.end``.
+RUN_ENDS = ("done", "duration")
 
 
 class _Checker:
@@ -337,6 +345,16 @@ def parse_launch(data: Any, source: str = "<launch>") -> LaunchSpec:
     window_s = float(sup.get("window_s", _NUM, 60.0, check=_positive))
     sup.done()
     duration = system.get("duration_s", _NUM, None, check=_positive)
+    end = system.get(
+        "end",
+        str,
+        "done",
+        check=lambda v: "" if v in RUN_ENDS else f"must be 'done' or 'duration', got {v!r}",
+    )
+    if end == "duration" and duration is None:
+        system.fail(
+            system.key("end"), 'end = "duration" needs system.duration_s, the run\'s length'
+        )
     system.done()
 
     forms = tuple(_form_spec(c) for c in top.items("forms"))
@@ -391,6 +409,7 @@ def parse_launch(data: Any, source: str = "<launch>") -> LaunchSpec:
         max_restarts=max_restarts,
         window_s=window_s,
         duration_s=None if duration is None else float(duration),
+        end=end,
         forms=forms,
         tools=tools,
         scripted=scripted,

@@ -275,8 +275,9 @@ def run_demo(
 
     Raises:
         KeyboardInterrupt: if the run was stopped (Ctrl-C); the recording so far stays.
-        ActorError: if supervision stopped the system after a failure, or the
-            run did not finish within the launch file's ``duration_s``.
+        ActorError: if the run failed (see :meth:`LaunchResult.problem`: the
+            device stopped on a fault, the recorder failed, supervision stopped
+            the system, or the run did not finish within ``duration_s``).
     """
     from visurf.actors import export_process
     from visurf.forms import save_form
@@ -291,11 +292,9 @@ def run_demo(
     result.run_s = time.perf_counter() - start
     if launch.reason == "stopped":
         raise KeyboardInterrupt
-    if launch.reason != "done":
-        raise ActorError(
-            f"the demo did not finish within system.duration_s = {spec.duration_s} s "
-            f"({launch.reason}); the recording so far is {recording}"
-        )
+    problem = launch.problem()
+    if problem is not None:
+        raise ActorError(f"the demo failed: {problem}; the recording so far is {recording}")
     for failure in launch.failures:
         result.notes.append(f"{failure.actor} failed in {failure.where}: {failure.error}")
     result.files.append(recording)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import sys
 from pathlib import Path
 
 from visurf.actors import SimClock, format_info, load_launch, run_launch
@@ -30,7 +31,7 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
 
 def print_result(result: LaunchResult, show_info: bool) -> None:
     """Print the outcome of a launch run."""
-    print(f"finished: {result.reason}")
+    print(f"finished: {result.reason}" if result.problem() is None else "finished: failed")
     for fid, state in sorted(result.forms.items()):
         print(f"  form {fid}: version {state.version}")
     for f in result.failures:
@@ -41,6 +42,17 @@ def print_result(result: LaunchResult, show_info: bool) -> None:
         print(f"recording: {result.recording}")
     if show_info and result.info is not None:
         print(format_info(result.info))
+
+
+def exit_code(result: LaunchResult, command: str) -> int:
+    """The exit code of a finished run: 130 stopped, 1 failed (one line on stderr), else 0."""
+    if result.reason == "stopped":
+        return 130
+    problem = result.problem()
+    if problem is not None:
+        print(f"visurf {command}: failed: {problem}", file=sys.stderr)
+        return 1
+    return 0
 
 
 def run(args: argparse.Namespace) -> int:
@@ -54,4 +66,4 @@ def run(args: argparse.Namespace) -> int:
         for fid, state in result.forms.items():
             save_form(args.save_forms / f"{fid}.json", state.form)
     print_result(result, args.info)
-    return 130 if result.reason == "stopped" else 0
+    return exit_code(result, "launch")

@@ -12,7 +12,7 @@ import dataclasses
 
 from visurf.actors import SimClock, load_launch, run_launch
 from visurf.actors._launch_spec import RecordSpec
-from visurf.cli._launch import print_result
+from visurf.cli._launch import exit_code, print_result
 
 
 def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -38,4 +38,4 @@ def run(args: argparse.Namespace) -> int:
     clock = SimClock() if args.sim else None
     result = asyncio.run(run_launch(spec, clock=clock, handle_sigint=True))
     print_result(result, args.info)
-    return 130 if result.reason == "stopped" else 0
+    return exit_code(result, "record")
