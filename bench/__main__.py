@@ -18,7 +18,7 @@ import sys
 import tempfile
 from typing import Any
 
-SUITES: tuple[str, ...] = ("geometry", "actors", "drivers", "deform", "viz", "haptics")
+SUITES: tuple[str, ...] = ("geometry", "actors", "drivers", "deform", "viz", "haptics", "busfuzz")
 
 
 def _print_table(result: dict[str, Any]) -> None:

@@ -83,25 +83,32 @@ class Row:
     quick_stop: bool  # the law faulted in this very cycle
 
 
-def _cycle_start(m: can.Message) -> bool:
-    """A SYNC of the master's (it sends no SYNC counter; tests injecting another
-    producer's SYNCs give them a counter byte, so they do not count as cycles)."""
-    return m.arbitration_id == SYNC_ID and not m.data
+def _key(m: can.Message) -> tuple[int, bytes, float]:
+    return (m.arbitration_id, bytes(m.data), m.timestamp)
 
 
 @dataclass
 class Wire:
-    """Every frame on the rig's bus, in send order."""
+    """Every frame on the rig's bus, in send order.
+
+    Frames a test injected (see :meth:`ClosedLoop.inject`) are on the wire too,
+    but they are not the master's: they never count as a cycle's SYNC or RPDO.
+    """
 
     frames: list[can.Message] = field(default_factory=list)
+    injected: set[tuple[int, bytes, float]] = field(default_factory=set)
+
+    def _cycle_start(self, m: can.Message) -> bool:
+        """A SYNC the master sent."""
+        return m.arbitration_id == SYNC_ID and _key(m) not in self.injected
 
     def cycle_of(self, index: int) -> int:
         """How many SYNCs went out before frame ``index`` (its cycle on the wire)."""
-        return sum(1 for m in self.frames[:index] if _cycle_start(m))
+        return sum(1 for m in self.frames[:index] if self._cycle_start(m))
 
     def cycle_at(self, wall_s: float) -> int:
         """How many SYNCs went out up to ``wall_s``."""
-        return sum(1 for m in self.frames if _cycle_start(m) and m.timestamp <= wall_s)
+        return sum(1 for m in self.frames if self._cycle_start(m) and m.timestamp <= wall_s)
 
     def controlwords(self, cycle: int) -> list[int]:
         """The controlwords of the RPDOs sent after SYNC number ``cycle`` (1-based)."""
@@ -111,11 +118,15 @@ class Wire:
         """(controlword, target velocity counts) of each RPDO sent after SYNC ``cycle``."""
         seen, out = 0, []
         for m in self.frames:
-            if _cycle_start(m):
+            if self._cycle_start(m):
                 seen += 1
                 if seen > cycle:
                     break
-            elif seen == cycle and RPDO1_BASE < m.arbitration_id <= RPDO1_BASE + 0x7F:
+            elif (
+                seen == cycle
+                and RPDO1_BASE < m.arbitration_id <= RPDO1_BASE + 0x7F
+                and _key(m) not in self.injected
+            ):
                 data = bytes(m.data)
                 target = int.from_bytes(data[2:6], "little", signed=True)
                 out.append((int.from_bytes(data[:2], "little"), target))
@@ -123,20 +134,32 @@ class Wire:
 
     def syncs(self) -> int:
         """How many SYNCs are on the wire."""
-        return sum(1 for m in self.frames if _cycle_start(m))
+        return sum(1 for m in self.frames if self._cycle_start(m))
 
     def first_quick_stop_cycle(self) -> int | None:
         """The first cycle whose RPDOs command QUICK_STOP."""
         seen = 0
         for m in self.frames:
-            if _cycle_start(m):
+            if self._cycle_start(m):
                 seen += 1
             elif (
                 RPDO1_BASE < m.arbitration_id <= RPDO1_BASE + 0x7F
                 and int.from_bytes(m.data[:2], "little") == Command.QUICK_STOP
+                and _key(m) not in self.injected
             ):
                 return seen
         return None
+
+    def first_injected(self, can_id: int, data: bytes) -> int | None:
+        """Index of the first 11-bit data frame ``can_id`` [``data``] a test injected."""
+        return self.first(
+            lambda m: (
+                m.arbitration_id == can_id
+                and bytes(m.data) == data
+                and not (m.is_extended_id or m.is_remote_frame or m.is_error_frame)
+                and _key(m) in self.injected
+            )
+        )
 
     def first(self, predicate: Callable[[can.Message], bool]) -> int | None:
         """Index of the first frame matching ``predicate``."""
@@ -208,6 +231,14 @@ class ClosedLoop:
             assert time.monotonic() < deadline, f"the rig did not reach t = {t_s} s"
             await asyncio.sleep(0.01)
 
+    async def cycles(self, count: int, timeout_s: float = 30.0) -> None:
+        """Wait until the master has run ``count`` more cycles (the rig's time can jump:
+        SYNCs from another producer step the simulated drives too)."""
+        master = self.node.master
+        assert master is not None
+        target = master.clock.cycles_run + count
+        await self.until_true(lambda: master.clock.cycles_run >= target, timeout_s)
+
     async def until_true(self, predicate: Callable[[], bool], timeout_s: float = 10.0) -> None:
         """Wait until ``predicate()`` holds (wall time bounded: a failing test ends)."""
         deadline = time.monotonic() + timeout_s
@@ -223,7 +254,13 @@ class ClosedLoop:
         """Put a frame on the rig's bus from another device (``flags``: python-can
         Message flags such as ``is_extended_id``, ``is_remote_frame``)."""
         flags.setdefault("is_extended_id", False)
-        self.injector.send(can.Message(arbitration_id=can_id, data=data, **flags))
+        self.inject(can.Message(arbitration_id=can_id, data=data, **flags))
+
+    def inject(self, msg: can.Message) -> None:
+        """Send ``msg`` from another device; the wire knows it is not the master's."""
+        msg.timestamp = time.time()
+        self.wire.injected.add(_key(msg))
+        self.injector.send(msg)
 
     def drain_wire(self) -> Wire:
         """Everything the sniffer received so far, appended to :attr:`wire`."""
@@ -250,7 +287,7 @@ async def closed_loop(
     rig = rig or make_rig()
     params = params or load_haptics(CONFIGS / "rig.yaml")
     sniffer = FastVirtualBus(rig.buses[0].channel)  # no Queue lock shared with the cycle thread
-    injector = FastVirtualBus(rig.buses[0].channel)
+    injector = FastVirtualBus(rig.buses[0].channel, preserve_timestamps=True)
     try:
         async with ActorSystem(clock=WallClock()) as system:
             plate = flat_patch(32, 32, size_m=(0.2, 0.2), center_m=(0.0, 0.0, surface_z_m))

@@ -44,7 +44,7 @@ def _id(rig: ClosedLoop, name: str) -> int:
 def _first_frame_cycle(rig: ClosedLoop, can_id: int, data: bytes) -> int:
     """The wire cycle of the first injected frame ``can_id`` [``data``]."""
     wire = rig.drain_wire()
-    index = wire.first(lambda m: m.arbitration_id == can_id and bytes(m.data) == data)
+    index = wire.first_injected(can_id, data)
     assert index is not None, f"frame 0x{can_id:03X} [{data.hex()}] not on the wire"
     return wire.cycle_of(index)
 
@@ -108,7 +108,7 @@ def _foreign_nmt_stop(rig: ClosedLoop) -> tuple[int, bytes]:
 
 
 def _foreign_sync(rig: ClosedLoop) -> tuple[int, bytes]:
-    frame = (SYNC, b"\x07")
+    frame = (SYNC, b"")
     rig.send(*frame)
     return frame
 
