@@ -211,6 +211,7 @@ class DeviceNode(Actor):
         self._stack = stack
         logger.info("%s: rig %s up at %.0f Hz", self.name, self.rig.source, self.rig.cycle_hz)
         self.system.add_task(self._pump(stream), name=f"{self.name}:samples", daemon=True)
+        self.system.add_task(self._watchdog(), name=f"{self.name}:watchdog", daemon=True)
 
     async def on_stop(self) -> None:
         """Quick-stop the drives if moving and close the rig. Raises nothing it can avoid."""
@@ -257,39 +258,38 @@ class DeviceNode(Actor):
         )
 
     async def _pump(self, stream: Any) -> None:
-        """Publish every cycle's sample; watch that cycles keep coming.
+        async for sample in stream:
+            await self._on_sample(sample)
+
+    async def _watchdog(self) -> None:
+        """Watch that cycles keep coming (a daemon task beside the pump).
 
         The master's cycle never raises, but its clock thread can still end (or
         stall for good): then no sample comes, and nothing would tell the
-        user. After :data:`CYCLE_WATCHDOG_CYCLES` periods without one, the node
-        looks at the master: a clock that stopped or a cycle count that did not
-        move is a fault (drives quick-stopped, status ``fault``, reason said).
-        An event loop that was merely busy finds the count moved and goes on.
+        user. Every :data:`CYCLE_WATCHDOG_CYCLES` periods the node looks: if no
+        sample came meanwhile, a clock that stopped or a cycle count that did
+        not move is a fault (drives quick-stopped, status ``fault``, reason
+        said). An event loop that was merely busy finds the count moved and
+        goes on. One wake-up per interval: nothing is added per sample.
         """
         timeout_s = max(CYCLE_WATCHDOG_MIN_S, CYCLE_WATCHDOG_CYCLES * self.rig.cycle_s)
-        seen = -1
-        while True:
-            try:
-                sample = await asyncio.wait_for(stream.get(), timeout_s)
-            except StopAsyncIteration:
-                return
-            except TimeoutError:
-                seen = self._watch_cycles(seen, timeout_s)
-                continue
-            await self._on_sample(sample)
+        seen, samples = -1, self.samples
+        while (master := self.master) is not None and not self._stopping:
+            await asyncio.sleep(timeout_s)
+            latest = master.latest
+            cycle = -1 if latest is None else latest.cycle
+            running = master.clock.running
+            if self.samples == samples and (cycle == seen or not running) and self.error is None:
+                self._cycle_lost(master, cycle, timeout_s, running)
+            seen, samples = cycle, self.samples
 
-    def _watch_cycles(self, seen: int, timeout_s: float) -> int:
-        """No sample for ``timeout_s``: a fault unless the cycle count moved past ``seen``."""
-        master = self.master
-        if master is None:
-            return seen
-        latest = master.latest
-        cycle = -1 if latest is None else latest.cycle
-        if master.clock.running and cycle != seen:
-            return cycle
+    def _cycle_lost(
+        self, master: CanopenMaster, cycle: int, timeout_s: float, running: bool
+    ) -> None:
+        """No cycle for ``timeout_s``: quick-stop, report the fault, stop publishing poses."""
         reason = (
             f"no control cycle for {timeout_s:.2f} s (the cycle clock "
-            f"{'stalled' if master.clock.running else 'stopped'})"
+            f"{'stalled' if running else 'stopped'})"
         )
         master.engine.trip(DeviceError(reason))
         master.engine.send_quick_stop_now()
@@ -297,7 +297,6 @@ class DeviceNode(Actor):
         self.status = status
         self._stopped(cycle, status.reason or reason)
         self.publish(STATUS_TOPIC, status)
-        return cycle
 
     def _stopped(self, cycle: int, reason: str) -> None:
         """The drives were quick-stopped: latch the reason, stop publishing poses."""
