@@ -17,7 +17,7 @@ from typing import Any
 
 from visurf._atomic import write_json_atomically
 
-SUITES: tuple[str, ...] = ("geometry", "actors", "drivers", "deform", "viz", "haptics")
+SUITES: tuple[str, ...] = ("geometry", "actors", "drivers", "deform", "viz", "haptics", "busfuzz")
 
 
 def _print_table(result: dict[str, Any]) -> None:

@@ -26,6 +26,7 @@ expects those keeps working::
     ├── UsageError                    (ValueError)  command-line options that cannot be honoured
     └── DeviceError                                  ``code``: the device's error code, if any
         ├── CanBusError                              python-can / canopen failures, wrapped
+        │   └── BusConflictError                     frames another master sent (SYNC, NMT, RPDO)
         ├── NodeTimeoutError          (TimeoutError) SDO / NMT / state machine waits
         ├── DriveFaultError                          a CiA 402 drive reported a fault
         │                                            (``code``: its last EMCY code)
@@ -115,6 +116,10 @@ class DeviceError(VisurfError):
 
 class CanBusError(DeviceError):
     """python-can or canopen failed; the original error is the ``__cause__``."""
+
+
+class BusConflictError(CanBusError):
+    """Another producer is on the bus: SYNC, NMT or RPDO frames this master did not send."""
 
 
 class NodeTimeoutError(DeviceError, TimeoutError):

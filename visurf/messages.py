@@ -217,6 +217,11 @@ class DeviceStatus(Message, frozen=True):
         reason: why the device is in this state (empty when nominal).
         cycle_hz: measured cycle rate, hertz.
         skipped_cycles: cycles skipped after stalls since start.
+        malformed_frames: received frames that broke their protocol's rules
+            (wrong length for their COB-ID) and were ignored, since start.
+        warnings: what the driver saw on the bus that did not stop the device
+            but an operator should know (another SYNC producer, malformed
+            frames by service), one line each.
     """
 
     stamp_s: float
@@ -224,6 +229,8 @@ class DeviceStatus(Message, frozen=True):
     reason: str = ""
     cycle_hz: float = 0.0
     skipped_cycles: int = 0
+    malformed_frames: int = 0
+    warnings: tuple[str, ...] = ()
 
 
 class UndoRequest(Message, frozen=True):

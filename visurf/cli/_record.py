@@ -13,7 +13,7 @@ import msgspec
 
 from visurf import names
 from visurf.actors import SimClock
-from visurf.cli._launch import print_result
+from visurf.cli._launch import exit_code, print_result
 from visurf.errors import UsageError
 from visurf.launch import RecordSpec, load_launch, run_launch
 
@@ -42,4 +42,4 @@ def run(args: argparse.Namespace) -> int:
     clock = SimClock() if args.sim else None
     result = asyncio.run(run_launch(spec, clock=clock, handle_sigint=True))
     print_result(result, args.info)
-    return 130 if result.reason == "stopped" else 0
+    return exit_code(result, "record")

@@ -64,11 +64,21 @@ class SupervisionSpec(_Table, frozen=True, kw_only=True):
 
 
 class SystemSpec(_Table, frozen=True, kw_only=True):
-    """``[system]``: the clock, supervision and a cap on the run's length."""
+    """``[system]``: the clock, supervision, a cap on the run's length and how it ends.
+
+    Attributes:
+        clock: ``"wall"`` or ``"sim"``.
+        supervision: what happens when an actor fails.
+        duration_s: the cap on the run, s (None: until done).
+        end: how the run ends as it should: ``"done"`` (every script played,
+            every actor idle; reaching ``duration_s`` is then a failure, the cap
+            is a safety net) or ``"duration"`` (the run lasts ``duration_s``).
+    """
 
     clock: Literal["wall", "sim"] = "wall"
     supervision: SupervisionSpec = SupervisionSpec()
     duration_s: Positive | None = None
+    end: Literal["done", "duration"] = "done"
 
 
 class FormSpec(_Table, frozen=True, kw_only=True):
@@ -188,6 +198,11 @@ class LaunchSpec(_Table, frozen=True, kw_only=True):
         """The cap on the run, s (None: until done)."""
         return self.system.duration_s
 
+    @property
+    def end(self) -> str:
+        """How the run ends as it should: ``"done"`` or ``"duration"``."""
+        return self.system.end
+
 
 class _Hooks:
     """msgspec's hooks for the launch file's custom types: tool specs and topic names."""
@@ -250,6 +265,8 @@ def _declared(known: set[str]) -> str:
 def _check(spec: LaunchSpec, registry: ToolRegistry) -> None:
     """The rules across keys, each failure named by its path."""
     src = spec.source
+    if spec.end == "duration" and spec.duration_s is None:
+        _fail(src, "$.system.end", 'end = "duration" needs system.duration_s, the run\'s length')
     form_ids = [f.id for f in spec.forms]
     if len(set(form_ids)) != len(form_ids):
         _fail(src, "$.forms", f"form ids must be unique, got {form_ids}")

@@ -40,6 +40,10 @@ def test_default_rig_is_six_csv_drives_and_a_sensor_at_500_hz() -> None:
     # default cob ids follow CiA 301: TPDO1 0x180+id, RPDO1 0x200+id, TPDO2 0x280+id
     assert rig.drives[0].tpdos[0].cob_id == 0x181 and rig.drives[0].rpdos[0].cob_id == 0x201
     assert rig.sensor.tpdos[1].cob_id == 0x287
+    assert rig.foreign_sync == "warn"  # another producer's SYNCs are reported, not a stop
+    data = _data()
+    data["rig"]["foreign_sync"] = "quick_stop"
+    assert _parse(data).foreign_sync == "quick_stop"
 
 
 def test_split_rig_puts_the_axes_on_two_buses_at_a_faster_cycle() -> None:
@@ -125,6 +129,10 @@ def test_the_drives_come_out_in_kinematic_order_whatever_the_file_order() -> Non
         (
             lambda d: d["defaults"]["drive"].update(eds=3),
             "$.nodes.axis_x.eds: expected a string, got 3",
+        ),
+        (
+            lambda d: d["rig"].update(foreign_sync="ignore"),
+            '$.rig.foreign_sync: expected "quick_stop" or "warn", got "ignore"',
         ),
     ],
 )

@@ -167,6 +167,7 @@ class RigSettings(_Table, frozen=True, kw_only=True):
     heartbeat_producer_ms: Annotated[int, _within(1, 65535)] = 100
     heartbeat_consumer_ms: Annotated[int, _within(1, 65535)] = 350
     pdo_miss_limit: Annotated[int, _within(1, 1_000_000)] = 50
+    foreign_sync: Literal["warn", "quick_stop"] = "warn"
 
 
 class RigConfig(RigSettings, frozen=True, kw_only=True):
@@ -185,6 +186,8 @@ class RigConfig(RigSettings, frozen=True, kw_only=True):
         heartbeat_producer_ms: heartbeat period written to every node, ms.
         heartbeat_consumer_ms: a node silent this long is lost, ms.
         pdo_miss_limit: consecutive cycles without a node's TPDO before it is a fault.
+        foreign_sync: what SYNC frames this master did not send do: ``"warn"``
+            (reported on the device status and logged) or ``"quick_stop"``.
         buses: the buses.
         nodes: every node; drives in kinematic order, then the sensor.
         sim: simulated-rig parameters.
