@@ -101,6 +101,16 @@ def test_device_section_is_validated_with_the_key_named() -> None:
             {},
             r"unknown tool actor 'nobody'",
         ),
+        (
+            {
+                "rig": rig,
+                "events": [
+                    {"t_s": 1.0, "tool_actor": "hand", "tool": {"kind": "twist", "blend": -1}}
+                ],
+            },
+            {},
+            r"\$\.device\.events\[0\]\.tool: tool 'twist': ",
+        ),
     ]
     for device, top, message in bad:
         with pytest.raises(ConfigError, match=message):

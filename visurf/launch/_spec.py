@@ -294,10 +294,10 @@ def _check(spec: LaunchSpec, registry: ToolRegistry) -> None:
                     f"{where}.waypoints[{j + 1}].t_s",
                     f"must be later than waypoints[{j}].t_s ({a.t_s})",
                 )
-        _check_events(src, f"{where}.events", s.events, tool_names)
+        _check_events(src, f"{where}.events", s.events, tool_names, registry)
     device = spec.device
     if device is not None:
-        _check_events(src, "$.device.events", device.events, tool_names)
+        _check_events(src, "$.device.events", device.events, tool_names, registry)
         merge_haptics(HapticsParams(), device.haptics, source=src, path="$.device.haptics")
         if spec.clock == "sim":
             _fail(src, "$.system.clock", 'a [device] runs in real time: use clock = "wall"')
@@ -321,7 +321,11 @@ def _check(spec: LaunchSpec, registry: ToolRegistry) -> None:
 
 
 def _check_events(
-    source: str, where: str, events: tuple[SelectEvent, ...], tool_names: set[str]
+    source: str,
+    where: str,
+    events: tuple[SelectEvent, ...],
+    tool_names: set[str],
+    registry: ToolRegistry,
 ) -> None:
     for k, event in enumerate(events):
         if event.tool_actor not in tool_names:
@@ -330,6 +334,10 @@ def _check_events(
                 f"{where}[{k}].tool_actor",
                 f"unknown tool actor {event.tool_actor!r}; declared: {_declared(tool_names)}",
             )
+        try:
+            registry.make(event.tool)  # the switch would be refused mid-run otherwise
+        except ConfigError as err:
+            _fail(source, f"{where}[{k}].tool", str(err))
 
 
 def load_launch(path: str | os.PathLike[str], registry: ToolRegistry | None = None) -> LaunchSpec:
