@@ -8,10 +8,12 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from tools_helpers import curve_change_jumps, surface_change_jumps
 
 from visurf.errors import DeformationError
 from visurf.forms import BSplineCurve, BSplineSurface, curve_through_points, flat_patch
-from visurf.tools import GridTessellator, RegionPush, regional_push
+from visurf.tools import CurvingTool, GridTessellator, Locus, PushTool, RegionPush, regional_push
+from visurf.tools._region import DEFAULT_KNOT_SNAP
 
 TB, TE = 0.27, 0.61  # not knots of the fixtures
 U0, U1, V0, V1 = 0.23, 0.58, 0.31, 0.77
@@ -72,7 +74,7 @@ def test_surface_locality_and_landing(name, continuity, request):
     surf: BSplineSurface = request.getfixturevalue(name)
     uv = (0.4, 0.5)
     target = surf.evaluate(*uv) + np.array([0.01, -0.02, 0.12])
-    new = regional_push(surf, ((U0, U1), (V0, V1)), uv, target, continuity=continuity)
+    new = regional_push(surf, ((U0, U1), (V0, V1)), uv, target, continuity=continuity, snap=0.0)
     np.testing.assert_allclose(new.evaluate(*uv), target, atol=1e-12)
     us = np.linspace(0, 1, 161)
     diff = np.linalg.norm(new.evaluate_grid(us, us) - surf.evaluate_grid(us, us), axis=2)
@@ -87,7 +89,9 @@ def test_surface_border_continuity_across_u0_and_v0(wavy_surface, continuity, k)
     u0, v0 = 0.35, 0.45
     uv = (0.4, 0.5)
     target = wavy_surface.evaluate(*uv) + np.array([0.0, 0.0, 0.1])
-    new = regional_push(wavy_surface, ((u0, 0.45), (v0, 0.55)), uv, target, continuity=continuity)
+    new = regional_push(
+        wavy_surface, ((u0, 0.45), (v0, 0.55)), uv, target, continuity=continuity, snap=0.0
+    )
     order = k + 1
     # across u = U0 (d^j/du^j) at v inside the region, and across v = V0 (d^j/dv^j)
     vs = np.array([0.48, 0.5, 0.52])
@@ -207,15 +211,124 @@ def test_grid_tessellator_full_paths_rational_and_new_knots(rational_surface, wa
     continuity=st.sampled_from([None, 0, 1, 2]),
 )
 def test_curve_push_properties(lo, width, where, dx, dy, continuity):
-    """Any region, any push inside it: lands exactly, unchanged outside."""
+    """Any region, any push inside it: lands exactly, unchanged outside the snapped region.
+
+    Each bound moves at most DEFAULT_KNOT_SNAP of the knot span it fell in,
+    never across the pushed parameter.
+    """
     xs = np.linspace(0.0, 1.0, 9)
     curve = curve_through_points(np.c_[xs, 0.2 * np.cos(4 * xs)], degree=3)
     hi = min(1.0, lo + width)
     t = lo + where * (hi - lo)
     target = curve.evaluate(t) + np.array([dx, dy])
-    new = regional_push(curve, (lo, hi), t, target, continuity=continuity)
+    plan = RegionPush.prepare(curve, (lo, hi), continuity=continuity, inside=t)
+    new = plan.push(plan.form, t, target)
     np.testing.assert_allclose(new.evaluate(t), target, atol=1e-12)
+    assert new == regional_push(curve, (lo, hi), t, target, continuity=continuity)
+    ((slo, shi),) = plan.region
+    assert slo <= t <= shi
+    distinct = np.unique(curve.knots)
+    for asked, got in ((lo, slo), (hi, shi)):
+        if got != asked:  # snapped onto a knot of the span it fell in
+            assert got in distinct
+            span = distinct[
+                np.searchsorted(distinct, asked) - 1 : np.searchsorted(distinct, asked) + 1
+            ]
+            assert abs(got - asked) <= DEFAULT_KNOT_SNAP * float(np.ptp(span)) + 1e-15
+    lo, hi = slo, shi
     ts = np.linspace(0.0, 1.0, 1201)
     out = (ts < lo) | (ts > hi)
     if np.any(out):
         assert np.abs(new.evaluate(ts[out]) - curve.evaluate(ts[out])).max() <= 1e-12
+
+
+# --- continuity at a bound that already is a multiple knot (issue 15) ----------------------
+
+#: The issue's reproduction: a cubic with a double knot at 0.5, pushed over (0.5, 0.62).
+REPRO_KNOTS = [0, 0, 0, 0, 0.2, 0.5, 0.5, 0.7, 1, 1, 1, 1]
+
+
+def _repro_curve() -> BSplineCurve:
+    return BSplineCurve(3, REPRO_KNOTS, np.c_[np.linspace(0, 1, 8), 0.2 * np.sin(np.arange(8))])
+
+
+@pytest.mark.parametrize(("continuity", "k"), [(None, 2), (0, 0), (1, 1), (2, 2)])
+def test_continuity_holds_at_an_existing_double_knot(continuity, k):
+    """Jumps of the change's derivatives (scipy's one-sided limits) vanish up to order k.
+
+    Before the fix the default push was only C1 across the double knot at
+    0.5 (its second derivative jumped by 263.6) while C2 at the simple bound.
+    """
+    c = _repro_curve()
+    target = c.evaluate(0.55) + np.array([0, 0.1])
+    new = regional_push(c, (0.5, 0.62), 0.55, target, continuity=continuity)
+    np.testing.assert_allclose(new.evaluate(0.55), target, atol=1e-12)
+    above = []
+    for bound in (0.5, 0.62):
+        jumps = curve_change_jumps(c, new, bound, k + 1)
+        assert np.all(jumps[: k + 1] <= 1e-9), (bound, jumps)
+        above.append(jumps[k + 1])
+    assert max(above) > 1.0  # and no more than asked: the next order does jump
+
+
+def _plate_with_double_knots() -> BSplineSurface:
+    """A wavy bicubic patch whose u and v knot vectors hold 0.5 twice."""
+    ku = kv = np.r_[0, 0, 0, 0, 0.2, 0.35, 0.5, 0.5, 0.65, 0.8, 1, 1, 1, 1]
+    n = ku.size - 4
+    g = np.linspace(0.0, 1.0, n)
+    uu, vv = np.meshgrid(g, g, indexing="ij")
+    net = np.stack((uu, vv, 0.05 * np.sin(3 * uu) * np.cos(2 * vv)), axis=-1)
+    return BSplineSurface((3, 3), (ku, kv), net)
+
+
+@pytest.mark.parametrize(("continuity", "k"), [(None, 2), (0, 0), (1, 1), (2, 2)])
+def test_surface_continuity_holds_at_existing_double_knots(continuity, k):
+    surf = _plate_with_double_knots()
+    region = ((0.5, 0.74), (0.5, 0.74))
+    uv = (0.6, 0.6)
+    target = surf.evaluate(*uv) + np.array([0.0, 0.0, 0.08])
+    new = regional_push(surf, region, uv, target, continuity=continuity)
+    np.testing.assert_allclose(new.evaluate(*uv), target, atol=1e-12)
+    across = np.linspace(0.52, 0.72, 5)
+    above = []
+    for direction in ("u", "v"):
+        for bound in (0.5, 0.74):
+            jumps = surface_change_jumps(surf, new, direction, bound, across, k + 1)
+            assert np.all(jumps[: k + 1] <= 1e-9), (direction, bound, jumps)
+            above.append(jumps[k + 1])
+    assert max(above) > 1e-2
+
+
+def test_push_beside_a_c1_dimple_stays_c2():
+    """The issue's tool path: a C1 curving dimple, then a default push whose bound lands on its double knot."""
+    plate = flat_patch(16, 16)
+    dimpled = CurvingTool(radius_m=0.05, continuity=1).deform(plate, Locus((0.0, 0.0, -0.01)))
+    form = dimpled.form
+    (_, u1), _ = dimpled.region
+    assert np.count_nonzero(form.knots[0] == u1) == 2
+    tool = PushTool(size_m=0.04)
+    locus = Locus((u1 - 0.5 + 0.043, 0.0, 0.004))  # region lo = u1 + 0.003 snaps to u1
+    pushed = tool.deform(form, locus)
+    assert pushed.changed
+    (p0, p1), (q0, q1) = pushed.region
+    assert p0 == u1  # the push's bound snapped onto the dimple's double knot
+    across = np.linspace(q0, q1, 7)[1:-1]
+    for bound in (p0, p1):
+        jumps = surface_change_jumps(form, pushed.form, "u", bound, across, 3)
+        assert np.all(jumps[:3] <= 1e-8), (bound, jumps)
+
+
+def test_a_bound_beside_a_knot_snaps_onto_it_unless_exact():
+    c = _repro_curve()  # distinct knots ... 0.2, 0.5, 0.7 ...
+    span = 0.7 - 0.5
+    lo, hi = 0.5 + 0.05 * span, 0.7 - 0.3 * span  # lo within 10 % of the span, hi not
+    snapped = RegionPush.prepare(c, (lo, hi), inside=0.58)
+    assert snapped.region == ((0.5, hi),)
+    exact = RegionPush.prepare(c, (lo, hi), snap=0.0, inside=0.58)
+    assert exact.region == ((lo, hi),)
+    assert exact.form.n_control == snapped.form.n_control + 1  # the sliver knot at lo
+    # a bound never snaps across the pushed parameter: 0.69 would snap up onto 0.7
+    assert RegionPush.prepare(c, (0.69, 0.95), inside=0.8).region == ((0.7, 0.95),)
+    assert RegionPush.prepare(c, (0.69, 0.95), inside=0.695).region == ((0.69, 0.95),)
+    with pytest.raises(DeformationError, match="snap"):
+        RegionPush.prepare(c, (lo, hi), snap=0.5)

@@ -49,7 +49,7 @@ def conform_region(
     min_movable: int,
     continuity: int | None = None,
     regularization: float = 1e-9,
-) -> BSplineSurface:
+) -> tuple[BSplineSurface, tuple[tuple[float, float], tuple[float, float]]]:
     """Fit the region ``box`` of ``surface`` to the point map ``targets``.
 
     Args:
@@ -63,7 +63,8 @@ def conform_region(
         regularization: Tikhonov weight of the least-squares solve.
 
     Returns:
-        The new surface (refined knots); unchanged outside ``box``.
+        The new surface (refined knots) and the region fitted: ``box`` with
+        its bounds snapped onto nearby knots; unchanged outside that region.
 
     Raises:
         DeformationError: if the region cannot be set up or the solve fails.
@@ -75,8 +76,8 @@ def conform_region(
     )
     form = region.form
     (p, q), (ku, kv), (n_u, n_v) = form.degree, form.knots, form.shape
-    us = _samples(ku, *box[0])
-    vs = _samples(kv, *box[1])
+    us = _samples(ku, *region.bounds[0])
+    vs = _samples(kv, *region.bounds[1])
     grid = form.evaluate_grid(us, vs)
     residuals = targets(grid.reshape(-1, 3)).reshape(grid.shape) - grid
     mu, mv = list(region.movable_u), list(region.movable_v)
@@ -103,7 +104,7 @@ def conform_region(
             "the region fit produced a non-finite control point; nothing changed"
         )
     logger.debug("conform: box %s, %d x %d movable, %d samples", box, len(mu), len(mv), grid.size)
-    return form.with_control_points(ctrl)
+    return form.with_control_points(ctrl), region.bounds
 
 
 def conform_curve_region(
@@ -115,8 +116,11 @@ def conform_curve_region(
     min_movable: int,
     continuity: int | None = None,
     regularization: float = 1e-9,
-) -> BSplineCurve:
+) -> tuple[BSplineCurve, tuple[float, float]]:
     """The curve analogue of :func:`conform_region` over ``interval`` = (t0, t1).
+
+    Returns:
+        The new curve and the interval fitted (bounds snapped onto nearby knots).
 
     Raises:
         DeformationError: if the region cannot be set up or the solve fails.
@@ -127,7 +131,7 @@ def conform_curve_region(
     count = max(min_movable, math.ceil(length / spacing_m))
     region = prepare_curve_region(curve, lo, hi, continuity=continuity, min_movable=count)
     form = region.form
-    ts = _samples(form.knots, lo, hi)
+    ts = _samples(form.knots, *region.bounds)
     points = form.evaluate(ts)
     mask = np.zeros(form.n_control, dtype=bool)
     mask[list(region.movable)] = True
@@ -139,7 +143,7 @@ def conform_curve_region(
         raise DeformationError(
             "the region fit produced a non-finite control point; nothing changed"
         )
-    return form.with_control_points(ctrl)
+    return form.with_control_points(ctrl), region.bounds
 
 
 def _pseudo_inverse(rows: FloatArray, regularization: float) -> FloatArray:

@@ -246,7 +246,7 @@ class CurvingTool(SpecValue):
         region = snap_box(surface, widened_box(surface, box, self._blend))
 
         pressed = pressing_map(origin, axes, shape, CREASE_BLEND * float(np.max(probes.excess)))
-        new = conform_region(
+        new, region = conform_region(
             surface,
             region,
             pressed,
@@ -269,7 +269,7 @@ class CurvingTool(SpecValue):
         pressed = pressing_map(
             samples.origin, samples.axes, shape, CREASE_BLEND * float(np.max(samples.excess))
         )
-        new = conform_curve_region(
+        new, interval = conform_curve_region(
             curve,
             interval,
             pressed,

@@ -191,6 +191,8 @@ class PushTool(SpecValue):
     def _apply(
         self, form: Form, region: Any, params: tuple[float, ...], target: FloatArray
     ) -> Form:
+        # the tool's own snapping (above) sets the region; the deforming
+        # function must not move it again, so the region reported is exact
         return self._method(
             form,
             region,
@@ -198,6 +200,7 @@ class PushTool(SpecValue):
             target,
             continuity=self.continuity,
             min_movable=self.min_movable,
+            snap=0.0,
         )
 
     def deform(self, form: Any, locus: Locus) -> DeformResult:

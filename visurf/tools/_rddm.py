@@ -48,6 +48,7 @@ from visurf.tools._formops import (
     with_flat_control,
 )
 from visurf.tools._region import (
+    DEFAULT_KNOT_SNAP,
     DEFAULT_MIN_MOVABLE,
     prepare_curve_region,
     prepare_surface_region,
@@ -62,9 +63,13 @@ def prepared_region(
     *,
     continuity: int | None = None,
     min_movable: int = DEFAULT_MIN_MOVABLE,
+    snap: float = DEFAULT_KNOT_SNAP,
+    inside: tuple[float, ...] | None = None,
 ) -> tuple[Form, Region, tuple[range, ...]]:
     """Refine ``form`` for ``region`` and return ``(refined, region, movable ranges)``.
 
+    The region returned has its bounds snapped onto nearby knots (``snap``,
+    see :func:`visurf.tools._region.snap_bound`; never across ``inside``).
     The movable ranges are control point index ranges per direction (one
     for a curve, (u, v) for a surface).
 
@@ -75,15 +80,28 @@ def prepared_region(
     reg = region_tuple(check_form(form), region)
     if isinstance(form, BSplineSurface):
         sr = prepare_surface_region(
-            form, reg[0], reg[1], continuity=continuity, min_movable=min_movable
+            form,
+            reg[0],
+            reg[1],
+            continuity=continuity,
+            min_movable=min_movable,
+            snap=snap,
+            inside=None if inside is None else (inside[0], inside[1]),
         )
         ranges = (
             range(sr.movable_u[0], sr.movable_u[-1] + 1),
             range(sr.movable_v[0], sr.movable_v[-1] + 1),
         )
-        return sr.form, reg, ranges
-    cr = prepare_curve_region(form, *reg[0], continuity=continuity, min_movable=min_movable)
-    return cr.form, reg, (range(cr.movable[0], cr.movable[-1] + 1),)
+        return sr.form, sr.bounds, ranges
+    cr = prepare_curve_region(
+        form,
+        *reg[0],
+        continuity=continuity,
+        min_movable=min_movable,
+        snap=snap,
+        inside=None if inside is None else inside[0],
+    )
+    return cr.form, (cr.bounds,), (range(cr.movable[0], cr.movable[-1] + 1),)
 
 
 def movable_mask(form: Form, ranges: tuple[range, ...]) -> BoolArray:
@@ -159,6 +177,8 @@ class RegionPush:
         *,
         continuity: int | None = None,
         min_movable: int = DEFAULT_MIN_MOVABLE,
+        snap: float = DEFAULT_KNOT_SNAP,
+        inside: float | Sequence[float] | None = None,
     ) -> RegionPush:
         """Insert the region's knots and find the movable control points.
 
@@ -167,12 +187,17 @@ class RegionPush:
             region: ``(t0, t1)`` or ``((u0, u1), (v0, v1))``.
             continuity: border continuity k (C^k), or None for C^(p-1).
             min_movable: least number of movable control points per direction.
+            snap: bounds closer than this fraction of the local knot span to
+                a knot snap onto it; 0 keeps the region exact.
+            inside: a parameter the snapped region must keep strictly inside
+                (the one to be pushed).
 
         Raises:
             DeformationError: see :func:`prepared_region`.
         """
+        keep = None if inside is None else param_tuple(form, inside)
         refined, reg, ranges = prepared_region(
-            form, region, continuity=continuity, min_movable=min_movable
+            form, region, continuity=continuity, min_movable=min_movable, snap=snap, inside=keep
         )
         return cls(refined, reg, ranges)
 
@@ -277,6 +302,7 @@ def regional_push(
     *,
     continuity: int | None = None,
     min_movable: int = DEFAULT_MIN_MOVABLE,
+    snap: float = DEFAULT_KNOT_SNAP,
 ) -> Form:
     """RDDM push: deform only ``region`` so that ``F(params)`` lands on ``target``.
 
@@ -288,6 +314,10 @@ def regional_push(
         continuity: border continuity k (C^k, 0 <= k <= p - 1), or None for C^(p-1).
         min_movable: least number of movable control points per direction;
             more knots are inserted inside the region until that many move.
+        snap: a bound closer to an existing knot than this fraction of the
+            knot span it falls in is moved onto that knot (never across the
+            pushed parameter), so the form outside the region as given may
+            change up to there; 0 keeps the bounds exact.
 
     Returns:
         The deformed form, with the region's knots inserted (so it has more
@@ -296,5 +326,7 @@ def regional_push(
     Raises:
         DeformationError: for a bad region, parameter, target or continuity.
     """
-    plan = RegionPush.prepare(form, region, continuity=continuity, min_movable=min_movable)
+    plan = RegionPush.prepare(
+        form, region, continuity=continuity, min_movable=min_movable, snap=snap, inside=params
+    )
     return plan.push(plan.form, params, target)

@@ -4,9 +4,15 @@ RDDM inserts knots at the region bounds ``[lo, hi]`` and moves only control
 points whose whole support lies inside the region, so the form outside is
 unchanged exactly. With a knot of multiplicity ``m`` at each bound the
 displacement field is C^(p-m) there; the default ``m = 1`` gives C^(p-1),
-the paper's case, and a tool may ask for C0, C1 or C2 explicitly. When too few
+the paper's case, and a tool may ask for C0, C1 or C2 explicitly. A bound
+that already is a knot of higher multiplicity keeps the control points of its
+extra copies fixed, so the requested continuity holds there too. When too few
 control points are movable, more knots are inserted evenly inside the region
 until ``min_movable`` are.
+
+Bounds near existing knots snap onto them (``snap``, a fraction of the knot
+span the bound falls in, :data:`DEFAULT_KNOT_SNAP`), so a region drawn a hair
+away from a knot does not cut a sliver span; ``snap=0`` keeps a bound exact.
 
 Everything works on forms from :mod:`visurf.forms` and returns new forms.
 """
@@ -24,6 +30,11 @@ from visurf.forms._types import FloatArray
 
 #: Default number of movable control points (per direction) RDDM guarantees.
 DEFAULT_MIN_MOVABLE = 2
+
+#: A region bound snaps onto an existing knot closer than this fraction of the
+#: knot span it falls in (:func:`snap_bound`): a bound a hair's breadth from a
+#: knot would cut a sliver span that adds a knot and nothing else.
+DEFAULT_KNOT_SNAP = 0.1
 
 
 def border_multiplicity(degree: int, continuity: int | None) -> int:
@@ -56,8 +67,8 @@ class DirectionSetup:
     """Knots and movable control point range for one parametric direction.
 
     Attributes:
-        lo: region lower bound.
-        hi: region upper bound.
+        lo: region lower bound (after snapping).
+        hi: region upper bound (after snapping).
         extra_knots: knots to insert (sorted) so the region is set up.
         first: index of the first movable control point after insertion.
         stop: one past the last movable control point.
@@ -70,6 +81,54 @@ class DirectionSetup:
     stop: int
 
 
+def check_snap(snap: object) -> float:
+    """Validate a knot-snap fraction in [0, 0.5).
+
+    Raises:
+        DeformationError: otherwise.
+    """
+    if isinstance(snap, bool) or not isinstance(snap, int | float) or not 0.0 <= snap < 0.5:
+        raise DeformationError(
+            f"snap must be a fraction of the local knot span in [0, 0.5) (0 keeps the bounds "
+            f"exact), got {snap!r}"
+        )
+    return float(snap)
+
+
+def snap_bound(
+    knots: FloatArray,
+    degree: int,
+    n_control: int,
+    bound: float,
+    fraction: float,
+    *,
+    floor: float = -np.inf,
+    ceiling: float = np.inf,
+) -> float:
+    """``bound`` moved onto an existing knot closer than ``fraction`` of the span it falls in.
+
+    The span is the interval between the distinct knots of the domain on
+    either side of ``bound``; the bound moves to the nearer end when that
+    end is within ``fraction`` of the span's width, so no span thinner than
+    that fraction of its neighbours is ever cut. A snapped bound stays within
+    ``[floor, ceiling]`` (a pushed parameter must stay inside its region).
+    """
+    if fraction <= 0.0:
+        return bound
+    lo_i = int(np.searchsorted(knots, bound, side="right")) - 1
+    lo_i = min(max(lo_i, degree), n_control - 1)
+    hi_i = int(np.searchsorted(knots, bound, side="left"))
+    hi_i = min(max(hi_i, degree + 1), n_control)
+    below, above = float(knots[lo_i]), float(knots[hi_i])
+    if below == bound or above == bound or not below < above:
+        return bound
+    reach = fraction * (above - below)
+    near = below if bound - below <= above - bound else above
+    if abs(near - bound) <= reach and floor <= near <= ceiling:
+        return near
+    return bound
+
+
 def plan_direction(
     degree: int,
     knots: FloatArray,
@@ -79,13 +138,24 @@ def plan_direction(
     *,
     continuity: int | None = None,
     min_movable: int = DEFAULT_MIN_MOVABLE,
+    snap: float = DEFAULT_KNOT_SNAP,
+    inside: float | None = None,
     what: str = "region",
 ) -> DirectionSetup:
     """Plan the knots to insert in one direction and the movable range.
 
+    A bound near an existing knot first snaps onto it (:func:`snap_bound`,
+    ``snap`` of the local knot span; 0 keeps it exact), never across
+    ``inside`` (the pushed parameter). Each bound then gets the multiplicity
+    ``m`` the continuity asks for, and the movable control points are those
+    whose basis functions hold each bound knot at most ``m`` times: when a
+    bound already is a knot of higher multiplicity, the control points of
+    its extra copies stay fixed, so the change keeps C^(p-m) there. At an end
+    of the domain there is nothing to be continuous with and the end moves.
+
     Raises:
         DeformationError: if the region is empty or leaves the domain, or if
-            ``min_movable`` < 1.
+            ``min_movable`` < 1 or ``snap`` is not in [0, 0.5).
     """
     p = degree
     d0, d1 = float(knots[p]), float(knots[n_control])
@@ -97,23 +167,36 @@ def plan_direction(
         )
     if isinstance(min_movable, bool) or not isinstance(min_movable, int) or min_movable < 1:
         raise DeformationError(f"min_movable must be an int >= 1, got {min_movable!r}")
+    fraction = check_snap(snap)
     m = border_multiplicity(p, continuity)
+    if fraction > 0.0:
+        below = inside if inside is not None and lo < inside else np.inf
+        above = inside if inside is not None and inside < hi else -np.inf
+        new_lo = snap_bound(knots, p, n_control, lo, fraction, ceiling=below)
+        new_hi = snap_bound(knots, p, n_control, hi, fraction, floor=above)
+        if new_lo < new_hi:
+            lo, hi = new_lo, new_hi
     extra: list[float] = []
     for bound in (lo, hi):
         have = multiplicity(knots, bound)
         # A bound at a clamped domain end already has multiplicity p + 1.
-        extra += [bound] * max(0, min(m, p) - have)
+        extra += [bound] * max(0, m - have)
     merged = np.sort(np.concatenate((knots, extra)))
-    a = int(np.searchsorted(merged, lo, side="left"))
-    b = int(np.searchsorted(merged, hi, side="right")) - 1
-    deficit = p + min_movable - (b - a)
+    lo_first = int(np.searchsorted(merged, lo, side="left"))
+    hi_last = int(np.searchsorted(merged, hi, side="right")) - 1
+    # Inside the domain the movable basis functions start at the last m copies
+    # of lo (they hold lo at most m times) and end at the first m copies of hi;
+    # at a domain end everything up to the end moves.
+    lo_last_m = int(np.searchsorted(merged, lo, side="right")) - m
+    hi_first_m = int(np.searchsorted(merged, hi, side="left")) + m - p - 1
+    first = lo_first if lo == d0 else lo_last_m
+    stop = hi_last - p if hi == d1 else hi_first_m
+    deficit = min_movable - (stop - first)
     if deficit > 0:
-        inner = merged[a : b + 1]
-        new = _spread_knots(np.unique(inner), deficit)
+        new = _spread_knots(np.unique(merged[lo_first : hi_last + 1]), deficit)
         extra += new
-        merged = np.sort(np.concatenate((merged, new)))
-        b += len(new)
-    return DirectionSetup(lo=lo, hi=hi, extra_knots=tuple(sorted(extra)), first=a, stop=b - p)
+        stop += len(new)
+    return DirectionSetup(lo=lo, hi=hi, extra_knots=tuple(sorted(extra)), first=first, stop=stop)
 
 
 def _spread_knots(existing: FloatArray, count: int) -> list[float]:
@@ -174,8 +257,20 @@ def prepare_curve_region(
     *,
     continuity: int | None = None,
     min_movable: int = DEFAULT_MIN_MOVABLE,
+    snap: float = DEFAULT_KNOT_SNAP,
+    inside: float | None = None,
 ) -> CurveRegion:
     """Insert knots for the region [lo, hi] and find the movable control points.
+
+    Args:
+        curve: the curve.
+        lo: lower bound.
+        hi: upper bound.
+        continuity: border continuity C^k, None for C^(p-1).
+        min_movable: least number of movable control points.
+        snap: bounds within this fraction of the local knot span of a knot
+            snap onto it (:func:`snap_bound`); 0 keeps them exact.
+        inside: a parameter that must stay inside the region (the pushed one).
 
     Raises:
         DeformationError: for an empty region, one outside the domain, or a
@@ -189,9 +284,11 @@ def prepare_curve_region(
         hi,
         continuity=continuity,
         min_movable=min_movable,
+        snap=snap,
+        inside=inside,
     )
     refined = curve.refine(plan.extra_knots) if plan.extra_knots else curve
-    return CurveRegion(refined, tuple(range(plan.first, plan.stop)), (lo, hi))
+    return CurveRegion(refined, tuple(range(plan.first, plan.stop)), (plan.lo, plan.hi))
 
 
 def prepare_surface_region(
@@ -201,18 +298,39 @@ def prepare_surface_region(
     *,
     continuity: int | None = None,
     min_movable: int = DEFAULT_MIN_MOVABLE,
+    snap: float = DEFAULT_KNOT_SNAP,
+    inside: tuple[float, float] | None = None,
 ) -> SurfaceRegion:
     """Insert knots for the region u_range x v_range in both directions.
+
+    Args are those of :func:`prepare_curve_region`, per direction.
 
     Raises:
         DeformationError: as :func:`prepare_curve_region`, per direction.
     """
     (p, q), (ku, kv), (n_u, n_v) = surface.degree, surface.knots, surface.shape
+    s_u, s_v = (None, None) if inside is None else inside
     plan_u = plan_direction(
-        p, ku, n_u, *u_range, continuity=continuity, min_movable=min_movable, what="u region"
+        p,
+        ku,
+        n_u,
+        *u_range,
+        continuity=continuity,
+        min_movable=min_movable,
+        snap=snap,
+        inside=s_u,
+        what="u region",
     )
     plan_v = plan_direction(
-        q, kv, n_v, *v_range, continuity=continuity, min_movable=min_movable, what="v region"
+        q,
+        kv,
+        n_v,
+        *v_range,
+        continuity=continuity,
+        min_movable=min_movable,
+        snap=snap,
+        inside=s_v,
+        what="v region",
     )
     form = surface
     if plan_u.extra_knots:
@@ -223,7 +341,7 @@ def prepare_surface_region(
         form,
         tuple(range(plan_u.first, plan_u.stop)),
         tuple(range(plan_v.first, plan_v.stop)),
-        (tuple(u_range), tuple(v_range)),  # type: ignore[arg-type]
+        ((plan_u.lo, plan_u.hi), (plan_v.lo, plan_v.hi)),
     )
 
 

@@ -217,7 +217,7 @@ class TwistTool(SpecValue):
             dz = weight * (y * s + z * c - z)
             return points + dy[:, None] * axes[1] + dz[:, None] * axes[2]
 
-        new = conform_region(
+        new, box = conform_region(
             surface,
             box,
             twisted,

@@ -38,6 +38,7 @@ from visurf.forms._types import ArrayLike, FloatArray
 from visurf.tools._formops import (
     Form,
     basis_row,
+    check_form,
     flat_control,
     param_tuple,
     point_at,
@@ -46,6 +47,7 @@ from visurf.tools._formops import (
 )
 from visurf.tools._rddm import check_inside, form_domain, movable_mask, prepared_region
 from visurf.tools._region import (
+    DEFAULT_KNOT_SNAP,
     DEFAULT_MIN_MOVABLE,
     curve_basis_rows,
     solve_displacements,
@@ -79,6 +81,7 @@ def swell(
     *,
     continuity: int | None = None,
     min_movable: int = DEFAULT_MIN_MOVABLE,
+    snap: float = DEFAULT_KNOT_SNAP,
 ) -> Form:
     """Swell ``region`` out so that ``F(params)`` lands on ``target`` (figure 4-b).
 
@@ -89,16 +92,23 @@ def swell(
         target: the cursor, ``dim`` coordinates.
         continuity: border continuity k (C^k), or None for C^(p-1).
         min_movable: least number of movable control points per direction.
+        snap: bounds this close (fraction of the local knot span) to a knot
+            snap onto it, as in :func:`regional_push`; 0 keeps them exact.
 
     Returns:
         The deformed form with the region's knots inserted; unchanged outside
-        the region.
+        the region (as snapped).
 
     Raises:
         DeformationError: for a bad region, parameter, target or continuity.
     """
     refined, reg, ranges = prepared_region(
-        form, region, continuity=continuity, min_movable=min_movable
+        form,
+        region,
+        continuity=continuity,
+        min_movable=min_movable,
+        snap=snap,
+        inside=param_tuple(check_form(form), params),
     )
     s = param_tuple(refined, params)
     check_inside(reg, s, form_domain(refined))
