@@ -1,7 +1,8 @@
 """Non-uniform B-spline curves and surfaces: the pure geometry core of ViSurf.
 
 No asyncio, CAN or vispy here. Forms are immutable values; every operation
-returns a new form.
+returns a new form: knot insertion and refinement (exact), knot removal and
+compaction within a tolerance (:func:`remove_knot`, :func:`remove_knots`).
 """
 
 from visurf.forms._curve import BSplineCurve
@@ -20,6 +21,7 @@ from visurf.forms._intersect import (
     intersect_surface_segment,
 )
 from visurf.forms._projection import Projection, project_curve, project_surface
+from visurf.forms._removal import Compaction, default_tolerance_m, remove_knot, remove_knots
 from visurf.forms._serialize import FORM_FORMAT, FORM_VERSION, form_from_dict, load_form, save_form
 from visurf.forms._surface import BSplineSurface
 
@@ -30,11 +32,13 @@ __all__ = [
     "FORM_VERSION",
     "BSplineCurve",
     "BSplineSurface",
+    "Compaction",
     "Crossing",
     "Form",
     "Projection",
     "curve_through_points",
     "curve_through_polyline",
+    "default_tolerance_m",
     "flat_patch",
     "form_from_dict",
     "intersect_curve_ray",
@@ -44,6 +48,8 @@ __all__ = [
     "load_form",
     "project_curve",
     "project_surface",
+    "remove_knot",
+    "remove_knots",
     "save_form",
     "surface_from_grid",
     "uniform_clamped_knots",
