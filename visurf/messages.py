@@ -171,6 +171,9 @@ class FormState:
         form: the immutable form snapshot (``BSplineCurve`` or ``BSplineSurface``).
         region: the parameter region last deformed, ``((u0, u1), (v0, v1))`` for a
             surface or ``((t0, t1),)`` for a curve; empty when unknown.
+        compaction_tol_m: the form node's knot-removal tolerance after each
+            deformation, metres (0: no compaction); a replay uses it to
+            reproduce the form bit for bit.
     """
 
     stamp_s: float
@@ -178,6 +181,7 @@ class FormState:
     version: int
     form: Any
     region: tuple[tuple[float, float], ...] = field(default=())
+    compaction_tol_m: float = 0.0
 
 
 @dataclass(frozen=True, slots=True)

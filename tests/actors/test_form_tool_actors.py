@@ -36,7 +36,7 @@ from visurf.messages import (
     SelectTool,
     UndoRequest,
 )
-from visurf.tools import DeformResult, Locus, default_registry
+from visurf.tools import DeformResult, Locus, ProcessStep, apply_step, default_registry
 
 PUSH = {"kind": "push"}
 
@@ -89,11 +89,35 @@ async def test_requests_apply_in_arrival_order(system: ActorSystem) -> None:
     for r in reqs:
         await actor.tell(r)  # block policy: waits for room, never drops
     await system.wait_idle()
-    expected = plate()
-    for r in reqs:
-        tool = reg.make(r.tool)
-        expected = tool.deform(expected, Locus(r.position_m, r.orientation_xyzw, r.stamp_s)).form
+    # the same pushes in the same order, compacted as the actor does, replayed as a process
+    loci = tuple(Locus(r.position_m, r.orientation_xyzw, r.stamp_s) for r in reqs)
+    expected = apply_step(
+        plate(), ProcessStep(PUSH, loci), reg, compaction_tol_m=actor.compaction_tol_m
+    )
+    assert actor.compaction_tol_m == pytest.approx(1e-9 * 0.2 * 2**0.5)
     assert actor.form == expected  # same order, same result, bit for bit
+
+
+async def test_each_deformation_is_compacted_within_the_tolerance(system: ActorSystem) -> None:
+    """A fine plate: a push moves the control points around its contact only, so the
+    knots its region's far bounds inserted are not needed and the node removes them."""
+    fine = flat_patch(40, 40, size_m=(0.2, 0.2))
+    tol = 1e-9
+    kept = FormActor("plate", fine, compaction_tol_m=tol, history_limit_mb=5.0)
+    plain = FormActor("lid", fine, compaction_tol_m=0.0)
+    system.spawn(kept)
+    system.spawn(plain)
+    push = {"kind": "push", "size_m": 0.03}
+    a = await kept.ask(DeformRequest(0.0, "plate", push, (0.0, 0.0, 0.002), seq=1))
+    b = await plain.ask(DeformRequest(0.0, "lid", push, (0.0, 0.0, 0.002), seq=1))
+    assert a.compaction_tol_m == tol and b.compaction_tol_m == 0.0
+    assert kept.removed_knots > 0 and plain.removed_knots == 0
+    assert sum(k.size for k in a.form.knots) < sum(k.size for k in b.form.knots)
+    assert 0.0 < kept.compaction_deviation_m <= tol
+    g = np.linspace(0.0, 1.0, 401)
+    moved = np.abs(a.form.evaluate_grid(g, g) - b.form.evaluate_grid(g, g)).max()
+    assert moved <= tol
+    assert kept.history.limit_mb == 5.0
 
 
 async def test_undo_redo_bump_versions(system: ActorSystem) -> None:

@@ -95,6 +95,8 @@ def test_replay_reproduces_final_form_bit_identically(
     result, rec, _ = run
     report, finals = asyncio.run(replay_file(rec))
     assert report.applied > 0 and report.rejected == 0 and not report.truncated
+    # the replaying node compacts with the recorded node's tolerance (the launch file's)
+    assert finals["plate"].compaction_tol_m == result.forms["plate"].compaction_tol_m == 1e-10
     assert finals["plate"].form == result.forms["plate"].form
     assert finals["plate"].version == result.forms["plate"].version
     assert report.recorded_final["plate"].form == result.forms["plate"].form
@@ -106,6 +108,7 @@ def test_process_export_round_trip(
     result, rec, _ = run
     process = export_process(rec)
     assert [s.tool["kind"] for s in process.steps] == ["trowel", "curving"]
+    assert process.compaction_tol_m == 1e-10
     path = tmp_path / "push.process.json"
     save_process(path, process)
     loaded = load_process(path)

@@ -42,6 +42,15 @@ def test_minimal_file_parses_with_defaults() -> None:
     assert spec.clock == "wall" and spec.strategy == "restart" and spec.max_restarts == 3
     assert spec.tools[0].stiffness_n_per_m == 1000.0
     assert spec.scripted[0].waypoints[1].orientation_xyzw == (0.0, 0.0, 0.0, 1.0)
+    # compaction with the default tolerance, no memory bound on the history
+    assert spec.forms[0].compaction_tol_m is None and spec.forms[0].history_limit_mb is None
+
+
+def test_form_compaction_and_history_budget_are_read() -> None:
+    data = with_(["forms", 0, "compaction_tol_m"], 0)
+    data["forms"][0]["history_limit_mb"] = 25  # type: ignore[index]
+    form = parse_launch(data, "x.toml").forms[0]
+    assert form.compaction_tol_m == 0.0 and form.history_limit_mb == 25.0
 
 
 @pytest.mark.parametrize(
@@ -63,6 +72,9 @@ def test_minimal_file_parses_with_defaults() -> None:
             r"tools\[0\]\.forms: unknown form 'lid'; declared forms: plate",
         ),
         (["forms", 0, "hardness_n"], -1, r"forms\[0\]\.hardness_n: must be >= 0"),
+        (["forms", 0, "compaction_tol_m"], -1e-9, r"forms\[0\]\.compaction_tol_m: must be >= 0"),
+        (["forms", 0, "compaction_tol_m"], "tiny", r"compaction_tol_m: must be int or float"),
+        (["forms", 0, "history_limit_mb"], 0, r"forms\[0\]\.history_limit_mb: must be > 0"),
         (
             ["scripted", 0, "rate_hz"],
             True,

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from visurf.errors import DeformationError, FormatError
-from visurf.forms import BSplineSurface
+from visurf.forms import BSplineSurface, flat_patch
 from visurf.tools import (
     DeformationProcess,
     Locus,
@@ -67,6 +67,26 @@ def test_round_trip_and_bit_identical_replay(process, tmp_path):
     assert not _same(final, process.initial_form)  # the steps did deform
     assert [p.name for p in tmp_path.iterdir()] == ["p.json"]  # no temp file left
     assert json.loads(path.read_text())["format"] == "visurf.process"
+
+
+def test_compaction_tolerance_round_trips_as_version_2_and_replays_compacted(process, tmp_path):
+    reg = default_registry(entry_points=False)
+    assert process_to_dict(process)["version"] == 1  # no compaction: the file as before
+    # a fine net: a push moves the few control points around its contact, so the
+    # knots inserted at its region's far bounds are not needed
+    fine = DeformationProcess(flat_patch(40, 40), process.steps)
+    compacted = DeformationProcess(fine.initial_form, fine.steps, compaction_tol_m=1e-9)
+    data = process_to_dict(compacted)
+    assert data["version"] == 2 and data["compaction_tol_m"] == 1e-9
+    save_process(tmp_path / "c.json", compacted)
+    loaded = load_process(tmp_path / "c.json")
+    assert loaded == compacted and loaded.with_step(process.steps[0]).compaction_tol_m == 1e-9
+    final = replay_process(loaded, reg)
+    plain = replay_process(fine, reg)
+    assert _same(final, replay_process(compacted, reg))  # deterministic
+    # compaction removed knots the pushes inserted (each time moving the form by
+    # 1e-9 m at most; later pushes then see other knots, so the two sessions differ)
+    assert sum(k.size for k in final.knots) < sum(k.size for k in plain.knots)
 
 
 def test_edited_process_replays_to_the_edited_result(process):
@@ -127,7 +147,10 @@ def _write(tmp_path, data) -> str:
 @pytest.mark.parametrize(
     ("mutate", "words"),
     [
-        (lambda d: d.update(version=2), "'version' is 2, newer"),
+        (lambda d: d.update(version=3), "'version' is 3, newer"),
+        (lambda d: d.update(version=2), "no field 'compaction_tol_m'"),
+        (lambda d: d.update(version=2, compaction_tol_m=-1e-9), "'compaction_tol_m' must be >= 0"),
+        (lambda d: d.update(compaction_tol_m=1e-9), "unknown field 'compaction_tol_m'"),
         (lambda d: d.update(format="visurf.form"), "'format'"),
         (lambda d: d.pop("steps"), "no field 'steps'"),
         (lambda d: d.update(extra=1), "unknown field 'extra'"),

@@ -13,6 +13,13 @@ changed. Every change (deform, undo, redo, restore) publishes a
 Each request received is also published on ``/forms/<id>/deform_requests``
 *in the order applied*, which is what a recording replays to reproduce the
 final form bit for bit.
+
+After each applied deformation the actor compacts the form: the knots of the
+deformed region's support that the new shape does not need within
+``compaction_tol_m`` are removed (:func:`visurf.tools._compact.compact_deformed`),
+here in the actor's own task, never on a device's cycle thread. So a long
+session's knot vectors, and the cost of each push, stay bounded. The history
+keeps deltas, bounded by ``history_limit`` steps and ``history_limit_mb``.
 """
 
 from __future__ import annotations
@@ -34,6 +41,7 @@ from visurf.messages import (
     SaveFormRequest,
     UndoRequest,
 )
+from visurf.tools._compact import compact_deformed
 from visurf.tools._protocol import Locus
 
 logger = logging.getLogger(__name__)
@@ -90,6 +98,15 @@ class FormActor(Actor):
         hardness_n: default of the ``/forms/<id>/hardness_n`` parameter.
         mailbox_capacity: mailbox size; the policy is ``block``, so senders
             wait rather than lose a deform request.
+        history_limit_mb: most megabytes the history may hold, or None.
+        compaction_tol_m: how far knot removal after a deformation may move
+            the form, metres; None for 1e-9 of the initial form's size
+            (:func:`visurf.forms.default_tolerance_m`), 0 for no compaction.
+
+    Attributes:
+        compaction_tol_m: the tolerance in use (0: none), metres.
+        removed_knots: knots compaction removed so far.
+        compaction_deviation_m: the largest move a compaction made (its bound), metres.
     """
 
     expected_errors = (FormatError, OSError)
@@ -102,23 +119,34 @@ class FormActor(Actor):
         history_limit: int = 100,
         hardness_n: float = DEFAULT_HARDNESS_N,
         mailbox_capacity: int = 1024,
+        history_limit_mb: float | None = None,
+        compaction_tol_m: float | None = None,
     ) -> None:
         super().__init__(
             form_actor_name(form_id),
             mailbox_capacity=mailbox_capacity,
             overflow=OverflowPolicy.BLOCK,
         )
+        from visurf.forms import default_tolerance_m
+        from visurf.forms._removal import check_tolerance
         from visurf.tools import History
 
         if history_limit < 1:
             raise ValueError(f"history_limit must be >= 1, got {history_limit}")
+        self.compaction_tol_m = (
+            default_tolerance_m(form)
+            if compaction_tol_m is None
+            else check_tolerance(compaction_tol_m)
+        )
+        self.removed_knots = 0
+        self.compaction_deviation_m = 0.0
         self.form_id = form_id
         if registry is None:
             from visurf.tools import default_registry
 
             registry = default_registry()
         self.registry = registry
-        self.history = History(limit=history_limit, initial=form)
+        self.history = History(limit=history_limit, initial=form, limit_mb=history_limit_mb)
         self.version = 0
         self.region: tuple[tuple[float, float], ...] = ()
         self.hardness_n = hardness_n
@@ -135,7 +163,9 @@ class FormActor(Actor):
     def snapshot(self, stamp_s: float | None = None) -> FormState:
         """The current state as a message."""
         stamp = self.clock.now_s() if stamp_s is None else stamp_s
-        return FormState(stamp, self.form_id, self.version, self.form, self.region)
+        return FormState(
+            stamp, self.form_id, self.version, self.form, self.region, self.compaction_tol_m
+        )
 
     async def on_start(self) -> None:
         """Declare the hardness parameter, serve ``/forms/<id>/deform`` and publish the state.
@@ -198,7 +228,11 @@ class FormActor(Actor):
                 DeformUnchanged(req.stamp_s, self.form_id, req.seq, self.version),
             )
             return self.snapshot()
-        self.history.push(result.form)
+        compaction = compact_deformed(result.form, result.region, self.compaction_tol_m)
+        if sum(compaction.removed):
+            self.removed_knots += sum(compaction.removed)
+            self.compaction_deviation_m = max(self.compaction_deviation_m, compaction.deviation_m)
+        self.history.push(compaction.form)
         return self._changed(tuple(result.region))
 
     def _save(self, path: str) -> str:

@@ -88,7 +88,13 @@ async def _spawn_nodes(system: ActorSystem, spec: LaunchSpec, registry: Any) -> 
     for f in spec.forms:
         form = make_form(f, spec.source)
         actor = FormActor(
-            f.id, form, registry=registry, history_limit=f.history_limit, hardness_n=f.hardness_n
+            f.id,
+            form,
+            registry=registry,
+            history_limit=f.history_limit,
+            hardness_n=f.hardness_n,
+            history_limit_mb=f.history_limit_mb,
+            compaction_tol_m=f.compaction_tol_m,
         )
         form_actors.append(actor)
         system.spawn(actor)

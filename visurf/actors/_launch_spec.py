@@ -30,13 +30,20 @@ _NUM = (int, float)
 
 @dataclass(frozen=True, slots=True)
 class FormSpec:
-    """A form node: ``shape`` (factory call) or ``file`` (a saved form)."""
+    """A form node: ``shape`` (factory call) or ``file`` (a saved form).
+
+    ``compaction_tol_m``: knot removal after each deformation may move the form
+    this far, metres (None: 1e-9 of the form's size; 0: no compaction).
+    ``history_limit_mb``: most megabytes its undo history may hold (None: no bound).
+    """
 
     id: str
     shape: dict[str, Any] | None
     file: str | None
     hardness_n: float
     history_limit: int
+    compaction_tol_m: float | None = None
+    history_limit_mb: float | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -188,6 +195,10 @@ def _tool_dict(v: Any) -> str:
     return "" if isinstance(v.get("kind"), str) else "must have a string 'kind'"
 
 
+def _float_or_none(value: Any) -> float | None:
+    return None if value is None else float(value)
+
+
 def _form_spec(c: _Checker) -> FormSpec:
     fid = c.get(
         "id",
@@ -204,6 +215,8 @@ def _form_spec(c: _Checker) -> FormSpec:
         file=file,
         hardness_n=float(c.get("hardness_n", _NUM, 2.0, check=_non_negative)),
         history_limit=c.get("history_limit", int, 100, check=_positive),
+        compaction_tol_m=_float_or_none(c.get("compaction_tol_m", _NUM, None, check=_non_negative)),
+        history_limit_mb=_float_or_none(c.get("history_limit_mb", _NUM, None, check=_positive)),
     )
     c.done()
     return spec
@@ -429,14 +442,7 @@ def load_launch(path: str | os.PathLike[str]) -> LaunchSpec:
         raise ConfigError(f"{p}: syntax error: {err}") from err
     spec = parse_launch(data, str(p))
     resolved = tuple(
-        FormSpec(
-            f.id,
-            f.shape,
-            str((p.parent / f.file).resolve()) if f.file else None,
-            f.hardness_n,
-            f.history_limit,
-        )
-        for f in spec.forms
+        replace(f, file=str((p.parent / f.file).resolve()) if f.file else None) for f in spec.forms
     )
     device = spec.device
     if device is not None:

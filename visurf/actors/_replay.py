@@ -3,8 +3,9 @@
 Replaying a recording feeds every deform request, in the order the form
 actor applied it (``/forms/<id>/deform_requests``), to the form actors of
 the replay system, which reproduces the recorded final form bit for bit:
-forms are rebuilt from JSON exactly (shortest round-trip floats) and the
-deforming functions are deterministic. Other topics (pose, contact, ...)
+forms are rebuilt from JSON exactly (shortest round-trip floats), the
+deforming functions are deterministic, and each replaying form actor
+compacts with the tolerance its first recorded state names. Other topics (pose, contact, ...)
 are published again for viewers; form states are not (the replaying form
 actors publish their own).
 """
@@ -291,7 +292,8 @@ def export_process(path: str | os.PathLike[str], form_id: str | None = None) -> 
         loci.append(Locus(req.position_m, req.orientation_xyzw, req.stamp_s))
     if current_spec is not None:
         steps.append(ProcessStep(tool=current_spec, loci=tuple(loci)))
-    return DeformationProcess(initial[form_id].form, tuple(steps))
+    first = initial[form_id]
+    return DeformationProcess(first.form, tuple(steps), first.compaction_tol_m)
 
 
 def process_to_requests(process: Any, form_id: str) -> list[DeformRequest]:
@@ -341,7 +343,10 @@ async def replay_file(
     if clock is None:
         clock = SimClock() if speed is None else WallClock()
     async with ActorSystem(clock=clock, auto_advance=isinstance(clock, SimClock)) as system:
-        actors = [FormActor(fid, st.form, registry=registry) for fid, st in first.items()]
+        actors = [
+            FormActor(fid, st.form, registry=registry, compaction_tol_m=st.compaction_tol_m)
+            for fid, st in first.items()
+        ]
         for actor in actors:
             system.spawn(actor)
         report = await replay_recording(system, path, speed=speed)
@@ -368,7 +373,12 @@ async def replay_process_file(
 
     process = load_process(path)
     async with ActorSystem(clock=SimClock(), auto_advance=True) as system:
-        actor = FormActor(form_id, process.initial_form, registry=registry)
+        actor = FormActor(
+            form_id,
+            process.initial_form,
+            registry=registry,
+            compaction_tol_m=process.compaction_tol_m,
+        )
         system.spawn(actor)
         for req in process_to_requests(process, form_id):
             out = await actor.ask(req, timeout_s=60.0)

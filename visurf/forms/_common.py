@@ -22,11 +22,11 @@ class SplineForm:
     Subclasses set every slot in their ``_init``; the arrays are read-only.
     """
 
-    __slots__ = ("_cache", "_cpw", "_ctrl", "_degree", "_knots", "_memo", "_weights")
+    __slots__ = ("_cache", "_ctrl", "_degree", "_hom", "_knots", "_memo", "_weights")
 
     _ctrl: FloatArray
     _weights: FloatArray | None
-    _cpw: FloatArray
+    _hom: FloatArray | None
     _cache: dict[Any, Any]
     _memo: dict[str, Any]
 
@@ -44,6 +44,20 @@ class SplineForm:
     def homogeneous(self) -> FloatArray:
         """Weighted control points (w P, w): the control points' shape with dim + 1."""
         return self._cpw
+
+    @property
+    def _cpw(self) -> FloatArray:
+        """The homogeneous net; a polynomial form builds it on first use (w = 1 exactly).
+
+        Lazy because a deformation step that only moves control points and
+        re-tessellates never needs it, and building it copies the whole net.
+        """
+        hom = self._hom
+        if hom is None:
+            ctrl = self._ctrl
+            hom = frozen(np.concatenate((ctrl, np.ones((*ctrl.shape[:-1], 1))), axis=-1))
+            self._hom = hom
+        return hom
 
     @property
     def is_rational(self) -> bool:

@@ -76,8 +76,11 @@ class BSplineCurve(SplineForm):
         self._knots = frozen(knots)
         self._ctrl = frozen(ctrl)
         self._weights = None if weights is None else frozen(weights)
-        w = np.ones(ctrl.shape[0]) if weights is None else weights
-        self._cpw = frozen(np.concatenate((ctrl * w[:, None], w[:, None]), axis=1))
+        self._hom = (
+            None
+            if weights is None
+            else frozen(np.concatenate((ctrl * weights[:, None], weights[:, None]), axis=1))
+        )
         # Basis matrices depend only on degree and knots: forms derived with the
         # same knots share this cache (it is not part of the value).
         self._cache: dict[Any, Any] = {} if cache is None else cache
@@ -243,6 +246,25 @@ class BSplineCurve(SplineForm):
         return BSplineCurve.construct_fast(
             self._degree, np.ascontiguousarray(knots), ctrl, w.copy() if self.is_rational else None
         )
+
+    @classmethod
+    def _from_parts(
+        cls, degree: int, knots: FloatArray, ctrl: FloatArray, hom: FloatArray | None
+    ) -> BSplineCurve:
+        """Rebuild a value from its exact arrays (a history's delta): nothing recomputed.
+
+        ``hom`` is the homogeneous points of a rational curve (weights last),
+        None for a polynomial one.
+        """
+        obj = cls.__new__(cls)
+        obj._degree = int(degree)
+        obj._knots = frozen(knots)
+        obj._ctrl = frozen(ctrl)
+        obj._hom = None if hom is None else frozen(hom)
+        obj._weights = None if hom is None else frozen(hom[:, -1].copy())
+        obj._cache = {}
+        obj._memo = {}
+        return obj
 
     def insert_knot(self, t: float, times: int = 1) -> BSplineCurve:
         """Insert knot ``t`` ``times`` times; the shape is unchanged.

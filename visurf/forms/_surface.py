@@ -96,8 +96,11 @@ class BSplineSurface(SplineForm):
         self._knots = (frozen(knots[0]), frozen(knots[1]))
         self._ctrl = frozen(ctrl)
         self._weights = None if weights is None else frozen(weights)
-        w = np.ones(ctrl.shape[:2]) if weights is None else weights
-        self._cpw = frozen(np.concatenate((ctrl * w[..., None], w[..., None]), axis=2))
+        self._hom = (
+            None
+            if weights is None
+            else frozen(np.concatenate((ctrl * weights[..., None], weights[..., None]), axis=2))
+        )
         # Basis matrices depend only on degrees and knots: forms derived with the
         # same knots share this cache (it is not part of the value).
         self._cache: dict[Any, Any] = {} if cache is None else cache
@@ -422,18 +425,30 @@ class BSplineSurface(SplineForm):
         """Build from a homogeneous net without recomputing it (knot insertion's lean path)."""
         cpw = np.ascontiguousarray(cpw)
         if rational:
-            w = cpw[..., -1]
-            ctrl = cpw[..., :-1] / w[..., None]
-            weights: FloatArray | None = frozen(w.copy())
-        else:
-            ctrl = np.ascontiguousarray(cpw[..., :-1])
-            weights = None
+            return cls._from_parts(degree, knots, cpw[..., :-1] / cpw[..., -1:], cpw)
+        obj = cls._from_parts(degree, knots, np.ascontiguousarray(cpw[..., :-1]), None)
+        obj._hom = frozen(cpw)  # computed anyway: keep it
+        return obj
+
+    @classmethod
+    def _from_parts(
+        cls,
+        degree: tuple[int, int],
+        knots: tuple[FloatArray, FloatArray],
+        ctrl: FloatArray,
+        hom: FloatArray | None,
+    ) -> BSplineSurface:
+        """Rebuild a value from its exact arrays (a history's delta): nothing recomputed.
+
+        ``hom`` is the homogeneous net of a rational surface (its weights are
+        the last coordinate), None for a polynomial one.
+        """
         obj = cls.__new__(cls)
         obj._degree = (int(degree[0]), int(degree[1]))
         obj._knots = (frozen(knots[0]), frozen(knots[1]))
         obj._ctrl = frozen(ctrl)
-        obj._weights = weights
-        obj._cpw = frozen(cpw)
+        obj._hom = None if hom is None else frozen(hom)
+        obj._weights = None if hom is None else frozen(hom[..., -1].copy())
         obj._cache = {}
         obj._memo = {}
         return obj

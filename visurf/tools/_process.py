@@ -4,10 +4,11 @@ A :class:`DeformationProcess` is an initial form plus steps; each
 :class:`ProcessStep` is a tool spec (``{"kind": ..., **params}``, what
 :meth:`Tool.spec` returns) and the tool's timestamped locus samples. Replay
 builds each step's tool from a :class:`~visurf.tools.ToolRegistry` and feeds
-it the loci in order: ``form = tool.deform(form, locus).form``. Replay is
-deterministic (same process, same registry: bit-identical final form), so an
-edited process (another tool, another size, moved loci) replays to the edited
-result.
+it the loci in order: ``form = tool.deform(form, locus).form``, each changed
+form compacted as the form node does (:func:`visurf.tools._compact.compact_deformed`
+with the process's ``compaction_tol_m``). Replay is deterministic (same
+process, same registry: bit-identical final form), so an edited process
+(another tool, another size, moved loci) replays to the edited result.
 
 File format ``visurf.process`` version 1 (JSON, UTF-8)::
 
@@ -28,6 +29,10 @@ File format ``visurf.process`` version 1 (JSON, UTF-8)::
         ...
       ]
     }
+
+Version 2 adds one top-level field, ``"compaction_tol_m"``: the form node's
+knot-removal tolerance after each deformation, metres (a number >= 0). A
+process with no compaction is written as version 1, as before.
 
 Every field is required; unknown fields are rejected. Numbers must be finite
 (NaN and infinity are rejected); floats are written with Python's shortest
@@ -53,14 +58,16 @@ from typing import Any
 from visurf.errors import DeformationError, FormatError, InvalidFormError
 from visurf.forms import BSplineCurve, BSplineSurface, form_from_dict
 from visurf.forms._serialize import write_json_atomic
+from visurf.tools._compact import compact_deformed
 from visurf.tools._protocol import Locus
 from visurf.tools._registry import ToolRegistry
 
 logger = logging.getLogger(__name__)
 
 PROCESS_FORMAT = "visurf.process"
-PROCESS_VERSION = 1
+PROCESS_VERSION = 2
 _TOP_FIELDS = ("format", "version", "initial_form", "steps")
+_TOP_FIELDS_V2 = (*_TOP_FIELDS, "compaction_tol_m")
 _STEP_FIELDS = ("tool", "loci")
 _LOCUS_FIELDS = ("time_s", "position_m", "orientation_xyzw")
 
@@ -100,10 +107,13 @@ class DeformationProcess:
     Attributes:
         initial_form: the form before the first step.
         steps: the steps, applied in order.
+        compaction_tol_m: knot-removal tolerance after each changed
+            deformation, metres (0: none), as the form node that recorded it.
     """
 
     initial_form: BSplineCurve | BSplineSurface
     steps: tuple[ProcessStep, ...] = ()
+    compaction_tol_m: float = 0.0
 
     def __post_init__(self) -> None:
         if not isinstance(self.initial_form, BSplineCurve | BSplineSurface):
@@ -119,7 +129,7 @@ class DeformationProcess:
 
     def with_step(self, step: ProcessStep) -> DeformationProcess:
         """A new process with ``step`` appended (recording)."""
-        return DeformationProcess(self.initial_form, (*self.steps, step))
+        return DeformationProcess(self.initial_form, (*self.steps, step), self.compaction_tol_m)
 
     def edit_step(
         self,
@@ -140,7 +150,7 @@ class DeformationProcess:
         )
         steps = list(self.steps)
         steps[index] = new
-        return DeformationProcess(self.initial_form, tuple(steps))
+        return DeformationProcess(self.initial_form, tuple(steps), self.compaction_tol_m)
 
 
 # --- replay ---------------------------------------------------------------------------
@@ -152,11 +162,13 @@ def apply_step(
     registry: ToolRegistry,
     *,
     index: int = 0,
+    compaction_tol_m: float = 0.0,
 ) -> BSplineCurve | BSplineSurface:
     """Apply one step: build its tool, then deform along every locus sample.
 
-    All or nothing: the input form is a value and is never changed; on any
-    failure no form is returned.
+    Each changed form is compacted with ``compaction_tol_m`` (0: not), as the
+    form node does. All or nothing: the input form is a value and is never
+    changed; on any failure no form is returned.
 
     Raises:
         DeformationError: naming the step ``index`` (and the locus) when the
@@ -170,7 +182,10 @@ def apply_step(
     current = form
     for j, locus in enumerate(step.loci):
         try:
-            current = tool.deform(current, locus).form
+            result = tool.deform(current, locus)
+            current = result.form
+            if result.changed and compaction_tol_m > 0.0:
+                current = compact_deformed(current, result.region, compaction_tol_m).form
         except Exception as err:  # a user tool may fail any way; keep the step atomic
             raise DeformationError(
                 f"step {index} (tool {kind!r}), locus {j} at t={locus.time_s!r} s: {err}"
@@ -195,7 +210,7 @@ def replay_process(
     """
     form = process.initial_form
     for i, step in enumerate(process.steps):
-        form = apply_step(form, step, registry, index=i)
+        form = apply_step(form, step, registry, index=i, compaction_tol_m=process.compaction_tol_m)
     logger.debug("replayed %d steps", len(process.steps))
     return form
 
@@ -224,12 +239,16 @@ def process_to_dict(process: DeformationProcess) -> dict[str, Any]:
             for locus in step.loci
         ]
         steps.append({"tool": dict(step.tool), "loci": loci})
-    return {
+    out: dict[str, Any] = {
         "format": PROCESS_FORMAT,
-        "version": PROCESS_VERSION,
+        "version": 1,
         "initial_form": process.initial_form.to_dict(),
         "steps": steps,
     }
+    if process.compaction_tol_m != 0.0:
+        out["version"] = 2
+        out["compaction_tol_m"] = float(process.compaction_tol_m)
+    return out
 
 
 def _fields(data: Any, names: Sequence[str], where: str) -> None:
@@ -286,7 +305,12 @@ def process_from_dict(data: Any) -> DeformationProcess:
             f"field 'version' is {version}, newer than this ViSurf reads ({PROCESS_VERSION}); "
             "upgrade ViSurf"
         )
-    _fields(data, _TOP_FIELDS, "process")
+    _fields(data, _TOP_FIELDS if version == 1 else _TOP_FIELDS_V2, "process")
+    tol = 0.0
+    if version >= 2:
+        tol = _number(data["compaction_tol_m"], "compaction_tol_m")
+        if tol < 0.0:
+            raise FormatError(f"field 'compaction_tol_m' must be >= 0 metres, got {tol!r}")
     try:
         form = form_from_dict(data["initial_form"])
     except (FormatError, InvalidFormError) as err:
@@ -310,7 +334,7 @@ def process_from_dict(data: Any) -> DeformationProcess:
                     f"the sample before it ({loci[j - 1].time_s!r}); loci must be in time order"
                 )
         steps.append(ProcessStep(tool, loci))
-    return DeformationProcess(form, tuple(steps))
+    return DeformationProcess(form, tuple(steps), tol)
 
 
 def _reject_constant(name: str) -> float:
