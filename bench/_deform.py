@@ -24,6 +24,8 @@ Cases:
   (:class:`visurf.tools._trowel.TrowelTool`) sliding over a wavy 32x32
   surface, each sample a full collide + deform; ``visurf_s`` is the median
   seconds per stroke.
+* ``long_session``: 1000 random regional pushes through a form node, each
+  re-tessellated (see :mod:`bench._long_session` for its figures and targets).
 """
 
 from __future__ import annotations
@@ -38,6 +40,7 @@ from typing import Any
 
 import numpy as np
 
+from bench._long_session import long_session
 from visurf.forms import BSplineSurface, flat_patch
 from visurf.tools import GridTessellator, Locus, RegionPush, regional_push
 
@@ -183,7 +186,11 @@ def _trowel_stroke(quick: bool) -> dict[str, Any]:
 def run(args: argparse.Namespace) -> dict[str, Any]:
     """Run the deformation suite (see the module docstring)."""
     quick = bool(getattr(args, "quick", False))
-    cases = {"regional_push": _regional_push(quick), "trowel_stroke": _trowel_stroke(quick)}
+    cases = {
+        "regional_push": _regional_push(quick),
+        "trowel_stroke": _trowel_stroke(quick),
+        "long_session": long_session(quick),
+    }
     if "skipped" in cases["trowel_stroke"]:
         print(f"trowel_stroke skipped: {cases['trowel_stroke']['skipped']}")
     return {"suite": "deform", "cases": cases}

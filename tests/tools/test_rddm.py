@@ -11,7 +11,13 @@ from hypothesis import strategies as st
 from tools_helpers import curve_change_jumps, surface_change_jumps
 
 from visurf.errors import DeformationError
-from visurf.forms import BSplineCurve, BSplineSurface, curve_through_points, flat_patch
+from visurf.forms import (
+    BSplineCurve,
+    BSplineSurface,
+    curve_through_points,
+    flat_patch,
+    remove_knots,
+)
 from visurf.tools import CurvingTool, GridTessellator, Locus, PushTool, RegionPush, regional_push
 from visurf.tools._region import DEFAULT_KNOT_SNAP
 
@@ -199,6 +205,31 @@ def test_grid_tessellator_full_paths_rational_and_new_knots(rational_surface, wa
     other = regional_push(wavy_surface, ((0.1, 0.3), (0.6, 0.9)), (0.2, 0.7), [0.0, 0.3, 0.1])
     pts, _ = tess.tessellate(other)
     np.testing.assert_allclose(pts, other.tessellate(us, us)[0], atol=1e-12)
+
+
+def test_grid_tessellator_follows_knot_changes_given_the_region():
+    """The form node's path: pushes that insert knots, compaction that removes some."""
+    us = np.linspace(0.0, 1.0, 57)
+    vs = np.linspace(0.0, 1.0, 43)
+    tess = GridTessellator(us, vs)
+    form = flat_patch(16, 16)
+    tess.tessellate(form)
+    rng = np.random.default_rng(9)
+    for _ in range(25):
+        c = rng.uniform(0.1, 0.9, 2)
+        half = rng.uniform(0.03, 0.2, 2)
+        region = tuple((max(0.0, c[i] - half[i]), min(1.0, c[i] + half[i])) for i in range(2))
+        pushed = regional_push(form, region, tuple(c), form.evaluate(*c) + rng.normal(0, 0.02, 3))
+        form = remove_knots(pushed, 1e-9, within=region).form
+        pts, nrm = tess.tessellate(form, changed=region)
+        ref_pts, ref_nrm = form.tessellate(us, vs)
+        np.testing.assert_allclose(pts, ref_pts, atol=1e-12)
+        np.testing.assert_allclose(nrm, ref_nrm, atol=1e-12)
+    # without the region, other knots take the full path, the same knots the net diff
+    other = regional_push(form, ((0.2, 0.4), (0.2, 0.4)), (0.3, 0.3), [0.0, 0.0, 0.3])
+    np.testing.assert_allclose(tess.tessellate(other)[0], other.tessellate(us, vs)[0], atol=1e-12)
+    moved = other.with_control_points(other.control_points + 0.01)
+    np.testing.assert_allclose(tess.tessellate(moved)[0], moved.tessellate(us, vs)[0], atol=1e-12)
 
 
 @settings(max_examples=40, deadline=None, derandomize=True)

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import json
 import logging
+import time
 from pathlib import Path
 from typing import Any
 
@@ -107,6 +108,7 @@ class FormActor(Actor):
         compaction_tol_m: the tolerance in use (0: none), metres.
         removed_knots: knots compaction removed so far.
         compaction_deviation_m: the largest move a compaction made (its bound), metres.
+        compaction_s: time spent compacting so far, seconds (wall clock).
     """
 
     expected_errors = (FormatError, OSError)
@@ -140,6 +142,7 @@ class FormActor(Actor):
         )
         self.removed_knots = 0
         self.compaction_deviation_m = 0.0
+        self.compaction_s = 0.0
         self.form_id = form_id
         if registry is None:
             from visurf.tools import default_registry
@@ -228,7 +231,11 @@ class FormActor(Actor):
                 DeformUnchanged(req.stamp_s, self.form_id, req.seq, self.version),
             )
             return self.snapshot()
-        compaction = compact_deformed(result.form, result.region, self.compaction_tol_m)
+        started = time.perf_counter()
+        compaction = compact_deformed(
+            result.form, result.region, self.compaction_tol_m, before=self.form
+        )
+        self.compaction_s += time.perf_counter() - started
         if sum(compaction.removed):
             self.removed_knots += sum(compaction.removed)
             self.compaction_deviation_m = max(self.compaction_deviation_m, compaction.deviation_m)

@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from visurf.forms import _net_kernels
 from visurf.forms._common import frozen
 from visurf.forms._curve import BSplineCurve
 from visurf.forms._surface import BSplineSurface
@@ -171,22 +172,21 @@ def form_delta(source: Any, target: Any) -> FormDelta:
     for i, ax in enumerate(axes):
         sl = (slice(None),) * i + (ax.band,)
         bands.append(tuple(arr[sl] for arr in t_arrays))  # fancy indexing copies
-    # the rest: compare through the row maps; keep the bounding box of what differs
-    keep = [np.flatnonzero(ax.source_row >= 0) for ax in axes]
-    index = [ax.source_row[k] for ax, k in zip(axes, keep, strict=True)]
-    differs = None
+    # the rest: compare through the row maps; keep each control point that differs
+    surface = len(axes) == 2
+    rows = axes[0].source_row
+    cols = axes[1].source_row if surface else np.zeros(1, dtype=np.intp)
+    marks = np.zeros((rows.size, cols.size), dtype=np.bool_)
+    found = 0
     for t_arr, s_arr in zip(t_arrays, s_arrays, strict=True):
-        if len(axes) == 2:
-            mine = t_arr[np.ix_(keep[0], keep[1])]
-            theirs = s_arr[np.ix_(index[0], index[1])]
-        else:
-            mine, theirs = t_arr[keep[0]], s_arr[index[0]]
-        d = np.any(mine != theirs, axis=-1)
-        differs = d if differs is None else differs | d
+        t3, s3 = (t_arr, s_arr) if surface else (t_arr[:, None, :], s_arr[:, None, :])
+        mask = np.empty_like(marks)
+        found += _net_kernels.differing(t3, s3, rows, cols, mask)
+        marks |= mask
     moved: tuple[np.ndarray, ...] = ()
     values: tuple[FloatArray, ...] = ()
-    if differs is not None and differs.any():
-        hit = np.nonzero(differs)  # the moved control points, and those knot removal touched
-        moved = tuple(k[h].astype(np.int32) for k, h in zip(keep, hit, strict=True))
+    if found:
+        hit = np.nonzero(marks)
+        moved = tuple(h.astype(np.int32) for h in hit[: len(axes)])
         values = tuple(arr[moved] for arr in t_arrays)
     return FormDelta(None, axes, tuple(bands), moved, values)

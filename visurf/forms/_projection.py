@@ -6,6 +6,12 @@ its knot spans and degree (a few samples per non-empty span, more for forms
 with few spans) and keeps that grid with the value, so repeated queries on
 one form pay only the scan and Newton; a new form (after a deformation)
 samples itself again on its first query (~0.4 ms for a 32 x 32 bicubic).
+
+A form made from another by a local edit can be told so
+(:func:`inherit_samples`): its first query then takes the samples of the
+other form outside the edit's reach (the same parameters, where the geometry
+did not change) and evaluates only the rest, so after a regional push the
+cost does not grow with the net.
 """
 
 from __future__ import annotations
@@ -18,7 +24,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from visurf.errors import InvalidQueryError
-from visurf.forms import _proj_curve_kernels, _proj_kernels
+from visurf.forms import _net_kernels, _proj_curve_kernels, _proj_kernels
+from visurf.forms._change import Box, changed_box
 from visurf.forms._types import ArrayLike, FloatArray
 
 if TYPE_CHECKING:
@@ -132,6 +139,53 @@ def _curve_samples(curve: BSplineCurve) -> tuple[FloatArray, FloatArray, float]:
     return found  # type: ignore[no-any-return]
 
 
+def inherit_samples(child: BSplineSurface, parent: BSplineSurface, region: Box) -> None:
+    """Let ``child`` (``parent`` edited within ``region``'s support) reuse ``parent``'s samples.
+
+    Nothing happens unless ``parent`` has sampled itself and both are
+    polynomial surfaces of one degree. ``child`` keeps the parent's samples
+    (arrays, not the form) until its first query.
+    """
+    found = parent._memo.get("projection_samples")
+    if (
+        found is None
+        or child is parent
+        or child.is_rational
+        or parent.is_rational
+        or child.degree != parent.degree
+        or len(region) != 2
+    ):
+        return
+    box = changed_box(parent.knots, child.knots, child.degree, region)
+    child._memo["projection_parent"] = (found[0], found[1], found[2], box)
+
+
+def _inherited_grid(
+    surface: BSplineSurface, us: FloatArray, vs: FloatArray, parent: tuple
+) -> FloatArray:  # type: ignore[type-arg]
+    """The sample grid, taken from the parent's where the geometry and the parameters agree."""
+    p_us, p_vs, p_grid, ((u0, u1), (v0, v1)) = parent
+    keep, where = [], []
+    for ts, old, lo, hi in ((us, p_us, u0, u1), (vs, p_vs, v0, v1)):
+        at = np.minimum(np.searchsorted(old, ts), old.size - 1)
+        same = (old[at] == ts) & ((ts < lo) | (ts > hi))
+        keep.append(same)
+        where.append(at)
+    grid = np.empty((us.size, vs.size, surface.dim))
+    rows, cols = np.flatnonzero(keep[0]), np.flatnonzero(keep[1])
+    grid[np.ix_(rows, cols)] = p_grid[np.ix_(where[0][rows], where[1][cols])]
+    (p, q), (ku, kv), (n_u, n_v) = surface.degree, surface.knots, surface.shape
+    su, sv = np.empty(us.size, dtype=np.intp), np.empty(vs.size, dtype=np.intp)
+    bu, bv = np.empty((us.size, 2, p + 1)), np.empty((vs.size, 2, q + 1))
+    _net_kernels.sample_basis(us, ku, p, n_u, su, bu)
+    _net_kernels.sample_basis(vs, kv, q, n_v, sv, bv)
+    net = surface.control_points
+    every_v = np.arange(vs.size)
+    _net_kernels.grid_points(net, su, bu, sv, bv, np.flatnonzero(~keep[0]), every_v, grid)
+    _net_kernels.grid_points(net, su, bu, sv, bv, rows, np.flatnonzero(~keep[1]), grid)
+    return grid
+
+
 def _surface_samples(
     surface: BSplineSurface,
 ) -> tuple[FloatArray, FloatArray, FloatArray, float, FloatArray, FloatArray]:
@@ -142,7 +196,11 @@ def _surface_samples(
         per = SURFACE_SAMPLES_PER_SPAN_PER_DEGREE
         us = span_samples(ku, p, n_u, per * max(p, 2), SURFACE_MIN_SAMPLES)
         vs = span_samples(kv, q, n_v, per * max(q, 2), SURFACE_MIN_SAMPLES)
-        grid = np.ascontiguousarray(surface.evaluate_grid(us, vs))
+        parent = memo.pop("projection_parent", None)
+        if parent is not None:
+            grid = _inherited_grid(surface, us, vs, parent)
+        else:
+            grid = np.ascontiguousarray(surface.evaluate_grid(us, vs))
         block = SURFACE_SAMPLE_BLOCK
         shape = (-(-us.size // block), -(-vs.size // block))
         centres = np.empty((*shape, surface.dim))

@@ -38,6 +38,7 @@ import numpy.typing as npt
 
 from visurf.errors import InvalidFormError
 from visurf.forms import _removal_kernels
+from visurf.forms._change import support
 from visurf.forms._common import frozen
 from visurf.forms._curve import BSplineCurve
 from visurf.forms._surface import BSplineSurface
@@ -113,16 +114,6 @@ def _interior_run_end(knots: FloatArray, degree: int, n: int, t: float) -> int |
     return hi - 1
 
 
-def _support(knots: FloatArray, degree: int, lo: float, hi: float) -> tuple[float, float]:
-    """Union of the supports of the basis functions non-zero somewhere on (lo, hi)."""
-    n = knots.size - degree - 1
-    starts, ends = knots[:n], knots[degree + 1 :]
-    hit = np.flatnonzero((starts < hi) & (ends > lo))
-    if hit.size == 0:
-        return lo, hi
-    return float(starts[hit[0]]), float(ends[hit[-1]])
-
-
 def _points(form: Form) -> FloatArray:
     """The control points removal works on, u-major: homogeneous when rational."""
     pts = form.homogeneous if form.is_rational else form.control_points
@@ -168,7 +159,7 @@ class _Compactor:
             self.support: Box = domain
         else:
             self.support = tuple(
-                _support(k, d, lo, hi)
+                support(k, d, lo, hi, closed=False)
                 for k, d, (lo, hi) in zip(knots, degrees, within, strict=True)
             )
         self.whole = within is None

@@ -396,16 +396,7 @@ class BSplineSurface(SplineForm):
         w = self._weights if weights is None else check_weights(weights, self.shape)
         return BSplineSurface.construct_fast(self._degree, self._knots, ctrl, w, _cache=self._cache)
 
-    def _along(self, axis: int) -> tuple[FloatArray, tuple[int, ...]]:
-        net = self._cpw if axis == 0 else self._cpw.transpose(1, 0, 2)
-        return net.reshape(net.shape[0], -1), net.shape
-
-    def _rebuilt(
-        self, axis: int, knots: FloatArray, flat: FloatArray, shape: tuple[int, ...]
-    ) -> BSplineSurface:
-        net = flat.reshape(flat.shape[0], *shape[1:])
-        if axis == 1:
-            net = net.transpose(1, 0, 2)
+    def _rebuilt(self, axis: int, knots: FloatArray, net: FloatArray) -> BSplineSurface:
         new_knots = (knots, self._knots[1]) if axis == 0 else (self._knots[0], knots)
         return BSplineSurface._from_homogeneous(
             self._degree,
@@ -461,16 +452,14 @@ class BSplineSurface(SplineForm):
             InvalidFormError: for a bad direction or a multiplicity above the degree.
         """
         axis = _check_direction(direction)
-        flat, shape = self._along(axis)
-        knots, out = insert_knot(self._degree[axis], self._knots[axis], flat, t, times)
-        return self._rebuilt(axis, knots, out, shape)
+        knots, out = insert_knot(self._degree[axis], self._knots[axis], self._cpw, t, times, axis)
+        return self._rebuilt(axis, knots, out)
 
     def refine(self, new_knots: ArrayLike, direction: Direction = "u") -> BSplineSurface:
         """Insert many knots in ``direction`` in one pass; the shape is unchanged."""
         axis = _check_direction(direction)
-        flat, shape = self._along(axis)
-        knots, out = refine_knots(self._degree[axis], self._knots[axis], flat, new_knots)
-        return self._rebuilt(axis, knots, out, shape)
+        knots, out = refine_knots(self._degree[axis], self._knots[axis], self._cpw, new_knots, axis)
+        return self._rebuilt(axis, knots, out)
 
     # --- queries ---------------------------------------------------------------------
     def closest_point(self, points: ArrayLike) -> Any:

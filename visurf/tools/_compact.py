@@ -17,11 +17,12 @@ from typing import Any
 
 from visurf.errors import InvalidFormError
 from visurf.forms import BSplineSurface, Compaction, remove_knots
+from visurf.forms._projection import inherit_samples
 
 logger = logging.getLogger(__name__)
 
 
-def compact_deformed(form: Any, region: Any, tol_m: float) -> Compaction:
+def compact_deformed(form: Any, region: Any, tol_m: float, before: Any = None) -> Compaction:
     """Remove the knots of ``region``'s support that ``form`` does not need within ``tol_m``.
 
     Args:
@@ -29,11 +30,26 @@ def compact_deformed(form: Any, region: Any, tol_m: float) -> Compaction:
         region: the region it reported (``DeformResult.region``); empty or
             degenerate regions compact nothing.
         tol_m: the tolerance, metres; 0 compacts nothing.
+        before: the form before the deformation, if known: the result then
+            reuses its closest-point samples outside the region's reach, so a
+            tool's next collision query costs what the region costs, not the net.
 
     Returns:
         The :class:`~visurf.forms.Compaction` (its form is ``form`` itself
         when nothing was removed).
     """
+    out = _compact(form, region, tol_m)
+    if (
+        before is not None
+        and isinstance(out.form, BSplineSurface)
+        and isinstance(before, BSplineSurface)
+        and region
+    ):
+        inherit_samples(out.form, before, tuple((float(lo), float(hi)) for lo, hi in region))
+    return out
+
+
+def _compact(form: Any, region: Any, tol_m: float) -> Compaction:
     axes = 2 if isinstance(form, BSplineSurface) else 1
     nothing = Compaction(form, (0,) * axes, 0.0, ())
     if not tol_m > 0.0 or not region or len(region) != axes:

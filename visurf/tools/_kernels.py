@@ -12,77 +12,7 @@ from visurf.forms._types import FloatArray
 
 
 @njit(cache=True, nogil=True)
-def add_block(
-    pts: FloatArray,
-    su: FloatArray,
-    sv: FloatArray,
-    nrm: FloatArray,
-    bu: FloatArray,
-    bv: FloatArray,
-    diff: FloatArray,
-    rows: tuple[int, int, int, int],
-    cols: tuple[int, int, int, int],
-) -> bool:
-    """Add a control-net change to a grid tessellation in place and renormalise.
-
-    ``pts``, ``su``, ``sv`` and ``nrm`` are (N_u, N_v, 3); ``bu`` (2, N_u, n_u)
-    and ``bv`` (2, N_v, n_v) are the grid basis matrices and their first
-    derivatives; ``diff`` (n_u, n_v, 3) is the change of the net. ``rows`` is
-    ``(i0, i1, a0, a1)``: changed control rows ``i0:i1`` reach grid rows
-    ``a0:a1``; ``cols`` the same along v.
-
-    Returns:
-        False if a normal in the block (nearly) vanishes (the caller then
-        tessellates in full); the arrays are updated either way.
-    """
-    i0, i1, a0, a1 = rows
-    j0, j1, b0, b1 = cols
-    nj = j1 - j0
-    t0 = np.empty((nj, 3))
-    t1 = np.empty((nj, 3))
-    ok = True
-    for a in range(a0, a1):
-        for jj in range(nj):
-            for d in range(3):
-                s0 = 0.0
-                s1 = 0.0
-                for i in range(i0, i1):
-                    x = diff[i, j0 + jj, d]
-                    s0 += bu[0, a, i] * x
-                    s1 += bu[1, a, i] * x
-                t0[jj, d] = s0
-                t1[jj, d] = s1
-        for b in range(b0, b1):
-            for d in range(3):
-                p = 0.0
-                du = 0.0
-                dv = 0.0
-                for jj in range(nj):
-                    w0 = bv[0, b, j0 + jj]
-                    p += t0[jj, d] * w0
-                    du += t1[jj, d] * w0
-                    dv += t0[jj, d] * bv[1, b, j0 + jj]
-                pts[a, b, d] += p
-                su[a, b, d] += du
-                sv[a, b, d] += dv
-            ux, uy, uz = su[a, b, 0], su[a, b, 1], su[a, b, 2]
-            vx, vy, vz = sv[a, b, 0], sv[a, b, 1], sv[a, b, 2]
-            cx = uy * vz - uz * vy
-            cy = uz * vx - ux * vz
-            cz = ux * vy - uy * vx
-            length = math.sqrt(cx * cx + cy * cy + cz * cz)
-            scale = math.sqrt((ux * ux + uy * uy + uz * uz) * (vx * vx + vy * vy + vz * vz))
-            if length <= 1e-14 * max(scale, 1e-300):
-                ok = False
-                length = 1.0
-            nrm[a, b, 0] = cx / length
-            nrm[a, b, 1] = cy / length
-            nrm[a, b, 2] = cz / length
-    return ok
-
-
-@njit(cache=True, nogil=True)
-def changed_box(new: FloatArray, old: FloatArray) -> tuple[int, int, int, int]:
+def differing_box(new: FloatArray, old: FloatArray) -> tuple[int, int, int, int]:
     """Bounding box ``(i0, i1, j0, j1)`` of the entries where two nets differ.
 
     Returns ``(0, 0, 0, 0)`` when they are equal.
@@ -151,3 +81,86 @@ def push_surface_net(
                 for d in range(3):
                     net[i, j, d] += w * (target[d] - point[d])
     return True
+
+
+@njit(cache=True, nogil=True)
+def grid_block(
+    net: FloatArray,
+    spans_u: np.ndarray,
+    bu: FloatArray,
+    spans_v: np.ndarray,
+    bv: FloatArray,
+    block: tuple[int, int, int, int],
+    pts: FloatArray,
+    su: FloatArray,
+    sv: FloatArray,
+    nrm: FloatArray,
+) -> bool:
+    """Evaluate points, S_u, S_v and unit normals of a polynomial net on a grid block.
+
+    ``net`` is (n_u, n_v, 3); ``spans_*`` and ``b*`` come from
+    :func:`sample_basis` for the grid's u and v samples; ``block`` is
+    ``(a0, a1, b0, b1)``, the grid rows and columns to fill in ``pts``,
+    ``su``, ``sv`` and ``nrm`` (all (N_u, N_v, 3)). Each sample reads only the
+    (p+1)(q+1) control points over it.
+
+    Returns:
+        False if a normal in the block (nearly) vanishes (the caller then
+        tessellates in full); the arrays are filled either way.
+    """
+    a0, a1, b0, b1 = block
+    p = bu.shape[2] - 1
+    q = bv.shape[2] - 1
+    ok = True
+    for a in range(a0, a1):
+        iu = spans_u[a] - p
+        for b in range(b0, b1):
+            jv = spans_v[b] - q
+            x0 = 0.0
+            x1 = 0.0
+            x2 = 0.0
+            u0 = 0.0
+            u1 = 0.0
+            u2 = 0.0
+            v0 = 0.0
+            v1 = 0.0
+            v2 = 0.0
+            for k in range(p + 1):
+                n0 = bu[a, 0, k]
+                d0 = bu[a, 1, k]
+                for m in range(q + 1):
+                    w = bv[b, 0, m]
+                    e = bv[b, 1, m]
+                    c0 = net[iu + k, jv + m, 0]
+                    c1 = net[iu + k, jv + m, 1]
+                    c2 = net[iu + k, jv + m, 2]
+                    x0 += n0 * w * c0
+                    x1 += n0 * w * c1
+                    x2 += n0 * w * c2
+                    u0 += d0 * w * c0
+                    u1 += d0 * w * c1
+                    u2 += d0 * w * c2
+                    v0 += n0 * e * c0
+                    v1 += n0 * e * c1
+                    v2 += n0 * e * c2
+            pts[a, b, 0] = x0
+            pts[a, b, 1] = x1
+            pts[a, b, 2] = x2
+            su[a, b, 0] = u0
+            su[a, b, 1] = u1
+            su[a, b, 2] = u2
+            sv[a, b, 0] = v0
+            sv[a, b, 1] = v1
+            sv[a, b, 2] = v2
+            cx = u1 * v2 - u2 * v1
+            cy = u2 * v0 - u0 * v2
+            cz = u0 * v1 - u1 * v0
+            length = math.sqrt(cx * cx + cy * cy + cz * cz)
+            scale = math.sqrt((u0 * u0 + u1 * u1 + u2 * u2) * (v0 * v0 + v1 * v1 + v2 * v2))
+            if length <= 1e-14 * max(scale, 1e-300):
+                ok = False
+                length = 1.0
+            nrm[a, b, 0] = cx / length
+            nrm[a, b, 1] = cy / length
+            nrm[a, b, 2] = cz / length
+    return ok

@@ -1,12 +1,23 @@
 """Incremental re-tessellation after a local deformation (the viz/haptic fast path).
 
-A regional push moves a few control points; only the grid samples whose
-basis functions reach those points change. :class:`GridTessellator` keeps
-the last tessellation (points, S_u, S_v, normals) and, for a new form with
-the same knots, adds ``Bu[a, I] dP[I, J] Bv[b, J]^T`` to the changed block
-only and recomputes the normals there. Results equal
-:meth:`BSplineSurface.tessellate` to round-off; rational surfaces, changed
-knots or degenerate normals take the full path.
+A regional push changes a surface over its region's support only; only the
+grid samples there change. :class:`GridTessellator` keeps the last
+tessellation (points, S_u, S_v, normals) and each direction's basis at its
+samples in sparse form (span index and the p + 1 non-zero values with their
+derivatives), so re-tessellating a new form evaluates the changed block of
+samples from the (p + 1)(q + 1) control points over each, whatever the size of
+the net:
+
+* with ``changed`` (the deformed region, as a form node reports it) the block
+  is that region's support, widened over any knots that differ between the
+  two forms (inserted or removed); a direction whose knots changed gets its
+  sparse basis again (a few hundred values);
+* without it, a form with the same knots is compared with the last one
+  control point by control point, and one with other knots is tessellated in
+  full.
+
+Results equal :meth:`BSplineSurface.tessellate` to round-off; rational
+surfaces and degenerate normals take the full path.
 """
 
 from __future__ import annotations
@@ -15,15 +26,47 @@ import logging
 
 import numpy as np
 
-from visurf.forms import BSplineSurface
+from visurf.forms import BSplineSurface, _net_kernels
+from visurf.forms._change import Box, changed_box
 from visurf.forms._types import ArrayLike, FloatArray
 from visurf.tools import _kernels
 
 logger = logging.getLogger(__name__)
 
-#: Full re-tessellation after this many incremental updates, so round-off
-#: from summed increments cannot build up.
-REFRESH_EVERY = 512
+
+class _Samples:
+    """One direction's samples with their sparse basis for the current knots."""
+
+    __slots__ = ("knots", "spans", "ts", "values")
+
+    def __init__(self, ts: FloatArray) -> None:
+        self.ts = ts
+        self.knots: FloatArray | None = None
+        self.spans = np.empty(ts.size, dtype=np.intp)
+        self.values = np.empty((ts.size, 2, 1))
+
+    def update(self, knots: FloatArray, degree: int) -> bool:
+        """Take ``knots``; returns whether they differ from the ones held."""
+        if self.knots is not None and (
+            self.knots is knots
+            or (self.values.shape[2] == degree + 1 and np.array_equal(self.knots, knots))
+        ):
+            self.knots = knots
+            return False
+        n = knots.size - degree - 1
+        self.values = np.empty((self.ts.size, 2, degree + 1))
+        _net_kernels.sample_basis(self.ts, knots, degree, n, self.spans, self.values)
+        self.knots = knots
+        return True
+
+    def rows(self, lo: float, hi: float) -> tuple[int, int]:
+        """Sample index range ``[a0, a1)`` with ``lo <= t <= hi``."""
+        return int(np.searchsorted(self.ts, lo, "left")), int(np.searchsorted(self.ts, hi, "right"))
+
+    def touching(self, first: int, stop: int, degree: int) -> tuple[int, int]:
+        """Sample range whose basis reaches control points ``first .. stop - 1``."""
+        hit = np.flatnonzero((self.spans >= first) & (self.spans - degree < stop))
+        return (int(hit[0]), int(hit[-1]) + 1) if hit.size else (0, 0)
 
 
 class GridTessellator:
@@ -33,24 +76,30 @@ class GridTessellator:
     read-only and never changed afterwards (callers may keep them).
 
     Args:
-        us: grid parameters along u, shape (N_u,).
-        vs: grid parameters along v, shape (N_v,).
+        us: grid parameters along u, shape (N_u,), increasing.
+        vs: grid parameters along v, shape (N_v,), increasing.
     """
 
     def __init__(self, us: ArrayLike, vs: ArrayLike) -> None:
         self._us = np.asarray(us, dtype=np.float64).reshape(-1)
         self._vs = np.asarray(vs, dtype=np.float64).reshape(-1)
+        self._samples = (_Samples(self._us), _Samples(self._vs))
         self._last: BSplineSurface | None = None
-        self._pts: FloatArray | None = None
-        self._su: FloatArray | None = None
-        self._sv: FloatArray | None = None
-        self._nrm: FloatArray | None = None
-        self._basis: tuple[FloatArray, FloatArray] = (np.empty((2, 0, 0)), np.empty((2, 0, 0)))
-        self._reach: tuple[FloatArray, ...] = ()
-        self._updates = 0
+        self._pts = np.empty((self._us.size, self._vs.size, 3))
+        self._su = np.empty_like(self._pts)
+        self._sv = np.empty_like(self._pts)
+        self._nrm = np.empty_like(self._pts)
 
-    def tessellate(self, form: BSplineSurface) -> tuple[FloatArray, FloatArray]:
+    def tessellate(
+        self, form: BSplineSurface, changed: Box | None = None
+    ) -> tuple[FloatArray, FloatArray]:
         """Return ``(points, normals)`` of ``form`` on the grid, each (N_u, N_v, 3).
+
+        Args:
+            form: the surface.
+            changed: the parameter region ``((u0, u1), (v0, v1))`` outside whose
+                support ``form`` has the last form's geometry (what a
+                deformation reports as its region); None to find out.
 
         Raises:
             ParameterDomainError: if the grid leaves the form's domain.
@@ -58,93 +107,73 @@ class GridTessellator:
         last = self._last
         if (
             last is None
-            or self._updates >= REFRESH_EVERY
             or form.is_rational
+            or form.dim != 3
             or form.degree != last.degree
-            or form.shape != last.shape
-            or not _same_knots(form, last)
+            or form.domain != last.domain
         ):
             return self._full(form)
-        out = self._incremental(form, last)
-        return self._full(form) if out is None else out
+        block = self._block(form, last, changed)
+        if block is None:
+            return self._full(form)
+        return self._fill(form, block)
 
-    def _full(self, form: BSplineSurface) -> tuple[FloatArray, FloatArray]:
-        bu, bv = form.grid_basis(self._us, self._vs, 1)
-        net = form.control_points.transpose(2, 0, 1)  # (3, n_u, n_v)
-        if form.is_rational:
-            pts, nrm = form.tessellate(self._us, self._vs)
-            self._last = None  # rational: always full
-            return pts, nrm
-        t0, t1 = np.matmul(bu[0], net), np.matmul(bu[1], net)
-        pts = np.ascontiguousarray(np.moveaxis(np.matmul(t0, bv[0].T), 0, -1))
-        su = np.ascontiguousarray(np.moveaxis(np.matmul(t1, bv[0].T), 0, -1))
-        sv = np.ascontiguousarray(np.moveaxis(np.matmul(t0, bv[1].T), 0, -1))
-        unit = _normals(su, sv)
-        if unit is None:
-            self._last = None
-            return form.tessellate(self._us, self._vs)
-        nrm = unit
-        self._last, self._pts, self._su, self._sv, self._nrm = form, pts, su, sv, nrm
-        self._basis = (bu, bv)
-        self._reach = (*_reach(bu), *_reach(bv))
-        self._updates = 0
-        return _frozen(pts), _frozen(nrm)
-
-    def _incremental(
-        self, form: BSplineSurface, last: BSplineSurface
-    ) -> tuple[FloatArray, FloatArray] | None:
-        if self._pts is None or self._su is None or self._sv is None or self._nrm is None:
-            return None
-        i0, i1, j0, j1 = _kernels.changed_box(form.control_points, last.control_points)
-        if i1 == 0:
-            self._last = form
-            return self._pts, self._nrm
-        diff = form.control_points - last.control_points
-        first_u, stop_u, first_v, stop_v = self._reach
-        a0, a1 = int(first_u[i0:i1].min()), int(stop_u[i0:i1].max())
-        b0, b1 = int(first_v[j0:j1].min()), int(stop_v[j0:j1].max())
-        # points and normals are handed out (read-only), so they are new arrays;
-        # S_u and S_v are private and updated in place (a failed block update
-        # falls back to the full path, which recomputes them).
-        pts, nrm, su, sv = self._pts.copy(), self._nrm.copy(), self._su, self._sv
-        if a1 > a0 and b1 > b0:
-            bu, bv = self._basis
-            if not _kernels.add_block(
-                pts, su, sv, nrm, bu, bv, diff, (i0, i1, a0, a1), (j0, j1, b0, b1)
+    def _block(
+        self, form: BSplineSurface, last: BSplineSurface, changed: Box | None
+    ) -> tuple[int, int, int, int] | None:
+        """The grid block to evaluate again, or None for the full path."""
+        if changed is None:
+            if any(
+                a is not b and not np.array_equal(a, b)
+                for a, b in zip(form.knots, last.knots, strict=True)
             ):
                 return None
-        self._last, self._pts, self._su, self._sv, self._nrm = form, pts, su, sv, nrm
-        self._updates += 1
+            i0, i1, j0, j1 = _kernels.differing_box(form.control_points, last.control_points)
+            if i1 == 0:
+                return (0, 0, 0, 0)
+            (su, sv), (p, q) = self._samples, form.degree
+            return (*su.touching(i0, i1, p), *sv.touching(j0, j1, q))
+        if len(changed) != 2:
+            return None
+        box = changed_box(last.knots, form.knots, form.degree, changed)
+        (a0, a1), (b0, b1) = (
+            s.rows(lo, hi) for s, (lo, hi) in zip(self._samples, box, strict=True)
+        )
+        return (a0, a1, b0, b1)
+
+    def _full(self, form: BSplineSurface) -> tuple[FloatArray, FloatArray]:
+        if form.is_rational or form.dim != 3:
+            self._last = None
+            return form.tessellate(self._us, self._vs)
+        return self._fill(form, (0, self._us.size, 0, self._vs.size), fresh=True)
+
+    def _fill(
+        self, form: BSplineSurface, block: tuple[int, int, int, int], fresh: bool = False
+    ) -> tuple[FloatArray, FloatArray]:
+        for axis, samples in enumerate(self._samples):
+            samples.update(form.knots[axis], form.degree[axis])
+        # points and normals are handed out (read-only), so they are new arrays;
+        # S_u and S_v are private and updated in place
+        if fresh:
+            pts, nrm = np.empty_like(self._pts), np.empty_like(self._nrm)
+        else:
+            pts, nrm = self._pts.copy(), self._nrm.copy()
+        (su, sv), net = self._samples, form.control_points
+        a0, a1, b0, b1 = block
+        if a1 > a0 and b1 > b0:
+            ok = _kernels.grid_block(
+                net, su.spans, su.values, sv.spans, sv.values, block, pts, self._su, self._sv, nrm
+            )
+            if not ok:  # a degenerate normal: the form's own fallback handles it
+                self._last = None
+                return form.tessellate(self._us, self._vs)
+        self._last, self._pts, self._nrm = form, pts, nrm
         return _frozen(pts), _frozen(nrm)
 
-
-def _reach(mats: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """Per control point, the first and one-past-last grid sample its basis reaches."""
-    touched = np.any(mats != 0.0, axis=0)  # (N, n)
-    count = touched.shape[0]
-    any_ = touched.any(axis=0)
-    first = np.where(any_, np.argmax(touched, axis=0), count)
-    stop = np.where(any_, count - np.argmax(touched[::-1], axis=0), 0)
-    return first, stop
-
-
-def _same_knots(a: BSplineSurface, b: BSplineSurface) -> bool:
-    ka, kb = a.knots, b.knots
-    if ka[0] is kb[0] and ka[1] is kb[1]:  # forms derived by with_control_points share them
-        return True
-    return np.array_equal(ka[0], kb[0]) and np.array_equal(ka[1], kb[1])
+    def __repr__(self) -> str:
+        return f"GridTessellator({self._us.size}x{self._vs.size})"
 
 
 def _frozen(arr: FloatArray) -> FloatArray:
     arr.flags.writeable = False
     return arr
-
-
-def _normals(su: FloatArray, sv: FloatArray) -> FloatArray | None:
-    """Unit S_u x S_v, or None where it (nearly) vanishes (caller falls back)."""
-    cross = np.cross(su, sv)
-    length = np.sqrt(np.einsum("...i,...i->...", cross, cross))
-    scale = np.sqrt(np.einsum("...i,...i->...", su, su) * np.einsum("...i,...i->...", sv, sv))
-    if np.any(length <= 1e-14 * np.maximum(scale, 1e-300)):
-        return None
-    return cross / length[..., None]
