@@ -42,7 +42,8 @@ def test_closest_points_after_a_push_match_a_fresh_form(size):
         c = rng.uniform(0.15, 0.85, 2)
         half = rng.uniform(0.05, 0.15, 2)
         region = tuple((c[i] - half[i], c[i] + half[i]) for i in range(2))
-        pushed = regional_push(form, region, tuple(c), form.evaluate(*c) + [0.0, 0.0, 0.05])
+        target = form.evaluate(*c) + np.array([0.0, 0.0, 0.05])
+        pushed = regional_push(form, region, tuple(c), target)
         new = compact_deformed(pushed, region, 1e-9, before=form).form
         got = new.closest_point(queries)
         want = _fresh(new).closest_point(queries)

@@ -6,11 +6,12 @@ import math
 
 import numpy as np
 import pytest
+from scipy.interpolate import NdBSpline
 from tools_helpers import assert_spec_round_trips, changed_outside
 
 from visurf.errors import DeformationError
 from visurf.forms import BSplineCurve, BSplineSurface, uniform_clamped_knots
-from visurf.tools._curving import CurvingTool
+from visurf.tools._curving import CurvingTool, crease_m
 from visurf.tools._protocol import Locus
 
 #: Relative tolerance on the fitted radius of the pressed region's centre part.
@@ -42,6 +43,62 @@ def changed_area(old: BSplineSurface, new: BSplineSurface) -> float:
     g = np.linspace(0.0, 1.0, 201)
     moved = np.linalg.norm(new.evaluate_grid(g, g) - old.evaluate_grid(g, g), axis=-1) > 1e-6
     return float(moved.mean())
+
+
+def principal_curvatures(form: BSplineSurface, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Principal curvatures (normal toward +z), shape (2, N), from scipy's NdBSpline derivatives.
+
+    Independent of ViSurf's evaluator: the fundamental forms from scipy's
+    partial derivatives, k = H -+ sqrt(H^2 - K).
+    """
+    spline = NdBSpline(form.knots, form.control_points, form.degree)
+    xi = np.c_[u, v]
+    su, sv = spline(xi, nu=(1, 0)), spline(xi, nu=(0, 1))
+    suu, suv, svv = spline(xi, nu=(2, 0)), spline(xi, nu=(1, 1)), spline(xi, nu=(0, 2))
+    n = np.cross(su, sv)
+    n *= np.sign(n[:, 2])[:, None] / np.linalg.norm(n, axis=1)[:, None]
+    e, f, g = (su * su).sum(1), (su * sv).sum(1), (sv * sv).sum(1)
+    big_l, big_m, big_n = (suu * n).sum(1), (suv * n).sum(1), (svv * n).sum(1)
+    det = e * g - f * f
+    mean = (e * big_n - 2 * f * big_m + g * big_l) / (2 * det)
+    gauss = (big_l * big_n - big_m * big_m) / det
+    root = np.sqrt(np.maximum(mean * mean - gauss, 0.0))
+    return np.array([mean - root, mean + root])
+
+
+#: Imprint placements (x, y) on the plate, off its knots in different ways.
+PLACEMENTS = ((0.0, 0.0), (0.031, -0.017), (-0.052, 0.043))
+
+
+@pytest.mark.parametrize("radius", [0.05, 0.1])
+@pytest.mark.parametrize("depth_rel", [0.1, 0.3, 0.5])
+def test_sphere_imprint_takes_the_radius_without_ringing(
+    plate: BSplineSurface, radius: float, depth_rel: float
+) -> None:
+    """Over the pressed part (the face at least the crease height below the plate):
+
+    the principal curvatures at the bottom are 1/r within 5 % (median over the
+    placements), neither changes sign anywhere in the part, and a sphere fitted
+    to it has the tool's radius within 1 %.
+    """
+    depth = depth_rel * radius
+    tool = CurvingTool(radius_m=radius, face="sphere")
+    k = crease_m(radius, depth)
+    pressed = math.sqrt(2 * radius * (depth - k) - (depth - k) ** 2)  # the part's radius
+    rho, theta = np.meshgrid(np.linspace(0.0, pressed, 12), np.linspace(0.0, 2 * np.pi, 24))
+    bottom_errors = []
+    for x, y in PLACEMENTS:
+        result = tool.deform(plate, Locus((x, y, -depth)))
+        assert result.changed
+        uu = 0.5 + x + (rho * np.cos(theta)).ravel()
+        vv = 0.5 + y + (rho * np.sin(theta)).ravel()
+        bottom = principal_curvatures(result.form, np.array([0.5 + x]), np.array([0.5 + y]))
+        bottom_errors.append(float(np.abs(bottom * radius - 1.0).max()))
+        assert principal_curvatures(result.form, uu, vv).min() > 0.0  # no ringing
+        _, fitted = fit_sphere(result.form.evaluate(uu, vv))
+        assert fitted == pytest.approx(radius, rel=0.01)
+        assert changed_outside(plate, result.form, result.region) <= 1e-12
+    assert float(np.median(bottom_errors)) <= 0.05
 
 
 @pytest.mark.parametrize("radius", [0.05, 0.1])

@@ -7,7 +7,7 @@ from typing import Any, Literal
 import numpy as np
 
 from visurf.errors import InvalidFormError
-from visurf.forms import _kernels
+from visurf.forms import _kernels, _net_kernels
 from visurf.forms._basis import (
     basis_funs,
     basis_matrix,
@@ -325,13 +325,32 @@ class BSplineSurface(SplineForm):
         )
 
     def evaluate_grid(self, us: ArrayLike, vs: ArrayLike) -> FloatArray:
-        """Points on the grid us x vs through cached basis matrices.
+        """Points on the grid us x vs.
 
-        Two matrix products: along v on the (cached) v-major net, then along u.
+        A polynomial surface evaluates each grid point from the (p+1)(q+1)
+        control points over it (compiled, the cost independent of the net's
+        size); a rational one takes two matrix products through cached basis
+        matrices.
 
         Returns:
             Shape (N_u, N_v, dim).
         """
+        if not self.is_rational:
+            (p, q), (ku, kv), (n_u, n_v) = self._degree, self._knots, self.shape
+            uu = domain_params(us, ku, p, n_u, what="us")
+            vv = domain_params(vs, kv, q, n_v, what="vs")
+            su, sv = np.empty(uu.size, dtype=np.intp), np.empty(vv.size, dtype=np.intp)
+            bu, bv = np.empty((uu.size, 2, p + 1)), np.empty((vv.size, 2, q + 1))
+            _net_kernels.sample_basis(np.ascontiguousarray(uu), ku, p, n_u, su, bu)
+            _net_kernels.sample_basis(np.ascontiguousarray(vv), kv, q, n_v, sv, bv)
+            out = np.empty((uu.size, vv.size, self.dim))
+            rows, cols = np.arange(uu.size), np.arange(vv.size)
+            _net_kernels.grid_points(self._ctrl, su, bu, sv, bv, rows, cols, out)
+            return out
+        return self._evaluate_grid_dense(us, vs)
+
+    def _evaluate_grid_dense(self, us: ArrayLike, vs: ArrayLike) -> FloatArray:
+        """Points on the grid through cached dense basis matrices (rational surfaces)."""
         bu, bv = self.grid_basis(us, vs, 0)
         net = self._memo.get("v_major")
         if net is None:

@@ -21,18 +21,41 @@ The size sets the region: the pushed region is the part of the surface that
 the face has entered (found by probing the footprint), so a bigger tool
 pushed to the same depth makes a bigger region. Deforming presses every
 surface point that is inside the tool onto the face along ``-z`` and leaves
-the others where they are (the crease where the two meet is rounded over
-``CREASE_BLEND`` of the depth); the region (the parameter box of the penetrated
-part, widened by ``blend`` of its size on each side for the transition) is
-fitted to that map with RDDM (:func:`visurf.tools._conform.conform_region`),
-so outside the widened box the surface is unchanged exactly and the pressed
-part takes the face's radius up to the fit's resolution (``min_movable``
-control points per direction; the tests hold the fitted radius within 2 %).
+the others where they are; the crease where the two meet is rounded, C2
+(:func:`smooth_min`), so that the rounding spans ``ROUNDING`` of the imprint's
+radius ``a`` (for a face of radius ``r`` pressed ``d`` into a flat surface,
+``a = sqrt(2 r d - d^2)``): the crease height is ``ROUNDING * a * s / 2``
+with ``s = a / (r - d)`` the face's slope at the rim. The region (the
+parameter box of the penetrated part, widened by ``blend`` of its size on
+each side for the transition) is fitted to that map with RDDM
+(:func:`visurf.tools._conform.conform_region`), with knots no farther apart
+than ``KNOT_SPACING * ROUNDING * a`` (and ``resolution * r``), so the
+spline resolves the rounding and does not ring into the pressed part.
+Outside the widened box the surface is unchanged exactly; the pressed part
+(where the face lies at least the crease height below the surface) takes the
+face's radius: the tests hold the principal curvatures at the bottom within
+5 % of 1/r (median over placements), no curvature sign change in the pressed
+part and a sphere fit within 1 %, for depths 0.1 to 0.5 r.
+
+Why this and not a fairing term: measured on a 1 m bicubic plate, r = 5 and
+10 cm, depths 0.1-0.5 r, five placements each, the former fit (crease over
+0.3 of the depth, knots 0.2 r apart) had its bottom curvature off by 14-45 %
+(median) with curvature sign changes inside the pressed part; adding a
+thin-plate fairing term to that least-squares fit (weights 1e-11 to 1e-4)
+never removed the sign changes and, where it smoothed, flattened the dimple
+(bottom 4-99 % off, sphere fit up to 16 % off): the ringing comes from a
+crease narrower than the knot spacing, which fairing cannot resolve. Tying
+the rounding width and the knot spacing to the imprint, with a C2 rounding,
+gives 0.1-0.9 % (median; 1.2 % at worst) at the bottom, curvature at least
+0.3/r everywhere in the pressed part and sphere fits within 0.02 %, with about
+20 knot spans per direction in the region (a C1 rounding: 0.4-0.6 % at the
+bottom, but its curvature jump at the rounding's start left a sign change).
 """
 
 from __future__ import annotations
 
 import logging
+import math
 from collections.abc import Callable
 from typing import Any, ClassVar, Literal
 
@@ -57,19 +80,58 @@ from visurf.tools._trowel import check_length
 logger = logging.getLogger(__name__)
 
 #: Width of the rounded crease where the pressed part meets the rest, as a
-#: fraction of the penetration depth: a sharp crease would make the least-squares
-#: fit ring into the pressed part.
-CREASE_BLEND = 0.3
+#: fraction of the imprint's radius (a sharp crease would make the
+#: least-squares fit ring into the pressed part).
+ROUNDING = 0.4
+
+#: Widest knot spacing in the fitted region, as a fraction of the rounding's
+#: width: the spline must resolve the rounding to follow it without ringing.
+KNOT_SPACING = 0.3
+
+#: The depth used for the rim's slope is capped at this fraction of the face's
+#: radius (pressed to its equator, the rim would be vertical).
+SLOPE_DEPTH_CAP = 0.9
+
+
+def imprint_radius_m(radius_m: float, depth_m: float) -> float:
+    """Radius of the circle where a ball of ``radius_m`` pressed ``depth_m`` meets a plane."""
+    d = min(max(depth_m, 0.0), radius_m)
+    return math.sqrt(max(2.0 * radius_m * d - d * d, 0.0))
+
+
+def crease_m(radius_m: float, depth_m: float) -> float:
+    """Height over which the crease is rounded (:func:`smooth_min`), metres.
+
+    ``ROUNDING * a * s / 2``: a rounding about ``ROUNDING * a`` wide across the
+    rim of an imprint of radius ``a``, whose face slope there is ``s``.
+    """
+    a = imprint_radius_m(radius_m, depth_m)
+    d = min(depth_m, SLOPE_DEPTH_CAP * radius_m)
+    slope = imprint_radius_m(radius_m, d) / (radius_m - d)
+    return max(0.5 * ROUNDING * a * slope, 1e-12)
+
+
+def knot_spacing_m(radius_m: float, depth_m: float, resolution: float) -> float:
+    """Widest knot spacing of the fit: resolves the rounding, at most ``resolution * r``."""
+    a = imprint_radius_m(radius_m, depth_m)
+    return max(min(resolution * radius_m, KNOT_SPACING * ROUNDING * a), 1e-6 * radius_m)
+
 
 FaceName = Literal["sphere", "cylinder"]
 FACES: dict[str, Face] = {"sphere": Face.SPHERE, "cylinder": Face.CYLINDER}
 
 
 def smooth_min(a: FloatArray, b: FloatArray, blend: float) -> FloatArray:
-    """C1 minimum of a and b that rounds the crease where |a - b| < blend (b may be +inf)."""
+    """C2 minimum of a and b that rounds the crease where |a - b| < blend (b may be +inf).
+
+    ``min(a, b) - blend * h^3 / 6`` with ``h = max(blend - |a - b|, 0) / blend``:
+    its curvature starts from zero where the rounding begins, so a cubic
+    spline can follow it (a C1 rounding's curvature jump rings into the
+    pressed part).
+    """
     with np.errstate(invalid="ignore"):
-        h = np.clip(0.5 + 0.5 * (b - a) / blend, 0.0, 1.0)
-        out = b + (a - b) * h - blend * h * (1.0 - h)
+        h = np.maximum(blend - np.abs(a - b), 0.0) / blend
+        out = np.minimum(a, b) - blend * h**3 / 6.0
     return np.where(np.isfinite(b), out, a)
 
 
@@ -148,7 +210,8 @@ class CurvingTool(SpecValue):
         blend: transition zone around the pressed part, per side, as a
             fraction of its parameter extent.
         resolution: widest knot spacing in the region, as a fraction of the
-            tool's size (radius; for the twist the smaller grip side).
+            tool's size (radius; for the twist the smaller grip side); the
+            rounding of the crease may ask for finer (``KNOT_SPACING``).
         min_movable: movable control points per direction in the region, at least.
         continuity: C^k at the region's border (0 <= k < degree), or None for
             C^(degree-1); a k the form's degree cannot give raises DeformationError
@@ -245,12 +308,13 @@ class CurvingTool(SpecValue):
             return DeformResult(surface, surface.domain, False)
         region = snap_box(surface, widened_box(surface, box, self._blend))
 
-        pressed = pressing_map(origin, axes, shape, CREASE_BLEND * float(np.max(probes.excess)))
+        depth = float(np.max(probes.excess))
+        pressed = pressing_map(origin, axes, shape, crease_m(self._radius_m, depth))
         new, region = conform_region(
             surface,
             region,
             pressed,
-            spacing_m=self._resolution * self._radius_m,
+            spacing_m=knot_spacing_m(self._radius_m, depth, self._resolution),
             min_movable=self._min_movable,
             continuity=self._continuity,
         )
@@ -266,14 +330,13 @@ class CurvingTool(SpecValue):
         (lo, hi), (d0, d1) = pushed, curve.domain
         pad = self._blend * (hi - lo)
         interval = (max(d0, lo - pad), min(d1, hi + pad))
-        pressed = pressing_map(
-            samples.origin, samples.axes, shape, CREASE_BLEND * float(np.max(samples.excess))
-        )
+        depth = float(np.max(samples.excess))
+        pressed = pressing_map(samples.origin, samples.axes, shape, crease_m(self._radius_m, depth))
         new, interval = conform_curve_region(
             curve,
             interval,
             pressed,
-            spacing_m=self._resolution * self._radius_m,
+            spacing_m=knot_spacing_m(self._radius_m, depth, self._resolution),
             min_movable=self._min_movable,
             continuity=self._continuity,
         )
