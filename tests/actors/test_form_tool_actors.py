@@ -15,6 +15,7 @@ from visurf.actors import (
     FormActor,
     QoS,
     ToolActor,
+    WallClock,
     form_rejected_topic,
     form_state_topic,
     form_unchanged_topic,
@@ -118,6 +119,35 @@ async def test_each_deformation_is_compacted_within_the_tolerance(system: ActorS
     moved = np.abs(a.form.evaluate_grid(g, g) - b.form.evaluate_grid(g, g)).max()
     assert moved <= tol
     assert kept.history.limit_mb == 5.0
+
+
+async def test_offloaded_deformations_give_the_same_forms() -> None:
+    """In a worker process (as beside a device) the node's forms are the same bit for bit."""
+    async with ActorSystem(clock=WallClock()) as system:
+        await _offloaded_same_forms(system)
+
+
+async def _offloaded_same_forms(system: ActorSystem) -> None:
+    inline = FormActor("plate", plate())
+    worker = FormActor("lid", plate(), offload=True)
+    system.spawn(inline)
+    system.spawn(worker)
+    reqs = [request(i, z=0.004 - 0.0005 * i, x=0.02 * (i % 3 - 1)) for i in range(1, 5)]
+    for r in reqs:
+        a = await inline.ask(r)
+        b = await worker.ask(
+            DeformRequest(r.stamp_s, "lid", r.tool, r.position_m, seq=r.seq), timeout_s=60.0
+        )
+        assert isinstance(b, FormState) and b.form == a.form
+    assert worker._worker is not None  # really in a worker process
+    # a request the tool refuses is refused from the worker too, and the form stays
+    before = worker.form
+    bad = {"kind": "curving", "radius_m": 0.05, "continuity": 3}  # C3 on a cubic
+    out = await worker.ask(
+        DeformRequest(9.0, "lid", bad, (0.0, 0.0, -0.004), seq=9), timeout_s=60.0
+    )
+    assert isinstance(out, DeformRejected) and "C3" in out.reason and worker.form is before
+    assert worker.removed_knots == inline.removed_knots
 
 
 async def test_undo_redo_bump_versions(system: ActorSystem) -> None:

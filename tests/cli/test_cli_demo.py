@@ -83,6 +83,11 @@ def test_demo_finishes_and_summarises(demo_run: tuple[int, str, str, Path]) -> N
     # the plate yields at its hardness (2 N): the hand never feels more
     assert 0.5 < force <= 2.0 + 1e-6
     assert "replays to the final form bit for bit" in stdout
+    # the final net, as the saved form has it
+    net = re.search(r"form\s+plate: (\d+)x(\d+) control points, (\d+)x(\d+) knots", stdout)
+    assert net is not None
+    final = load_form(out / "plate.json")
+    assert tuple(int(g) for g in net.groups()) == (*final.shape, *(k.size for k in final.knots))
     for name in EXPECTED:
         assert name in stdout, f"{name} not listed in the summary"
         assert (out / name).is_file(), f"{name} not written"

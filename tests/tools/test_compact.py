@@ -7,7 +7,7 @@ import pytest
 
 from visurf.forms import BSplineSurface, flat_patch
 from visurf.tools import regional_push
-from visurf.tools._compact import compact_deformed
+from visurf.tools._compact import compact_deformed, reuse_samples
 
 
 def _fresh(form: BSplineSurface) -> BSplineSurface:
@@ -44,7 +44,8 @@ def test_closest_points_after_a_push_match_a_fresh_form(size):
         region = tuple((c[i] - half[i], c[i] + half[i]) for i in range(2))
         target = form.evaluate(*c) + np.array([0.0, 0.0, 0.05])
         pushed = regional_push(form, region, tuple(c), target)
-        new = compact_deformed(pushed, region, 1e-9, before=form).form
+        new = compact_deformed(pushed, region, 1e-9).form
+        reuse_samples(new, form, region)
         got = new.closest_point(queries)
         want = _fresh(new).closest_point(queries)
         np.testing.assert_allclose(got.distances, want.distances, atol=1e-12)

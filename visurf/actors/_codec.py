@@ -52,7 +52,10 @@ def _to_json(value: Any) -> Any:
     if isinstance(value, dict):
         return {str(k): _to_json(v) for k, v in value.items()}
     if hasattr(value, "to_dict"):
-        return _to_json(value.to_dict())
+        data = value.to_dict()
+        if isinstance(data, dict) and data.get("format") == FORM_FORMAT_TAG:
+            return data  # JSON-safe by contract: walking its lists cost more than the encoding
+        return _to_json(data)
     if hasattr(value, "tolist"):  # numpy arrays and scalars
         return _to_json(value.tolist())
     if dataclasses.is_dataclass(value) and not isinstance(value, type):

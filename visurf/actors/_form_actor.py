@@ -26,11 +26,13 @@ from __future__ import annotations
 
 import json
 import logging
-import time
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Any
 
 from visurf.actors._actor import Actor, OverflowPolicy
+from visurf.actors._clock import SimClock
+from visurf.actors._offload import DeformWorker, deform_step
 from visurf.errors import DeformationError, FormatError
 from visurf.messages import (
     DeformRejected,
@@ -42,7 +44,7 @@ from visurf.messages import (
     SaveFormRequest,
     UndoRequest,
 )
-from visurf.tools._compact import compact_deformed
+from visurf.tools._compact import reuse_samples
 from visurf.tools._protocol import Locus
 
 logger = logging.getLogger(__name__)
@@ -103,6 +105,12 @@ class FormActor(Actor):
         compaction_tol_m: how far knot removal after a deformation may move
             the form, metres; None for 1e-9 of the initial form's size
             (:func:`visurf.forms.default_tolerance_m`), 0 for no compaction.
+        offload: run each deforming step (the tool's deformation and the
+            compaction) in a worker process (:class:`visurf.actors._offload.DeformWorker`),
+            so a device's cycle thread in this process does not wait for it;
+            the result is the same bit for bit. The registry must pickle.
+            Under a :class:`~visurf.actors.SimClock` the steps stay in process
+            (simulated time would run on while the worker computes).
 
     Attributes:
         compaction_tol_m: the tolerance in use (0: none), metres.
@@ -123,6 +131,7 @@ class FormActor(Actor):
         mailbox_capacity: int = 1024,
         history_limit_mb: float | None = None,
         compaction_tol_m: float | None = None,
+        offload: bool = False,
     ) -> None:
         super().__init__(
             form_actor_name(form_id),
@@ -155,6 +164,8 @@ class FormActor(Actor):
         self.hardness_n = hardness_n
         self.rejected_count = 0
         self._tools: dict[str, Any] = {}
+        self.offload = offload
+        self._worker: Any = None
         self._state_topic = form_state_topic(form_id)
         self._service = f"/forms/{form_id}/deform"
 
@@ -183,11 +194,17 @@ class FormActor(Actor):
         )
         if self._service not in self.system.services.names():
             self.system.services.advertise(self._service, DeformRequest, self)
+        # a simulated clock would jump ahead while the worker computes: in process then
+        if self.offload and self._worker is None and not isinstance(self.clock, SimClock):
+            self._worker = DeformWorker(self.registry)
         self.publish(self._state_topic, self.snapshot())
 
     async def on_stop(self) -> None:
-        """Stop serving; the form stays in memory for the caller to inspect."""
+        """Stop serving and the worker process; the form stays in memory for the caller."""
         self.system.services.withdraw(self._service)
+        if self._worker is not None:
+            self._worker.close()
+            self._worker = None
 
     def _tool(self, spec: dict[str, Any]) -> Any:
         key = json.dumps(spec, sort_keys=True, default=str)
@@ -213,34 +230,46 @@ class FormActor(Actor):
         self.publish(form_rejected_topic(self.form_id), out)
         return out
 
-    def _deform(self, req: DeformRequest) -> FormState | DeformRejected:
+    async def _deform(self, req: DeformRequest) -> FormState | DeformRejected:
         self.publish(form_deform_topic(self.form_id), req)
         if req.form_id != self.form_id:
             return self._reject(req, f"request is for form {req.form_id!r}, not {self.form_id!r}")
+        before = self.form
         try:
-            tool = self._tool(req.tool)
+            tool = self._tool(req.tool)  # a bad spec is refused here, in any case
             locus = Locus(tuple(req.position_m), tuple(req.orientation_xyzw), req.stamp_s)  # type: ignore[arg-type]
-            result = tool.deform(self.form, locus)
+            result, compaction, seconds = await self._step(tool, req.tool, before, locus)
         except (DeformationError, ValueError, TypeError, KeyError) as err:
             # a bad tool spec or a deformation that cannot be applied: the form stays
             return self._reject(req, f"{type(err).__name__}: {err}")
-        if not result.changed:
+        if not result.changed or compaction is None:
             # Settle the request for its sender: no new state will come for it.
             self.publish(
                 form_unchanged_topic(self.form_id),
                 DeformUnchanged(req.stamp_s, self.form_id, req.seq, self.version),
             )
             return self.snapshot()
-        started = time.perf_counter()
-        compaction = compact_deformed(
-            result.form, result.region, self.compaction_tol_m, before=self.form
-        )
-        self.compaction_s += time.perf_counter() - started
+        self.compaction_s += seconds
         if sum(compaction.removed):
             self.removed_knots += sum(compaction.removed)
             self.compaction_deviation_m = max(self.compaction_deviation_m, compaction.deviation_m)
+        reuse_samples(compaction.form, before, result.region)
         self.history.push(compaction.form)
         return self._changed(tuple(result.region))
+
+    async def _step(
+        self, tool: Any, spec: dict[str, Any], form: Any, locus: Locus
+    ) -> tuple[Any, Any, float]:
+        """The deforming step, in the worker process when offloading (see :func:`deform_step`)."""
+        if self._worker is not None:
+            try:
+                return await self._worker.run(spec, form, locus, self.compaction_tol_m)  # type: ignore[no-any-return]
+            except BrokenProcessPool as err:
+                logger.error(
+                    "form %s: deform worker died (%s); deforming in process", self.form_id, err
+                )
+                self._worker = None
+        return deform_step(tool, form, locus, self.compaction_tol_m)
 
     def _save(self, path: str) -> str:
         from visurf.forms._serialize import write_json_atomic
@@ -275,7 +304,7 @@ class FormActor(Actor):
     async def receive(self, message: Any) -> Any:
         """Apply one request (see the class docstring for the replies)."""
         if isinstance(message, DeformRequest):
-            return self._deform(message)
+            return await self._deform(message)
         if isinstance(message, UndoRequest | RedoRequest):
             if isinstance(message, UndoRequest):
                 if not self.history.can_undo:

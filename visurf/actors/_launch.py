@@ -95,6 +95,8 @@ async def _spawn_nodes(system: ActorSystem, spec: LaunchSpec, registry: Any) -> 
             hardness_n=f.hardness_n,
             history_limit_mb=f.history_limit_mb,
             compaction_tol_m=f.compaction_tol_m,
+            # a device's cycle thread shares this process: deform in a worker
+            offload=spec.device is not None,
         )
         form_actors.append(actor)
         system.spawn(actor)

@@ -19,7 +19,8 @@ default ``./visurf-out/``):
 * ``<form>.3dm``, ``.igs``, ``.obj``, ``.stl``, ``.ply`` (and ``.step``
   when the ``step`` extra is installed): the exports;
 
-and prints a summary: steps, loop rate achieved, largest force, files.
+and prints a summary: steps, loop rate achieved, largest force, the final
+control net, files.
 
 With a display it opens the viewer window instead and shows the job live
 (``--headless`` keeps to files; with a display but no GUI toolkit installed it
@@ -159,6 +160,7 @@ class DemoResult:
         out: the output folder.
         stats: what was seen on the bus.
         versions: final state version per form.
+        nets: final control net size per form (``"31x40"``), and knot counts.
         files: every file written, in order.
         replay_matches: per form, whether the process file replays to the final form.
         notes: lines worth telling the user (a skipped optional export, ...).
@@ -169,6 +171,7 @@ class DemoResult:
     out: Path
     stats: DemoStats
     versions: dict[str, int] = field(default_factory=dict)
+    nets: dict[str, str] = field(default_factory=dict)
     files: list[Path] = field(default_factory=list)
     replay_matches: dict[str, bool] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
@@ -302,6 +305,7 @@ def run_demo(
     registry = default_registry()
     for fid, state in sorted(launch.forms.items()):
         result.versions[fid] = state.version
+        result.nets[fid] = _net_size(state.form)
         result.files.append(save_form(out / f"{fid}-initial.json", initial[fid]))
         result.files.append(save_form(out / f"{fid}.json", state.form))
         process = export_process(recording, fid)
@@ -320,6 +324,15 @@ def run_demo(
         )
     result.total_s = time.perf_counter() - start
     return result
+
+
+def _net_size(form: Any) -> str:
+    """``"31x40 control points, 35x44 knots"`` (a curve: ``"40 control points, 44 knots"``)."""
+    shape = getattr(form, "shape", None)
+    if shape is not None:
+        ku, kv = form.knots
+        return f"{shape[0]}x{shape[1]} control points, {ku.size}x{kv.size} knots"
+    return f"{form.n_control} control points, {form.knots.size} knots"
 
 
 def _render_snapshots(
@@ -371,6 +384,8 @@ def format_summary(spec: LaunchSpec, result: DemoResult) -> str:
         lines.append(
             f"  device     {state} ({s.skipped_cycles} cycles skipped; {pps} poses/s to the tools)"
         )
+    for fid, net in sorted(result.nets.items()):
+        lines.append(f"  form       {fid}: {net}")
     for fid, ok in sorted(result.replay_matches.items()):
         verdict = "replays to the final form bit for bit" if ok else "DOES NOT replay to it"
         lines.append(f"  process    {fid}: version {result.versions[fid]}; {verdict}")

@@ -24,6 +24,8 @@ class SplineForm:
 
     __slots__ = ("_cache", "_ctrl", "_degree", "_hom", "_knots", "_memo", "_weights")
 
+    _degree: Any
+    _knots: Any
     _ctrl: FloatArray
     _weights: FloatArray | None
     _hom: FloatArray | None
@@ -63,6 +65,17 @@ class SplineForm:
     def is_rational(self) -> bool:
         """Whether the form has weights."""
         return self._weights is not None
+
+    def __reduce__(self) -> tuple[Any, tuple[Any, ...]]:
+        """Pickle the value only (degree, knots, control points, homogeneous net if rational).
+
+        The caches are not part of the value and are left behind, so a form
+        sent to another process costs its arrays and nothing more.
+        """
+        hom = self._hom if self._weights is not None else None
+        # each subclass has a _from_parts(degree, knots, ctrl, hom) classmethod
+        rebuild = getattr(type(self), "_from_parts")  # noqa: B009
+        return (rebuild, (self._degree, self._knots, self._ctrl, hom))
 
     def _same_weights(self, other: SplineForm) -> bool:
         """Whether both are polynomial, or both rational with equal weights."""

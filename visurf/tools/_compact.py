@@ -22,7 +22,17 @@ from visurf.forms._projection import inherit_samples
 logger = logging.getLogger(__name__)
 
 
-def compact_deformed(form: Any, region: Any, tol_m: float, before: Any = None) -> Compaction:
+def reuse_samples(form: Any, before: Any, region: Any) -> None:
+    """Let ``form`` (``before`` deformed over ``region``) reuse ``before``'s closest-point samples.
+
+    Outside the region's reach they are the same, so a tool's next collision
+    query on ``form`` costs what the region costs, not the whole net.
+    """
+    if isinstance(form, BSplineSurface) and isinstance(before, BSplineSurface) and region:
+        inherit_samples(form, before, tuple((float(lo), float(hi)) for lo, hi in region))
+
+
+def compact_deformed(form: Any, region: Any, tol_m: float) -> Compaction:
     """Remove the knots of ``region``'s support that ``form`` does not need within ``tol_m``.
 
     Args:
@@ -30,26 +40,11 @@ def compact_deformed(form: Any, region: Any, tol_m: float, before: Any = None) -
         region: the region it reported (``DeformResult.region``); empty or
             degenerate regions compact nothing.
         tol_m: the tolerance, metres; 0 compacts nothing.
-        before: the form before the deformation, if known: the result then
-            reuses its closest-point samples outside the region's reach, so a
-            tool's next collision query costs what the region costs, not the net.
 
     Returns:
         The :class:`~visurf.forms.Compaction` (its form is ``form`` itself
         when nothing was removed).
     """
-    out = _compact(form, region, tol_m)
-    if (
-        before is not None
-        and isinstance(out.form, BSplineSurface)
-        and isinstance(before, BSplineSurface)
-        and region
-    ):
-        inherit_samples(out.form, before, tuple((float(lo), float(hi)) for lo, hi in region))
-    return out
-
-
-def _compact(form: Any, region: Any, tol_m: float) -> Compaction:
     axes = 2 if isinstance(form, BSplineSurface) else 1
     nothing = Compaction(form, (0,) * axes, 0.0, ())
     if not tol_m > 0.0 or not region or len(region) != axes:

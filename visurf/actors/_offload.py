@@ -1,0 +1,95 @@
+"""A form node's deformations in a worker process, off the process that runs a device.
+
+A device node's cycle thread runs Python in the same process as the actors,
+so it needs the interpreter lock every cycle; a deformation computing on the
+event loop (tens of milliseconds for a curving or twisting fit) makes it miss
+cycles. :class:`DeformWorker` runs the form node's whole deforming step, the
+tool's deforming function and the compaction after it, in a separate process
+(one, started with ``spawn`` so no thread of this process is forked), while
+the event loop only waits. The step is the same pure functions as in process
+(:func:`deform_step`), so the result is the same bit for bit: forms pickle as
+their exact arrays (:meth:`visurf.forms._common.SplineForm.__reduce__`).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import concurrent.futures
+import logging
+import multiprocessing
+import time
+from typing import Any
+
+from visurf.forms import Compaction
+from visurf.tools._compact import compact_deformed
+from visurf.tools._protocol import DeformResult, Locus
+
+logger = logging.getLogger(__name__)
+
+
+def deform_step(
+    tool: Any, form: Any, locus: Locus, tol_m: float
+) -> tuple[DeformResult, Compaction | None, float]:
+    """Deform ``form`` with ``tool`` at ``locus``; compact a changed form within ``tol_m``.
+
+    Returns:
+        The tool's result, the compaction (None when nothing changed) and the
+        seconds the compaction took.
+
+    Raises:
+        Whatever the tool raises (``DeformationError`` for a refused request).
+    """
+    result = tool.deform(form, locus)
+    if not result.changed:
+        return result, None, 0.0
+    started = time.perf_counter()
+    compaction = compact_deformed(result.form, result.region, tol_m)
+    return result, compaction, time.perf_counter() - started
+
+
+def _job(
+    registry: Any, spec: dict[str, Any], form: Any, locus: Locus, tol_m: float
+) -> tuple[DeformResult, Compaction | None, float]:
+    """The worker's side: build the tool from its spec, then :func:`deform_step`."""
+    return deform_step(registry.make(spec), form, locus, tol_m)
+
+
+def _warm_up() -> None:
+    """Import and compile what a deformation needs, before the first request."""
+    from visurf.forms._kernels import warm_up
+
+    warm_up()
+
+
+class DeformWorker:
+    """One worker process that runs deforming steps for a form node.
+
+    Args:
+        registry: the tool registry (sent to the worker with each job; it
+            must pickle: factories by import path or importable classes).
+    """
+
+    def __init__(self, registry: Any) -> None:
+        self._registry = registry
+        self._pool = concurrent.futures.ProcessPoolExecutor(
+            max_workers=1, mp_context=multiprocessing.get_context("spawn")
+        )
+        self._pool.submit(_warm_up)  # start the process now: the first request need not
+
+    async def run(
+        self, spec: dict[str, Any], form: Any, locus: Locus, tol_m: float
+    ) -> tuple[DeformResult, Compaction | None, float]:
+        """Run one step in the worker and wait for it without blocking the event loop.
+
+        Raises:
+            Whatever the step raised in the worker, and
+            ``concurrent.futures.process.BrokenProcessPool`` if the worker died.
+        """
+        loop = asyncio.get_running_loop()
+        return await loop.run_in_executor(
+            self._pool, _job, self._registry, spec, form, locus, tol_m
+        )
+
+    def close(self) -> None:
+        """Stop the worker (a step still running is abandoned)."""
+        self._pool.shutdown(wait=False, cancel_futures=True)
