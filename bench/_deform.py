@@ -25,7 +25,8 @@ Cases:
   surface, each sample a full collide + deform; ``visurf_s`` is the median
   seconds per stroke.
 * ``long_session``: 1000 random regional pushes through a form node, each
-  re-tessellated (see :mod:`bench._long_session` for its figures and targets).
+  re-tessellated (see :mod:`bench._long_session` for its figures and targets);
+  ``push_tool_session`` the same with push-tool requests (collision included).
 """
 
 from __future__ import annotations
@@ -40,7 +41,7 @@ from typing import Any
 
 import numpy as np
 
-from bench._long_session import long_session
+from bench._long_session import long_session, push_tool_session
 from visurf.forms import BSplineSurface, flat_patch
 from visurf.tools import GridTessellator, Locus, RegionPush, regional_push
 
@@ -190,6 +191,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         "regional_push": _regional_push(quick),
         "trowel_stroke": _trowel_stroke(quick),
         "long_session": long_session(quick),
+        "push_tool_session": push_tool_session(quick),
     }
     if "skipped" in cases["trowel_stroke"]:
         print(f"trowel_stroke skipped: {cases['trowel_stroke']['skipped']}")

@@ -23,7 +23,7 @@ from visurf.actors._replay import RecorderActor
 from visurf.actors._scripted import ScriptedPoseSource
 from visurf.actors._system import ActorSystem, Failure, SupervisionPolicy
 from visurf.actors._tool_actor import ToolActor, WarmUp
-from visurf.errors import AskTimeoutError, ConfigError
+from visurf.errors import ActorStoppedError, AskTimeoutError, ConfigError
 from visurf.messages import DeviceStatus, FormState
 
 logger = logging.getLogger(__name__)
@@ -116,8 +116,17 @@ async def _spawn_nodes(system: ActorSystem, spec: LaunchSpec, registry: Any) -> 
     # prime every tool a script will use before the device moves (numba compiles on first use)
     await system.wait_idle()
     for t in spec.tools:
+        if system.stopping:  # stopped (Ctrl-C) while starting: start nothing more
+            return form_actors
         extra = tuple(e.tool for s in spec.scripted for e in s.events if e.tool_actor == t.name)
-        await system.actor(t.name).ask(WarmUp(extra), timeout_s=WARM_UP_TIMEOUT_S)
+        try:
+            await system.actor(t.name).ask(WarmUp(extra), timeout_s=WARM_UP_TIMEOUT_S)
+        except ActorStoppedError:
+            if not system.stopping:
+                raise
+            return form_actors
+    if system.stopping:
+        return form_actors
     for s in spec.scripted:
         system.spawn(
             ScriptedPoseSource(
@@ -212,7 +221,7 @@ async def run_launch(
                 result.reason = "duration"
             result.info = introspect(system)
             result.forms = {a.form_id: a.snapshot() for a in form_actors}
-            if spec.device is not None:
+            if spec.device is not None and any(a.name == spec.device.name for a in system.actors()):
                 node = system.actor(spec.device.name)
                 result.device = getattr(node, "status", None)
         finally:
