@@ -99,7 +99,10 @@ class RegionalPush:
 
     def deform(self, form: Any, locus: Locus) -> DeformResult:
         """Push ``params`` onto the locus over the region (bounds snapped as RDDM does)."""
-        plan = RegionPush.prepare(form, self.region, inside=self.params)
+        if "inside" in inspect.signature(RegionPush.prepare).parameters:
+            plan = RegionPush.prepare(form, self.region, inside=self.params)
+        else:  # code before bounds snapped
+            plan = RegionPush.prepare(form, self.region)
         new = plan.push(plan.form, self.params, locus.position_m)
         return DeformResult(new, plan.region, True)
 
@@ -142,7 +145,8 @@ def _fast_path(form: BSplineSurface, seed: int) -> float:
         target = np.asarray(current.evaluate(*uv)) + rng.normal(0.0, 0.002, 3)
         t0 = time.perf_counter()
         current = plan.push(current, uv, target)
-        _tessellate(tess, current, plan.region)
+        reach = plan.reach(uv) if hasattr(plan, "reach") else plan.region
+        _tessellate(tess, current, reach)
         if k >= 20:  # after warm-up
             times.append(time.perf_counter() - t0)
     return statistics.median(times)
@@ -214,13 +218,17 @@ async def _session(pushes: int, window: int, request: Any) -> dict[str, Any]:
     return out
 
 
-def long_session(quick: bool) -> dict[str, Any]:
+def _counts(quick: bool, pushes: int | None) -> tuple[int, int]:
+    if pushes is not None:
+        return pushes, max(10, pushes // 10)
+    return (200, 50) if quick else (1000, 100)
+
+
+def long_session(quick: bool, pushes: int | None = None) -> dict[str, Any]:
     """Run the case with raw regional pushes (see the module docstring)."""
-    pushes, window = (200, 50) if quick else (1000, 100)
-    return asyncio.run(_session(pushes, window, _regional_request))
+    return asyncio.run(_session(*_counts(quick, pushes), _regional_request))
 
 
-def push_tool_session(quick: bool) -> dict[str, Any]:
+def push_tool_session(quick: bool, pushes: int | None = None) -> dict[str, Any]:
     """The same session with push-tool requests (collision and the tool's snapping)."""
-    pushes, window = (200, 50) if quick else (1000, 100)
-    return asyncio.run(_session(pushes, window, _push_request))
+    return asyncio.run(_session(*_counts(quick, pushes), _push_request))

@@ -363,3 +363,19 @@ def test_a_bound_beside_a_knot_snaps_onto_it_unless_exact():
     assert RegionPush.prepare(c, (0.69, 0.95), inside=0.695).region == ((0.69, 0.95),)
     with pytest.raises(DeformationError, match="snap"):
         RegionPush.prepare(c, (lo, hi), snap=0.5)
+
+
+def test_a_push_changes_the_form_within_its_reach_only():
+    surf = flat_patch(30, 30)
+    plan = RegionPush.prepare(surf, ((0.2, 0.8), (0.3, 0.7)))
+    uv = (0.47, 0.52)
+    (u0, u1), (v0, v1) = plan.reach(uv)
+    (r0, r1), (s0, s1) = plan.region
+    assert r0 <= u0 < uv[0] < u1 <= r1 and s0 <= v0 < uv[1] < v1 <= s1
+    assert (u1 - u0) < 0.5 * (r1 - r0)  # a fine net: far smaller than the region
+    new = plan.push(plan.form, uv, plan.form.evaluate(*uv) + np.array([0.0, 0.0, 0.05]))
+    g = np.linspace(0.0, 1.0, 301)
+    uu, vv = np.meshgrid(g, g, indexing="ij")
+    out = (uu < u0) | (uu > u1) | (vv < v0) | (vv > v1)
+    moved = np.abs(new.evaluate_grid(g, g) - plan.form.evaluate_grid(g, g)).max(axis=2)
+    assert moved[out].max() == 0.0 and moved.max() > 0.01

@@ -158,3 +158,22 @@ def grid_points(
                         part += bv[b, 0, m] * net[iu + k, jv + m, d]
                     acc += bu[a, 0, k] * part
                 out[a, b, d] = acc
+
+
+@njit(cache=True, nogil=True)
+def gather_grid(
+    source: FloatArray,
+    rows: np.ndarray,
+    cols: np.ndarray,
+    at_rows: np.ndarray,
+    at_cols: np.ndarray,
+    out: FloatArray,
+) -> None:
+    """``out[at_rows[a], at_cols[b]] = source[rows[a], cols[b]]`` for every a, b."""
+    dim = source.shape[2]
+    for a in range(rows.shape[0]):
+        i, k = rows[a], at_rows[a]
+        for b in range(cols.shape[0]):
+            j, m = cols[b], at_cols[b]
+            for d in range(dim):
+                out[k, m, d] = source[i, j, d]

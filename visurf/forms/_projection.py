@@ -163,26 +163,33 @@ def inherit_samples(child: BSplineSurface, parent: BSplineSurface, region: Box) 
 def _inherited_grid(
     surface: BSplineSurface, us: FloatArray, vs: FloatArray, parent: tuple
 ) -> FloatArray:  # type: ignore[type-arg]
-    """The sample grid, taken from the parent's where the geometry and the parameters agree."""
+    """The sample grid, taken from the parent's where the geometry and the parameters agree.
+
+    Evaluated afresh: rows (columns) whose parameter the parent did not sample,
+    and the samples inside the box the edit could change.
+    """
     p_us, p_vs, p_grid, ((u0, u1), (v0, v1)) = parent
-    keep, where = [], []
+    kept, where, inside = [], [], []
     for ts, old, lo, hi in ((us, p_us, u0, u1), (vs, p_vs, v0, v1)):
         at = np.minimum(np.searchsorted(old, ts), old.size - 1)
-        same = (old[at] == ts) & ((ts < lo) | (ts > hi))
-        keep.append(same)
+        kept.append(old[at] == ts)
         where.append(at)
+        inside.append((ts >= lo) & (ts <= hi))
     grid = np.empty((us.size, vs.size, surface.dim))
-    rows, cols = np.flatnonzero(keep[0]), np.flatnonzero(keep[1])
-    grid[np.ix_(rows, cols)] = p_grid[np.ix_(where[0][rows], where[1][cols])]
+    rows, cols = np.flatnonzero(kept[0]), np.flatnonzero(kept[1])
+    _net_kernels.gather_grid(p_grid, where[0][rows], where[1][cols], rows, cols, grid)
     (p, q), (ku, kv), (n_u, n_v) = surface.degree, surface.knots, surface.shape
     su, sv = np.empty(us.size, dtype=np.intp), np.empty(vs.size, dtype=np.intp)
     bu, bv = np.empty((us.size, 2, p + 1)), np.empty((vs.size, 2, q + 1))
     _net_kernels.sample_basis(us, ku, p, n_u, su, bu)
     _net_kernels.sample_basis(vs, kv, q, n_v, sv, bv)
     net = surface.control_points
-    every_v = np.arange(vs.size)
-    _net_kernels.grid_points(net, su, bu, sv, bv, np.flatnonzero(~keep[0]), every_v, grid)
-    _net_kernels.grid_points(net, su, bu, sv, bv, rows, np.flatnonzero(~keep[1]), grid)
+    new_rows, new_cols = np.flatnonzero(~kept[0]), np.flatnonzero(~kept[1])
+    _net_kernels.grid_points(net, su, bu, sv, bv, new_rows, np.arange(vs.size), grid)
+    _net_kernels.grid_points(net, su, bu, sv, bv, rows, new_cols, grid)
+    box_rows = np.flatnonzero(kept[0] & inside[0])
+    box_cols = np.flatnonzero(kept[1] & inside[1])
+    _net_kernels.grid_points(net, su, bu, sv, bv, box_rows, box_cols, grid)
     return grid
 
 

@@ -201,6 +201,26 @@ class RegionPush:
         )
         return cls(refined, reg, ranges)
 
+    def reach(self, params: float | Sequence[float]) -> Region:
+        """The parameter box a push at ``params`` can change: what a re-tessellation needs.
+
+        The union of the supports of the movable basis functions that are
+        non-zero at ``params`` (the only control points a push moves), per
+        direction; pass it as ``changed`` to :meth:`GridTessellator.tessellate`.
+        """
+        values = tuple(float(x) for x in np.asarray(params, dtype=np.float64).reshape(-1))
+        form = self.form
+        degrees = form.degree if isinstance(form, BSplineSurface) else (form.degree,)
+        knots = form.knots if isinstance(form, BSplineSurface) else (form.knots,)
+        out = []
+        for t, p, k, movable in zip(values, degrees, knots, self.movable, strict=True):
+            span = int(np.searchsorted(k, t, side="right")) - 1
+            first = max(span - p, movable.start)
+            last = min(span, movable.stop - 1)
+            first, last = min(first, last), max(first, last)
+            out.append((float(k[first]), float(k[last + p + 1])))
+        return tuple(out)
+
     def accepts(self, form: Form) -> bool:
         """Whether ``form`` has the prepared degree, knots and shape."""
         base = self.form
