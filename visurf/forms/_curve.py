@@ -240,7 +240,13 @@ class BSplineCurve(SplineForm):
         w = self._weights if weights is None else check_weights(weights, (self.n_control,))
         return BSplineCurve.construct_fast(self._degree, self._knots, ctrl, w, _cache=self._cache)
 
+    def _insertion_points(self) -> FloatArray:
+        """What knot insertion works on: homogeneous points, or a polynomial curve's own."""
+        return self._cpw if self.is_rational else self._ctrl
+
     def _from_homogeneous(self, knots: FloatArray, cpw: FloatArray) -> BSplineCurve:
+        if not self.is_rational:  # cpw are the control points themselves
+            return BSplineCurve._from_parts(self._degree, np.ascontiguousarray(knots), cpw, None)
         w = cpw[:, -1]
         ctrl = cpw[:, :-1] / w[:, None]
         return BSplineCurve.construct_fast(
@@ -273,12 +279,12 @@ class BSplineCurve(SplineForm):
             ParameterDomainError: if ``t`` is outside the domain.
             InvalidFormError: if its multiplicity would exceed the degree.
         """
-        knots, cpw = insert_knot(self._degree, self._knots, self._cpw, t, times)
+        knots, cpw = insert_knot(self._degree, self._knots, self._insertion_points(), t, times)
         return self._from_homogeneous(knots, cpw)
 
     def refine(self, new_knots: ArrayLike) -> BSplineCurve:
         """Insert many knots in one pass (knot refinement); the shape is unchanged."""
-        knots, cpw = refine_knots(self._degree, self._knots, self._cpw, new_knots)
+        knots, cpw = refine_knots(self._degree, self._knots, self._insertion_points(), new_knots)
         return self._from_homogeneous(knots, cpw)
 
     # --- queries ---------------------------------------------------------------------

@@ -27,56 +27,53 @@ def _try_remove(
     radius: float,
     w_floor: float,
     temp: FloatArray,
-    bound: FloatArray,
-) -> bool:
-    """Remove one copy of ``knots[r]`` into ``temp`` and bound the move per column.
+    order: np.ndarray,
+    inside: np.ndarray,
+    budgets: FloatArray,
+) -> tuple[bool, float, float]:
+    """Remove one copy of ``knots[r]`` into ``temp``, column by column, within the budgets.
 
     ``temp[k]`` receives new point ``first - 1 + k`` (``first = r - p``) for
-    k = 0 .. ``last - first + 1``; ``bound[c]`` the move of column c.
-    Returns False when a rational removal gives a non-positive weight.
+    k = 0 .. ``last - first + 1``. Columns go in ``order`` (those inside the
+    support first: a knot the edit needs fails there), and the attempt stops
+    at the first column whose move exceeds its budget (``budgets[0]`` inside,
+    ``budgets[1]`` outside). Returns ``(ok, worst inside, worst outside)``;
+    not ok also when a rational removal gives a non-positive weight.
     """
     p = degree
     u = knots[r]
     first = r - p
     last = r - s
     count = last - first
-    m = pts.shape[1]
     dim = pts.shape[2]
-    for c in range(m):
+    left = (count + 1) // 2
+    worst_in = 0.0
+    worst_out = 0.0
+    for c in order:
         for d in range(dim):
             temp[0, c, d] = pts[first - 1, c, d]
             temp[count + 1, c, d] = pts[last + 1, c, d]
-    left = (count + 1) // 2
-    for k in range(1, left + 1):
-        i = first + k - 1
-        a = (u - knots[i]) / (knots[i + p + 1] - knots[i])
-        for c in range(m):
+        for k in range(1, left + 1):  # from the left: P_i = a_i Q_i + (1 - a_i) Q_{i-1}
+            i = first + k - 1
+            a = (u - knots[i]) / (knots[i + p + 1] - knots[i])
             for d in range(dim):
                 temp[k, c, d] = (pts[i, c, d] - (1.0 - a) * temp[k - 1, c, d]) / a
-    for k in range(count, left, -1):
-        i = first + k
-        a = (u - knots[i]) / (knots[i + p + 1] - knots[i])
-        for c in range(m):
+        for k in range(count, left, -1):  # from the right
+            i = first + k
+            a = (u - knots[i]) / (knots[i + p + 1] - knots[i])
             for d in range(dim):
                 temp[k, c, d] = (pts[i, c, d] - a * temp[k + 1, c, d]) / (1.0 - a)
-    w_min = w_floor
-    if rational:
-        for k in range(1, count + 1):
-            for c in range(m):
+        w_min = w_floor
+        if rational:
+            for k in range(1, count + 1):
                 w = temp[k, c, dim - 1]
                 if not w > 0.0:
-                    return False
+                    return False, 0.0, 0.0
                 w_min = min(w_min, w)
-        for i in range(pts.shape[0]):
-            for c in range(m):
-                w_min = min(w_min, pts[i, c, dim - 1])
-    for c in range(m):
-        bound[c] = 0.0
-    # insert the knot back (A5.1) and compare with the points before
-    for k in range(count + 1):
-        i = first + k
-        a = (u - knots[i]) / (knots[i + p + 1] - knots[i])
-        for c in range(m):
+        move = 0.0
+        for k in range(count + 1):  # insert the knot back (A5.1) and compare
+            i = first + k
+            a = (u - knots[i]) / (knots[i + p + 1] - knots[i])
             if rational:
                 dw = a * temp[k + 1, c, dim - 1] + (1.0 - a) * temp[k, c, dim - 1]
                 dw -= pts[i, c, dim - 1]
@@ -85,16 +82,26 @@ def _try_remove(
                     dd = a * temp[k + 1, c, d] + (1.0 - a) * temp[k, c, d] - pts[i, c, d]
                     dd -= dw * centre[d]
                     sq += dd * dd
-                move = (math.sqrt(sq) + radius * abs(dw)) / w_min
+                here = (math.sqrt(sq) + radius * abs(dw)) / w_min
             else:
                 sq = 0.0
                 for d in range(dim):
                     dd = a * temp[k + 1, c, d] + (1.0 - a) * temp[k, c, d] - pts[i, c, d]
                     sq += dd * dd
-                move = math.sqrt(sq)
-            if not move <= bound[c]:  # NaN propagates
-                bound[c] = move
-    return True
+                here = math.sqrt(sq)
+            if not here <= move:  # NaN propagates
+                move = here
+        if not math.isfinite(move):
+            return False, 0.0, 0.0
+        if inside[c]:
+            if move > budgets[0]:
+                return False, 0.0, 0.0
+            worst_in = max(worst_in, move)
+        else:
+            if move > budgets[1]:
+                return False, 0.0, 0.0
+            worst_out = max(worst_out, move)
+    return True, worst_in, worst_out
 
 
 @njit(cache=True, nogil=True)
@@ -141,7 +148,12 @@ def remove_pass(
     rows = pts.shape[0]
     m = pts.shape[1]
     temp = np.empty((p + 2, m, pts.shape[2]))
-    bound = np.empty(m)
+    order = np.concatenate((np.flatnonzero(inside), np.flatnonzero(~inside)))
+    w_window = w_floor
+    if rational:  # the weights near the edit bound the new form's from below
+        for i in range(rows):
+            for c in range(m):
+                w_window = min(w_window, pts[i, c, pts.shape[2] - 1])
     removed = 0
     pos = p + 1
     while pos < n_knots - p - 1:
@@ -162,20 +174,27 @@ def remove_pass(
                 break
             if knots[first] < lo or knots[last + p + 1] > hi:
                 break
-            if not _try_remove(knots, pts, p, r, s, rational, centre, radius, w_floor, temp, bound):
+            ok, worst_in, worst_out = _try_remove(
+                knots,
+                pts,
+                p,
+                r,
+                s,
+                rational,
+                centre,
+                radius,
+                w_window,
+                temp,
+                order,
+                inside,
+                budgets,
+            )
+            if not ok:
                 break
-            worst_in = 0.0
-            worst_out = 0.0
-            finite = True
-            for c in range(m):
-                if not math.isfinite(bound[c]):
-                    finite = False
-                if inside[c]:
-                    worst_in = max(worst_in, bound[c])
-                else:
-                    worst_out = max(worst_out, bound[c])
-            if not finite or worst_in > budgets[0] or worst_out > budgets[1]:
-                break
+            if rational:  # the rows written below carry these new weights
+                for k in range(1, last - first + 1):
+                    for c in range(m):
+                        w_window = min(w_window, temp[k, c, pts.shape[2] - 1])
             budgets[0] -= worst_in
             budgets[1] -= worst_out
             # rows first .. last become temp[1 .. count]: one row fewer

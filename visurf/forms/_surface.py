@@ -415,14 +415,17 @@ class BSplineSurface(SplineForm):
         w = self._weights if weights is None else check_weights(weights, self.shape)
         return BSplineSurface.construct_fast(self._degree, self._knots, ctrl, w, _cache=self._cache)
 
+    def _insertion_net(self) -> FloatArray:
+        """What knot insertion works on: the homogeneous net, or the control points of a
+        polynomial surface (w = 1 stays 1: nothing to carry, nothing to divide)."""
+        return self._cpw if self.is_rational else self._ctrl
+
     def _rebuilt(self, axis: int, knots: FloatArray, net: FloatArray) -> BSplineSurface:
         new_knots = (knots, self._knots[1]) if axis == 0 else (self._knots[0], knots)
-        return BSplineSurface._from_homogeneous(
-            self._degree,
-            (np.ascontiguousarray(new_knots[0]), np.ascontiguousarray(new_knots[1])),
-            net,
-            self.is_rational,
-        )
+        both = (np.ascontiguousarray(new_knots[0]), np.ascontiguousarray(new_knots[1]))
+        if self.is_rational:
+            return BSplineSurface._from_homogeneous(self._degree, both, net, True)
+        return BSplineSurface._from_parts(self._degree, both, net, None)
 
     @classmethod
     def _from_homogeneous(
@@ -471,13 +474,15 @@ class BSplineSurface(SplineForm):
             InvalidFormError: for a bad direction or a multiplicity above the degree.
         """
         axis = _check_direction(direction)
-        knots, out = insert_knot(self._degree[axis], self._knots[axis], self._cpw, t, times, axis)
+        net = self._insertion_net()
+        knots, out = insert_knot(self._degree[axis], self._knots[axis], net, t, times, axis)
         return self._rebuilt(axis, knots, out)
 
     def refine(self, new_knots: ArrayLike, direction: Direction = "u") -> BSplineSurface:
         """Insert many knots in ``direction`` in one pass; the shape is unchanged."""
         axis = _check_direction(direction)
-        knots, out = refine_knots(self._degree[axis], self._knots[axis], self._cpw, new_knots, axis)
+        net = self._insertion_net()
+        knots, out = refine_knots(self._degree[axis], self._knots[axis], net, new_knots, axis)
         return self._rebuilt(axis, knots, out)
 
     # --- queries ---------------------------------------------------------------------
