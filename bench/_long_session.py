@@ -18,7 +18,11 @@ Figures:
 * ``final_knots`` / ``final_net``: knot vector lengths and control net at the end;
   ``removed_knots``: knots compaction removed over the session;
 * ``late_vs_early``: median seconds of the last 100 pushes (with the
-  re-tessellation) over the first 100 (target <= 1.5);
+  re-tessellation) over the first 100 (target <= 1.5), as they happened;
+  ``late_vs_early_cpu`` the same from the process's CPU time;
+  ``late_vs_early_replayed`` the same pushes replayed afterwards from the forms
+  they met, early and late taking turns, best of three each: the first two
+  are measured seconds apart and a shared machine's load changes between them;
 * ``fast_late_vs_early``: the haptic fast path (:class:`~visurf.tools.RegionPush`
   pushes in one region plus incremental re-tessellation) on the final form
   over the same on the fresh plate, median per push (target <= 2);
@@ -152,6 +156,46 @@ def _fast_path(form: BSplineSurface, seed: int) -> float:
     return statistics.median(times)
 
 
+def _replayed(
+    early: list[tuple[BSplineSurface, DeformRequest]],
+    late: list[tuple[BSplineSurface, DeformRequest]],
+    registry: Any,
+    tol_m: float,
+) -> tuple[float, float]:
+    """Median seconds of the node's step plus re-tessellation for the early and the late pushes.
+
+    Each push is replayed from the form it met, early and late ones taking
+    turns and each the best of three, so both medians see the same moments
+    of a shared machine. The step is the node's own (:func:`deform_step`, the
+    sample reuse, the history) on a history holding the form before.
+    """
+    from visurf.actors._offload import deform_step
+    from visurf.tools import History
+    from visurf.tools._compact import reuse_samples
+
+    grid = np.linspace(0.0, 1.0, GRID)
+
+    def once(form: BSplineSurface, req: DeformRequest) -> float:
+        tool = registry.make(req.tool)
+        locus = Locus(req.position_m, req.orientation_xyzw, req.stamp_s)
+        history = History(100, form)
+        tess = GridTessellator(grid, grid)
+        tess.tessellate(form)
+        t0 = time.perf_counter()
+        result, compaction, _ = deform_step(tool, form, locus, tol_m)
+        new = result.form if compaction is None else compaction.form
+        reuse_samples(new, form, result.region)
+        history.push(new)
+        _tessellate(tess, new, result.region)
+        return time.perf_counter() - t0
+
+    best_early, best_late = [], []
+    for (fe, re), (fl, rl) in zip(early, late, strict=True):
+        best_early.append(min(once(fe, re) for _ in range(3)))
+        best_late.append(min(once(fl, rl) for _ in range(3)))
+    return statistics.median(best_early), statistics.median(best_late)
+
+
 async def _session(pushes: int, window: int, request: Any) -> dict[str, Any]:
     rng = np.random.default_rng(15)
     plate = flat_patch(16, 16)
@@ -163,6 +207,8 @@ async def _session(pushes: int, window: int, request: Any) -> dict[str, Any]:
     tess.tessellate(plate)
     fast_early = _fast_path(plate, 1)
     times: list[float] = []
+    cpu: list[float] = []
+    kept: list[tuple[BSplineSurface, DeformRequest]] = []
     peak_mb = 0.0
     measured = 0.0
     rejected = 0
@@ -172,13 +218,16 @@ async def _session(pushes: int, window: int, request: Any) -> dict[str, Any]:
         form = plate
         for k in range(pushes):
             req = request(rng, form, k + 1)
-            t0 = time.perf_counter()
+            if k < window or k >= pushes - window:
+                kept.append((form, req))
+            t0, c0 = time.perf_counter(), time.process_time()
             state = await actor.ask(req, timeout_s=600.0)
             if isinstance(state, DeformRejected):
                 rejected += 1
                 continue
             _tessellate(tess, state.form, state.region)
             times.append(time.perf_counter() - t0)
+            cpu.append(time.process_time() - c0)
             if compacting and k % CHECK_EVERY == 0 and state.version > 0:
                 tool = registry.make(req.tool)
                 plain = tool.deform(form, Locus(req.position_m, req.orientation_xyzw, req.stamp_s))
@@ -201,6 +250,13 @@ async def _session(pushes: int, window: int, request: Any) -> dict[str, Any]:
             "late_s": statistics.median(times[-window:]),
         }
         out["late_vs_early"] = out["late_s"] / out["early_s"]
+        # process CPU time: what other processes on a shared machine take does not count
+        out["late_vs_early_cpu"] = statistics.median(cpu[-window:]) / statistics.median(
+            cpu[:window]
+        )
+        early, late = _replayed(kept[:window], kept[window:], registry, actor.compaction_tol_m)
+        out["early_replayed_s"], out["late_replayed_s"] = early, late
+        out["late_vs_early_replayed"] = late / early
         fast_late = _fast_path(final, 2)
         out["fast_early_s"] = fast_early
         out["fast_late_s"] = fast_late

@@ -101,5 +101,10 @@ def _refine(
     if points.ndim == 2:  # (n, D) -> (n, 1, D)
         src, dst = src[:, None, :], dst[:, None, :]
     out_knots = np.empty(knots.size + x.size)
+    p, r, n = degree, x.size - 1, src.shape[0]
+    a = int(np.searchsorted(knots, x[0], side="right")) - 1
+    b = int(np.searchsorted(knots, x[-1], side="right"))
+    dst[: a - p + 1] = src[: a - p + 1]  # untouched rows, copied as blocks
+    dst[b + r : n + r + 1] = src[b - 1 : n]
     _net_kernels.refine_into(degree, knots, src, np.ascontiguousarray(x), out_knots, dst)
     return out_knots, out

@@ -32,7 +32,11 @@ def refine_into(
         points: control points, shape (n, m, D), any layout.
         new: knots to insert, sorted, inside the domain, shape (r + 1,).
         out_knots: filled, shape (n + p + r + 2,).
-        out: filled, shape (n + r + 1, m, D), any layout.
+        out: filled, shape (n + r + 1, m, D), any layout, except its rows
+            ``[0, a - p + 1)`` and ``[b + r, n + r + 1)`` (``a``, ``b`` the
+            insertion spans of the first and last new knot): those are the
+            input's rows ``[0, a - p + 1)`` and ``[b - 1, n)``, for the caller
+            to copy.
     """
     p = degree
     n = points.shape[0]
@@ -40,10 +44,8 @@ def refine_into(
     m_last = n + p
     a = np.searchsorted(knots, new[0], side="right") - 1
     b = np.searchsorted(knots, new[r], side="right")
-    for j in range(a - p + 1):
-        out[j] = points[j]
-    for j in range(b - 1, n):
-        out[j + r + 1] = points[j]
+    # rows below a - p + 1 and from b - 1 on are copied by the caller (plain
+    # block copies, fast whatever the layout); the rest is A5.4's
     for j in range(a + 1):
         out_knots[j] = knots[j]
     for j in range(b + p, m_last + 1):
