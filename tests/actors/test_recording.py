@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 from mcap.reader import make_reader
 
@@ -20,7 +21,8 @@ from visurf.actors import (
     recording_info,
 )
 from visurf.errors import RecordingError
-from visurf.forms import flat_patch
+from visurf.forms import BSplineSurface, flat_patch
+from visurf.forms._serialize import form_json
 from visurf.messages import Contact, DeformRequest, FormState, Pose
 
 
@@ -147,3 +149,38 @@ def test_unknown_message_types_are_skipped_not_fatal(tmp_path: Path) -> None:
         assert w.skipped == 1
     msgs, reader = read_recording(path)
     assert [m.topic for m in msgs] == ["/device/pose"] and not reader.truncated
+
+
+def test_a_form_state_encodes_to_the_same_bytes_whoever_made_the_form_text() -> None:
+    """A form's JSON text, made once per value (maybe by a deform worker), is spliced in as is."""
+    codec = MessageCodec()
+    form = flat_patch(9, 7)
+    net = np.array(form.control_points)
+    net[..., 2] = 0.1 * np.sin(np.arange(net[..., 2].size)).reshape(net.shape[:2])
+    form = form.with_control_points(net)
+    state = FormState(1.5, "plate", 3, form, ((0.1, 0.2), (0.3, 0.4)), 1e-9)
+    fresh = codec.encode(state)
+    assert (
+        fresh
+        == json.dumps(
+            {
+                "stamp_s": 1.5,
+                "form_id": "plate",
+                "version": 3,
+                "form": form.to_dict(),
+                "region": [[0.1, 0.2], [0.3, 0.4]],
+                "compaction_tol_m": 1e-9,
+            },
+            separators=(",", ":"),
+        ).encode()
+    )
+    twin = BSplineSurface(form.degree, form.knots, form.control_points)
+    form_json(twin, form_json(form))  # the text made elsewhere, handed over
+    assert codec.encode(FormState(1.5, "plate", 3, twin, state.region, 1e-9)) == fresh
+    assert codec.decode("FormState", fresh).form == form
+    # the handed-over text is what goes in (here one with spaces, to see it)
+    spaced = BSplineSurface(form.degree, form.knots, form.control_points)
+    form_json(spaced, json.dumps(form.to_dict()))
+    out = codec.encode(FormState(1.5, "plate", 3, spaced, state.region, 1e-9))
+    assert json.dumps(form.to_dict()).encode() in out
+    assert codec.decode("FormState", out).form == form

@@ -25,6 +25,8 @@ from typing import Any
 
 from visurf import messages
 from visurf.errors import RecordingError
+from visurf.forms import BSplineCurve, BSplineSurface
+from visurf.forms._serialize import form_json
 
 logger = logging.getLogger(__name__)
 
@@ -42,24 +44,26 @@ def message_types() -> tuple[type, ...]:
     )
 
 
-def _to_json(value: Any) -> Any:
+def _to_json(value: Any, raw: dict[str, str] | None = None) -> Any:
+    """The JSON value of ``value``; forms go into ``raw`` as ready text behind a placeholder."""
     if value is None or isinstance(value, bool | int | str):
         return value
     if isinstance(value, float):
         return float(value)
     if isinstance(value, tuple | list):
-        return [_to_json(v) for v in value]
+        return [_to_json(v, raw) for v in value]
     if isinstance(value, dict):
-        return {str(k): _to_json(v) for k, v in value.items()}
+        return {str(k): _to_json(v, raw) for k, v in value.items()}
+    if raw is not None and isinstance(value, BSplineCurve | BSplineSurface):
+        key = f"\x00form{len(raw)}\x00"
+        raw[key] = form_json(value)  # made once per form value, maybe by a worker
+        return key
     if hasattr(value, "to_dict"):
-        data = value.to_dict()
-        if isinstance(data, dict) and data.get("format") == FORM_FORMAT_TAG:
-            return data  # JSON-safe by contract: walking its lists cost more than the encoding
-        return _to_json(data)
+        return _to_json(value.to_dict(), raw)
     if hasattr(value, "tolist"):  # numpy arrays and scalars
         return _to_json(value.tolist())
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return {f.name: _to_json(getattr(value, f.name)) for f in dataclasses.fields(value)}
+        return {f.name: _to_json(getattr(value, f.name), raw) for f in dataclasses.fields(value)}
     raise TypeError(f"cannot encode {type(value).__name__} as JSON")
 
 
@@ -195,7 +199,11 @@ class MessageCodec:
                 an unknown object).
         """
         try:
-            return json.dumps(_to_json(message), separators=(",", ":"), allow_nan=False).encode()
+            raw: dict[str, str] = {}
+            text = json.dumps(_to_json(message, raw), separators=(",", ":"), allow_nan=False)
+            for key, form_text in raw.items():
+                text = text.replace(json.dumps(key), form_text, 1)
+            return text.encode()
         except (TypeError, ValueError) as err:
             raise RecordingError(f"cannot encode {type(message).__name__}: {err}") from err
 

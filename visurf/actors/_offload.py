@@ -21,6 +21,7 @@ import time
 from typing import Any
 
 from visurf.forms import Compaction
+from visurf.forms._serialize import form_json
 from visurf.tools._compact import compact_deformed
 from visurf.tools._protocol import DeformResult, Locus
 
@@ -49,9 +50,12 @@ def deform_step(
 
 def _job(
     registry: Any, spec: dict[str, Any], form: Any, locus: Locus, tol_m: float
-) -> tuple[DeformResult, Compaction | None, float]:
-    """The worker's side: build the tool from its spec, then :func:`deform_step`."""
-    return deform_step(registry.make(spec), form, locus, tol_m)
+) -> tuple[DeformResult, Compaction | None, float, str | None]:
+    """The worker's side: build the tool from its spec, :func:`deform_step`, and the new
+    form's JSON text (what a recording of its state writes: made here, off the device's process)."""
+    result, compaction, seconds = deform_step(registry.make(spec), form, locus, tol_m)
+    text = None if compaction is None else form_json(compaction.form)
+    return result, compaction, seconds, text
 
 
 def _warm_up() -> None:
@@ -81,14 +85,19 @@ class DeformWorker:
     ) -> tuple[DeformResult, Compaction | None, float]:
         """Run one step in the worker and wait for it without blocking the event loop.
 
+        The new form comes back with its JSON text (:func:`visurf.forms._serialize.form_json`).
+
         Raises:
             Whatever the step raised in the worker, and
             ``concurrent.futures.process.BrokenProcessPool`` if the worker died.
         """
         loop = asyncio.get_running_loop()
-        return await loop.run_in_executor(
+        result, compaction, seconds, text = await loop.run_in_executor(
             self._pool, _job, self._registry, spec, form, locus, tol_m
         )
+        if compaction is not None and text is not None:
+            form_json(compaction.form, text)
+        return result, compaction, seconds
 
     def close(self) -> None:
         """Stop the worker (a step still running is abandoned)."""

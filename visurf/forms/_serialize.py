@@ -119,6 +119,25 @@ def form_from_dict(data: Any) -> BSplineCurve | BSplineSurface:
     raise FormatError(f"field 'type' must be 'curve' or 'surface', got {kind!r}")
 
 
+def form_json(form: BSplineCurve | BSplineSurface, text: str | None = None) -> str:
+    """The form's mapping as compact JSON text (``separators=(",", ":")``), kept with the value.
+
+    A recording writes every form state it sees; encoding a large net costs
+    about a microsecond per number with the interpreter lock held, so the text
+    is made once per value, and may be made elsewhere (a worker process that
+    computed the form) and handed in as ``text``: it must then be exactly
+    this function's output for ``form``.
+    """
+    if text is not None:
+        form._memo["json"] = text
+        return text
+    found = form._memo.get("json")
+    if found is None:
+        found = json.dumps(form.to_dict(), separators=(",", ":"), allow_nan=False)
+        form._memo["json"] = found
+    return found  # type: ignore[no-any-return]
+
+
 def write_json_atomic(path: str | os.PathLike[str], payload: Any) -> Path:
     """Write JSON to ``path`` through a temporary file and a rename (no torn file)."""
     return write_json_atomically(path, payload)
