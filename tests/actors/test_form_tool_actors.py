@@ -15,6 +15,7 @@ from visurf.actors import (
     FormActor,
     QoS,
     ToolActor,
+    WallClock,
     form_rejected_topic,
     form_state_topic,
     form_unchanged_topic,
@@ -36,7 +37,7 @@ from visurf.messages import (
     SelectTool,
     UndoRequest,
 )
-from visurf.tools import DeformResult, Locus, default_registry
+from visurf.tools import DeformResult, Locus, ProcessStep, apply_step, default_registry
 
 PUSH = {"kind": "push"}
 
@@ -89,11 +90,64 @@ async def test_requests_apply_in_arrival_order(system: ActorSystem) -> None:
     for r in reqs:
         await actor.tell(r)  # block policy: waits for room, never drops
     await system.wait_idle()
-    expected = plate()
-    for r in reqs:
-        tool = reg.make(r.tool)
-        expected = tool.deform(expected, Locus(r.position_m, r.orientation_xyzw, r.stamp_s)).form
+    # the same pushes in the same order, compacted as the actor does, replayed as a process
+    loci = tuple(Locus(r.position_m, r.orientation_xyzw, r.stamp_s) for r in reqs)
+    expected = apply_step(
+        plate(), ProcessStep(PUSH, loci), reg, compaction_tol_m=actor.compaction_tol_m
+    )
+    assert actor.compaction_tol_m == pytest.approx(1e-9 * 0.2 * 2**0.5)
     assert actor.form == expected  # same order, same result, bit for bit
+
+
+async def test_each_deformation_is_compacted_within_the_tolerance(system: ActorSystem) -> None:
+    """A fine plate: a push moves the control points around its contact only, so the
+    knots its region's far bounds inserted are not needed and the node removes them."""
+    fine = flat_patch(40, 40, size_m=(0.2, 0.2))
+    tol = 1e-9
+    kept = FormActor("plate", fine, compaction_tol_m=tol, history_limit_mb=5.0)
+    plain = FormActor("lid", fine, compaction_tol_m=0.0)
+    system.spawn(kept)
+    system.spawn(plain)
+    push = {"kind": "push", "size_m": 0.03}
+    a = await kept.ask(DeformRequest(0.0, "plate", push, (0.0, 0.0, 0.002), seq=1))
+    b = await plain.ask(DeformRequest(0.0, "lid", push, (0.0, 0.0, 0.002), seq=1))
+    assert a.compaction_tol_m == tol and b.compaction_tol_m == 0.0
+    assert kept.removed_knots > 0 and plain.removed_knots == 0
+    assert sum(k.size for k in a.form.knots) < sum(k.size for k in b.form.knots)
+    assert 0.0 < kept.compaction_deviation_m <= tol
+    g = np.linspace(0.0, 1.0, 401)
+    moved = np.abs(a.form.evaluate_grid(g, g) - b.form.evaluate_grid(g, g)).max()
+    assert moved <= tol
+    assert kept.history.limit_mb == 5.0
+
+
+async def test_offloaded_deformations_give_the_same_forms() -> None:
+    """In a worker process (as beside a device) the node's forms are the same bit for bit."""
+    async with ActorSystem(clock=WallClock()) as system:
+        await _offloaded_same_forms(system)
+
+
+async def _offloaded_same_forms(system: ActorSystem) -> None:
+    inline = FormActor("plate", plate())
+    worker = FormActor("lid", plate(), offload=True)
+    system.spawn(inline)
+    system.spawn(worker)
+    reqs = [request(i, z=0.004 - 0.0005 * i, x=0.02 * (i % 3 - 1)) for i in range(1, 5)]
+    for r in reqs:
+        a = await inline.ask(r)
+        b = await worker.ask(
+            DeformRequest(r.stamp_s, "lid", r.tool, r.position_m, seq=r.seq), timeout_s=60.0
+        )
+        assert isinstance(b, FormState) and b.form == a.form
+    assert worker._worker is not None  # really in a worker process
+    # a request the tool refuses is refused from the worker too, and the form stays
+    before = worker.form
+    bad = {"kind": "curving", "radius_m": 0.05, "continuity": 3}  # C3 on a cubic
+    out = await worker.ask(
+        DeformRequest(9.0, "lid", bad, (0.0, 0.0, -0.004), seq=9), timeout_s=60.0
+    )
+    assert isinstance(out, DeformRejected) and "C3" in out.reason and worker.form is before
+    assert worker.removed_knots == inline.removed_knots
 
 
 async def test_undo_redo_bump_versions(system: ActorSystem) -> None:

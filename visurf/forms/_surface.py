@@ -7,7 +7,7 @@ from typing import Any, Literal
 import numpy as np
 
 from visurf.errors import InvalidFormError
-from visurf.forms import _kernels
+from visurf.forms import _kernels, _net_kernels
 from visurf.forms._basis import (
     basis_funs,
     basis_matrix,
@@ -96,8 +96,11 @@ class BSplineSurface(SplineForm):
         self._knots = (frozen(knots[0]), frozen(knots[1]))
         self._ctrl = frozen(ctrl)
         self._weights = None if weights is None else frozen(weights)
-        w = np.ones(ctrl.shape[:2]) if weights is None else weights
-        self._cpw = frozen(np.concatenate((ctrl * w[..., None], w[..., None]), axis=2))
+        self._hom = (
+            None
+            if weights is None
+            else frozen(np.concatenate((ctrl * weights[..., None], weights[..., None]), axis=2))
+        )
         # Basis matrices depend only on degrees and knots: forms derived with the
         # same knots share this cache (it is not part of the value).
         self._cache: dict[Any, Any] = {} if cache is None else cache
@@ -322,13 +325,32 @@ class BSplineSurface(SplineForm):
         )
 
     def evaluate_grid(self, us: ArrayLike, vs: ArrayLike) -> FloatArray:
-        """Points on the grid us x vs through cached basis matrices.
+        """Points on the grid us x vs.
 
-        Two matrix products: along v on the (cached) v-major net, then along u.
+        A polynomial surface evaluates each grid point from the (p+1)(q+1)
+        control points over it (compiled, the cost independent of the net's
+        size); a rational one takes two matrix products through cached basis
+        matrices.
 
         Returns:
             Shape (N_u, N_v, dim).
         """
+        if not self.is_rational:
+            (p, q), (ku, kv), (n_u, n_v) = self._degree, self._knots, self.shape
+            uu = domain_params(us, ku, p, n_u, what="us")
+            vv = domain_params(vs, kv, q, n_v, what="vs")
+            su, sv = np.empty(uu.size, dtype=np.intp), np.empty(vv.size, dtype=np.intp)
+            bu, bv = np.empty((uu.size, 2, p + 1)), np.empty((vv.size, 2, q + 1))
+            _net_kernels.sample_basis(np.ascontiguousarray(uu), ku, p, n_u, su, bu)
+            _net_kernels.sample_basis(np.ascontiguousarray(vv), kv, q, n_v, sv, bv)
+            out = np.empty((uu.size, vv.size, self.dim))
+            rows, cols = np.arange(uu.size), np.arange(vv.size)
+            _net_kernels.grid_points(self._ctrl, su, bu, sv, bv, rows, cols, out)
+            return out
+        return self._evaluate_grid_dense(us, vs)
+
+    def _evaluate_grid_dense(self, us: ArrayLike, vs: ArrayLike) -> FloatArray:
+        """Points on the grid through cached dense basis matrices (rational surfaces)."""
         bu, bv = self.grid_basis(us, vs, 0)
         net = self._memo.get("v_major")
         if net is None:
@@ -393,23 +415,17 @@ class BSplineSurface(SplineForm):
         w = self._weights if weights is None else check_weights(weights, self.shape)
         return BSplineSurface.construct_fast(self._degree, self._knots, ctrl, w, _cache=self._cache)
 
-    def _along(self, axis: int) -> tuple[FloatArray, tuple[int, ...]]:
-        net = self._cpw if axis == 0 else self._cpw.transpose(1, 0, 2)
-        return net.reshape(net.shape[0], -1), net.shape
+    def _insertion_net(self) -> FloatArray:
+        """What knot insertion works on: the homogeneous net, or the control points of a
+        polynomial surface (w = 1 stays 1: nothing to carry, nothing to divide)."""
+        return self._cpw if self.is_rational else self._ctrl
 
-    def _rebuilt(
-        self, axis: int, knots: FloatArray, flat: FloatArray, shape: tuple[int, ...]
-    ) -> BSplineSurface:
-        net = flat.reshape(flat.shape[0], *shape[1:])
-        if axis == 1:
-            net = net.transpose(1, 0, 2)
+    def _rebuilt(self, axis: int, knots: FloatArray, net: FloatArray) -> BSplineSurface:
         new_knots = (knots, self._knots[1]) if axis == 0 else (self._knots[0], knots)
-        return BSplineSurface._from_homogeneous(
-            self._degree,
-            (np.ascontiguousarray(new_knots[0]), np.ascontiguousarray(new_knots[1])),
-            net,
-            self.is_rational,
-        )
+        both = (np.ascontiguousarray(new_knots[0]), np.ascontiguousarray(new_knots[1]))
+        if self.is_rational:
+            return BSplineSurface._from_homogeneous(self._degree, both, net, True)
+        return BSplineSurface._from_parts(self._degree, both, net, None)
 
     @classmethod
     def _from_homogeneous(
@@ -422,18 +438,30 @@ class BSplineSurface(SplineForm):
         """Build from a homogeneous net without recomputing it (knot insertion's lean path)."""
         cpw = np.ascontiguousarray(cpw)
         if rational:
-            w = cpw[..., -1]
-            ctrl = cpw[..., :-1] / w[..., None]
-            weights: FloatArray | None = frozen(w.copy())
-        else:
-            ctrl = np.ascontiguousarray(cpw[..., :-1])
-            weights = None
+            return cls._from_parts(degree, knots, cpw[..., :-1] / cpw[..., -1:], cpw)
+        obj = cls._from_parts(degree, knots, np.ascontiguousarray(cpw[..., :-1]), None)
+        obj._hom = frozen(cpw)  # computed anyway: keep it
+        return obj
+
+    @classmethod
+    def _from_parts(
+        cls,
+        degree: tuple[int, int],
+        knots: tuple[FloatArray, FloatArray],
+        ctrl: FloatArray,
+        hom: FloatArray | None,
+    ) -> BSplineSurface:
+        """Rebuild a value from its exact arrays (a history's delta): nothing recomputed.
+
+        ``hom`` is the homogeneous net of a rational surface (its weights are
+        the last coordinate), None for a polynomial one.
+        """
         obj = cls.__new__(cls)
         obj._degree = (int(degree[0]), int(degree[1]))
         obj._knots = (frozen(knots[0]), frozen(knots[1]))
         obj._ctrl = frozen(ctrl)
-        obj._weights = weights
-        obj._cpw = frozen(cpw)
+        obj._hom = None if hom is None else frozen(hom)
+        obj._weights = None if hom is None else frozen(hom[..., -1].copy())
         obj._cache = {}
         obj._memo = {}
         return obj
@@ -446,16 +474,16 @@ class BSplineSurface(SplineForm):
             InvalidFormError: for a bad direction or a multiplicity above the degree.
         """
         axis = _check_direction(direction)
-        flat, shape = self._along(axis)
-        knots, out = insert_knot(self._degree[axis], self._knots[axis], flat, t, times)
-        return self._rebuilt(axis, knots, out, shape)
+        net = self._insertion_net()
+        knots, out = insert_knot(self._degree[axis], self._knots[axis], net, t, times, axis)
+        return self._rebuilt(axis, knots, out)
 
     def refine(self, new_knots: ArrayLike, direction: Direction = "u") -> BSplineSurface:
         """Insert many knots in ``direction`` in one pass; the shape is unchanged."""
         axis = _check_direction(direction)
-        flat, shape = self._along(axis)
-        knots, out = refine_knots(self._degree[axis], self._knots[axis], flat, new_knots)
-        return self._rebuilt(axis, knots, out, shape)
+        net = self._insertion_net()
+        knots, out = refine_knots(self._degree[axis], self._knots[axis], net, new_knots, axis)
+        return self._rebuilt(axis, knots, out)
 
     # --- queries ---------------------------------------------------------------------
     def closest_point(self, points: ArrayLike) -> Any:
