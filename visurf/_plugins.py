@@ -91,6 +91,15 @@ class Registry(Generic[T]):
         for name, target in (builtins or {}).items():
             self.register(name, target)
 
+    def __getstate__(self) -> dict[str, Any]:
+        # pickled (to a worker process) without what it imported: it imports afresh there
+        return {slot: getattr(self, slot) for slot in self.__slots__ if slot != "_loaded"}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        for slot, value in state.items():
+            setattr(self, slot, value)
+        self._loaded = {}
+
     def _name(self, name: object) -> str:
         if not isinstance(name, str) or not _NAME.match(name):
             raise self._error(

@@ -22,11 +22,13 @@ class SplineForm:
     Subclasses set every slot in their ``_init``; the arrays are read-only.
     """
 
-    __slots__ = ("_cache", "_cpw", "_ctrl", "_degree", "_knots", "_memo", "_weights")
+    __slots__ = ("_cache", "_ctrl", "_degree", "_hom", "_knots", "_memo", "_weights")
 
+    _degree: Any
+    _knots: Any
     _ctrl: FloatArray
     _weights: FloatArray | None
-    _cpw: FloatArray
+    _hom: FloatArray | None
     _cache: dict[Any, Any]
     _memo: dict[str, Any]
 
@@ -46,9 +48,34 @@ class SplineForm:
         return self._cpw
 
     @property
+    def _cpw(self) -> FloatArray:
+        """The homogeneous net; a polynomial form builds it on first use (w = 1 exactly).
+
+        Lazy because a deformation step that only moves control points and
+        re-tessellates never needs it, and building it copies the whole net.
+        """
+        hom = self._hom
+        if hom is None:
+            ctrl = self._ctrl
+            hom = frozen(np.concatenate((ctrl, np.ones((*ctrl.shape[:-1], 1))), axis=-1))
+            self._hom = hom
+        return hom
+
+    @property
     def is_rational(self) -> bool:
         """Whether the form has weights."""
         return self._weights is not None
+
+    def __reduce__(self) -> tuple[Any, tuple[Any, ...]]:
+        """Pickle the value only (degree, knots, control points, homogeneous net if rational).
+
+        The caches are not part of the value and are left behind, so a form
+        sent to another process costs its arrays and nothing more.
+        """
+        hom = self._hom if self._weights is not None else None
+        # each subclass has a _from_parts(degree, knots, ctrl, hom) classmethod
+        rebuild = getattr(type(self), "_from_parts")  # noqa: B009
+        return (rebuild, (self._degree, self._knots, self._ctrl, hom))
 
     def _same_weights(self, other: SplineForm) -> bool:
         """Whether both are polynomial, or both rational with equal weights."""

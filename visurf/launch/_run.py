@@ -28,7 +28,7 @@ from visurf.actors import (
 )
 from visurf.drivers.canopen import load_rig
 from visurf.drivers.haptics import hand_from_spec, load_haptics, merge_haptics
-from visurf.errors import AskTimeoutError, ConfigError
+from visurf.errors import ActorStoppedError, AskTimeoutError, ConfigError
 from visurf.launch._spec import DeviceSpec, FormSpec, LaunchSpec
 from visurf.messages import DeviceStatus, FormState
 from visurf.nodes import DeviceNode, FormActor, ScriptedPoseSource, ToolActor, WarmUp
@@ -128,7 +128,15 @@ async def _spawn_nodes(
     for f in spec.forms:
         form = make_form(f, spec.source)
         actor = FormActor(
-            f.id, form, registry=registry, history_limit=f.history_limit, hardness_n=f.hardness_n
+            f.id,
+            form,
+            registry=registry,
+            history_limit=f.history_limit,
+            hardness_n=f.hardness_n,
+            history_limit_mb=f.history_limit_mb,
+            compaction_tol_m=f.compaction_tol_m,
+            # a device's cycle thread shares this process: deform in a worker
+            offload=spec.device is not None,
         )
         form_actors.append(actor)
         system.spawn(actor)
@@ -148,8 +156,17 @@ async def _spawn_nodes(
     # prime every tool a script will use before the device moves (numba compiles on first use)
     await system.wait_idle()
     for t in spec.tools:
+        if system.stopping:  # stopped (Ctrl-C) while starting: start nothing more
+            return form_actors
         extra = tuple(e.tool for s in spec.scripted for e in s.events if e.tool_actor == t.name)
-        await system.actor(t.name).ask(WarmUp(extra), timeout_s=WARM_UP_TIMEOUT_S)
+        try:
+            await system.actor(t.name).ask(WarmUp(extra), timeout_s=WARM_UP_TIMEOUT_S)
+        except ActorStoppedError:
+            if not system.stopping:
+                raise
+            return form_actors
+    if system.stopping:
+        return form_actors
     for s in spec.scripted:
         system.spawn(
             ScriptedPoseSource(
@@ -253,7 +270,7 @@ async def run_launch(
                 result.reason = "duration"
             result.info = introspect(system)
             result.forms = {a.form_id: a.snapshot() for a in form_actors}
-            if spec.device is not None:
+            if spec.device is not None and any(a.name == spec.device.name for a in system.actors()):
                 node = system.actor(spec.device.name)
                 result.device = getattr(node, "status", None)
         finally:

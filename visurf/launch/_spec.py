@@ -82,13 +82,21 @@ class SystemSpec(_Table, frozen=True, kw_only=True):
 
 
 class FormSpec(_Table, frozen=True, kw_only=True):
-    """A form node: ``shape`` (a factory call) or ``file`` (a saved form)."""
+    """A form node: ``shape`` (a factory call) or ``file`` (a saved form).
+
+    Attributes:
+        compaction_tol_m: knot removal after each deformation may move the
+            form this far, metres (None: 1e-9 of the form's size; 0: no compaction).
+        history_limit_mb: most megabytes its undo history may hold (None: no bound).
+    """
 
     id: Name
     shape: dict[str, Any] | None = None
     file: str | None = None
     hardness_n: NonNegative = 2.0
     history_limit: Annotated[int, Meta(gt=0)] = 100
+    compaction_tol_m: NonNegative | None = None
+    history_limit_mb: Positive | None = None
 
     def __post_init__(self) -> None:
         if (self.shape is None) == (self.file is None):

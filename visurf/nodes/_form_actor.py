@@ -13,20 +13,29 @@ changed. Every change (deform, undo, redo, restore) publishes a
 Each request received is also published on ``/forms/<id>/deform_requests``
 *in the order applied*, which is what a recording replays to reproduce the
 final form bit for bit.
+
+After each applied deformation the actor compacts the form: the knots of the
+deformed region's support that the new shape does not need within
+``compaction_tol_m`` are removed (:func:`visurf.tools.compact_deformed`),
+here in the actor's own task, never on a device's cycle thread. So a long
+session's knot vectors, and the cost of each push, stay bounded. The history
+keeps deltas, bounded by ``history_limit`` steps and ``history_limit_mb``.
 """
 
 from __future__ import annotations
 
 import json
 import logging
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Any
 
 from visurf import names
 from visurf._atomic import write_json_atomically
-from visurf.actors import Actor, OverflowPolicy
+from visurf.actors import Actor, OverflowPolicy, SimClock
 from visurf.errors import DeformationError, FormatError
-from visurf.forms import form_from_dict
+from visurf.forms import default_tolerance_m, form_from_dict
+from visurf.forms.lowlevel import check_tolerance
 from visurf.messages import (
     DeformRejected,
     DeformRequest,
@@ -37,7 +46,8 @@ from visurf.messages import (
     SaveFormRequest,
     UndoRequest,
 )
-from visurf.tools import History, Locus, ToolRegistry, default_registry
+from visurf.nodes._offload import DeformWorker, deform_step
+from visurf.tools import History, Locus, ToolRegistry, ToolSpec, default_registry, reuse_samples
 
 logger = logging.getLogger(__name__)
 
@@ -64,6 +74,22 @@ class FormActor(Actor):
         hardness_n: default of the ``/forms/<id>/hardness_n`` parameter.
         mailbox_capacity: mailbox size; the policy is ``block``, so senders
             wait rather than lose a deform request.
+        history_limit_mb: most megabytes the history may hold, or None.
+        compaction_tol_m: how far knot removal after a deformation may move
+            the form, metres; None for 1e-9 of the initial form's size
+            (:func:`visurf.forms.default_tolerance_m`), 0 for no compaction.
+        offload: run each deforming step (the tool's deformation and the
+            compaction) in a worker process (:class:`visurf.nodes._offload.DeformWorker`),
+            so a device's cycle thread in this process does not wait for it;
+            the result is the same bit for bit. The registry must pickle.
+            Under a :class:`~visurf.actors.SimClock` the steps stay in process
+            (simulated time would run on while the worker computes).
+
+    Attributes:
+        compaction_tol_m: the tolerance in use (0: none), metres.
+        removed_knots: knots compaction removed so far.
+        compaction_deviation_m: the largest move a compaction made (its bound), metres.
+        compaction_s: time spent compacting so far, seconds (wall clock).
     """
 
     expected_errors = (FormatError, OSError)
@@ -76,6 +102,9 @@ class FormActor(Actor):
         history_limit: int = 100,
         hardness_n: float = DEFAULT_HARDNESS_N,
         mailbox_capacity: int = 1024,
+        history_limit_mb: float | None = None,
+        compaction_tol_m: float | None = None,
+        offload: bool = False,
     ) -> None:
         super().__init__(
             names.form_node(form_id),
@@ -84,9 +113,17 @@ class FormActor(Actor):
         )
         if history_limit < 1:
             raise ValueError(f"history_limit must be >= 1, got {history_limit}")
+        self.compaction_tol_m = (
+            default_tolerance_m(form)
+            if compaction_tol_m is None
+            else check_tolerance(compaction_tol_m)
+        )
+        self.removed_knots = 0
+        self.compaction_deviation_m = 0.0
+        self.compaction_s = 0.0
         self.form_id = form_id
         self.registry = registry if registry is not None else default_registry()
-        self.history = History(limit=history_limit, initial=form)
+        self.history = History(limit=history_limit, initial=form, limit_mb=history_limit_mb)
         self.version = 0
         self.region: tuple[tuple[float, float], ...] = ()
         self.hardness_n = hardness_n
@@ -97,6 +134,8 @@ class FormActor(Actor):
         self._echo_topic = names.form_deform_requests(form_id)
         self._service = names.form_deform_service(form_id)
         self._hardness = names.hardness(form_id)
+        self.offload = offload
+        self._worker: DeformWorker | None = None
 
     @property
     def form(self) -> Any:
@@ -106,7 +145,9 @@ class FormActor(Actor):
     def snapshot(self, stamp_s: float | None = None) -> FormState:
         """The current state as a message."""
         stamp = self.clock.now_s() if stamp_s is None else stamp_s
-        return FormState(stamp, self.form_id, self.version, self.form, self.region)
+        return FormState(
+            stamp, self.form_id, self.version, self.form, self.region, self.compaction_tol_m
+        )
 
     async def on_start(self) -> None:
         """Declare the hardness parameter, serve ``/forms/<id>/deform`` and publish the state.
@@ -116,11 +157,17 @@ class FormActor(Actor):
         self.system.params.declare(self._hardness, self.hardness_n)
         if not self.system.services.served(self._service):
             self.system.services.advertise(self._service, self)
+        # a simulated clock would jump ahead while the worker computes: in process then
+        if self.offload and self._worker is None and not isinstance(self.clock, SimClock):
+            self._worker = DeformWorker(self.registry)
         self.publish(self._state_topic, self.snapshot())
 
     async def on_stop(self) -> None:
-        """Stop serving; the form stays in memory for the caller to inspect."""
+        """Stop serving and the worker process; the form stays in memory for the caller."""
         self.system.services.withdraw(self._service)
+        if self._worker is not None:
+            self._worker.close()
+            self._worker = None
 
     def _changed(self, region: tuple[tuple[float, float], ...]) -> FormState:
         self.version += 1
@@ -136,26 +183,47 @@ class FormActor(Actor):
         self.publish(self._rejected_topic, out)
         return out
 
-    def _deform(self, req: DeformRequest) -> FormState | DeformRejected:
+    async def _deform(self, req: DeformRequest) -> FormState | DeformRejected:
         self.publish(self._echo_topic, req)
         if req.form_id != self.form_id:
             return self._reject(req, f"request is for form {req.form_id!r}, not {self.form_id!r}")
+        before = self.form
         try:
-            tool = self.registry.make(req.tool)  # built once per spec, for every actor
+            spec = self.registry.spec(req.tool)  # a bad spec is refused here, in any case
+            tool = self.registry.make(spec)  # built once per spec, for every actor
             locus = Locus(tuple(req.position_m), tuple(req.orientation_xyzw), req.stamp_s)  # type: ignore[arg-type]
-            result = tool.deform(self.form, locus)
+            result, compaction, seconds = await self._step(tool, spec, before, locus)
         except (DeformationError, ValueError, TypeError, KeyError) as err:
             # a bad tool spec or a deformation that cannot be applied: the form stays
             return self._reject(req, f"{type(err).__name__}: {err}")
-        if not result.changed:
+        if not result.changed or compaction is None:
             # Settle the request for its sender: no new state will come for it.
             self.publish(
                 self._unchanged_topic,
                 DeformUnchanged(req.stamp_s, self.form_id, req.seq, self.version),
             )
             return self.snapshot()
-        self.history.push(result.form)
+        self.compaction_s += seconds
+        if sum(compaction.removed):
+            self.removed_knots += sum(compaction.removed)
+            self.compaction_deviation_m = max(self.compaction_deviation_m, compaction.deviation_m)
+        reuse_samples(compaction.form, before, result.region)
+        self.history.push(compaction.form)
         return self._changed(tuple(result.region))
+
+    async def _step(
+        self, tool: Any, spec: ToolSpec, form: Any, locus: Locus
+    ) -> tuple[Any, Any, float]:
+        """The deforming step, in the worker process when offloading (see :func:`deform_step`)."""
+        if self._worker is not None:
+            try:
+                return await self._worker.run(spec, form, locus, self.compaction_tol_m)  # type: ignore[no-any-return]
+            except BrokenProcessPool as err:
+                logger.error(
+                    "form %s: deform worker died (%s); deforming in process", self.form_id, err
+                )
+                self._worker = None
+        return deform_step(tool, form, locus, self.compaction_tol_m)
 
     def _save(self, path: str) -> str:
         payload = {
@@ -186,7 +254,7 @@ class FormActor(Actor):
     async def receive(self, message: Any) -> Any:
         """Apply one request (see the class docstring for the replies)."""
         if isinstance(message, DeformRequest):
-            return self._deform(message)
+            return await self._deform(message)
         if isinstance(message, UndoRequest | RedoRequest):
             if isinstance(message, UndoRequest):
                 if not self.history.can_undo:

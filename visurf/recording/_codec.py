@@ -17,8 +17,10 @@ One schema library serves files, messages and the wire: the messages are
 The two custom field types are rebuilt as data, never executed or unpickled:
 a form (:class:`visurf.typing.FormLike`) travels as its ``visurf.form``
 mapping and is rebuilt with :func:`visurf.forms.form_from_dict` (every check
-of a form file applies); a tool spec (:class:`visurf.typing.ToolSpecLike`)
-travels tagged with its ``kind`` and is rebuilt by the codec's tool registry.
+of a form file applies); in JSON the mapping is the form's own text, made once
+per form value (:func:`visurf.forms.form_json`, maybe by the deform worker);
+a tool spec (:class:`visurf.typing.ToolSpecLike`) travels tagged with its
+``kind`` and is rebuilt by the codec's tool registry.
 """
 
 from __future__ import annotations
@@ -32,7 +34,7 @@ import msgspec
 
 from visurf import _schema, messages
 from visurf.errors import RecordingError, WireError
-from visurf.forms import form_from_dict
+from visurf.forms import BSplineCurve, BSplineSurface, form_from_dict, form_json
 from visurf.tools import ToolRegistry, default_registry
 from visurf.typing import FormLike, ToolSpecLike
 
@@ -67,6 +69,14 @@ def _enc_hook(obj: Any) -> Any:
     if hasattr(obj, "tolist"):  # numpy arrays and scalars
         return obj.tolist()
     raise NotImplementedError(f"cannot encode {type(obj).__name__}")
+
+
+def _json_enc_hook(obj: Any) -> Any:
+    if isinstance(obj, BSplineCurve | BSplineSurface):
+        # the form's JSON text, made once per form value (maybe by the deform worker
+        # that computed it), goes in as it is: a large net's numbers are not encoded again
+        return msgspec.Raw(form_json(obj).encode())
+    return _enc_hook(obj)
 
 
 def _non_finite(value: Any, where: str) -> str:
@@ -109,7 +119,7 @@ class MessageCodec:
                 raise TypeError(f"{cls!r} is not a msgspec.Struct message")
             self._types[cls.__name__] = cls
         self.registry = registry if registry is not None else default_registry()
-        self._json = msgspec.json.Encoder(enc_hook=_enc_hook)
+        self._json = msgspec.json.Encoder(enc_hook=_json_enc_hook)
         self._msgpack = msgspec.msgpack.Encoder(enc_hook=_enc_hook)
         self._envelope = msgspec.msgpack.Decoder(_Envelope)
         self._json_decoders: dict[type, msgspec.json.Decoder[Any]] = {}

@@ -14,11 +14,14 @@ CAN or vispy here; the actors wrap these functions.
   :class:`SwellSpec`, :class:`TrowelSpec`, :class:`CurvingSpec`,
   :class:`TwistSpec`), and a :class:`ToolRegistry` (:func:`default_registry`)
   for user-defined tools.
+* :func:`compact_deformed` (knot removal after a deformation, within a
+  tolerance) and :func:`reuse_samples`.
 * :class:`History` (undo/redo) and deformation processes
   (:class:`DeformationProcess`, :func:`save_process`, :func:`load_process`,
   :func:`replay_process`; format in :mod:`visurf.tools._process`).
 """
 
+from visurf.tools._compact import compact_deformed, reuse_samples
 from visurf.tools._curving import CurvingTool
 from visurf.tools._ddm import nearest_control_point, push_nearest, push_weighted
 from visurf.tools._history import History
@@ -72,6 +75,7 @@ __all__ = [
     "TwistSpec",
     "TwistTool",
     "apply_step",
+    "compact_deformed",
     "default_registry",
     "load_process",
     "make_angle",
@@ -82,6 +86,7 @@ __all__ = [
     "push_weighted",
     "regional_push",
     "replay_process",
+    "reuse_samples",
     "save_process",
     "swell",
 ]

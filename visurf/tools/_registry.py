@@ -84,6 +84,15 @@ class ToolRegistry:
         self._spec_types: dict[str, type[ToolSpec]] = {}
         self._built: dict[ToolSpec, Tool] = {}
 
+    def __getstate__(self) -> dict[str, Any]:
+        # a worker process gets the registrations, not the tools built here
+        return {"_plugins": self._plugins}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self._plugins = state["_plugins"]
+        self._spec_types = {}
+        self._built = {}
+
     def register(self, kind: str, factory: Factory | str, *, replace: bool = False) -> None:
         """Register ``factory`` (a callable or ``"module:attr"`` path) as ``kind``.
 
