@@ -169,8 +169,7 @@ def _replayed(
     of a shared machine. The step is the node's own (:func:`deform_step`, the
     sample reuse, the history) on a history holding the form before.
     """
-    from visurf.tools import History
-    from visurf.tools import reuse_samples
+    from visurf.tools import History, reuse_samples
 
     grid = np.linspace(0.0, 1.0, GRID)
 
