@@ -132,3 +132,10 @@ def test_every_built_in_is_a_tool_whose_spec_rebuilds_it():
         assert isinstance(tool, Tool) and type(tool) is exported[kind]
         assert tool.spec().kind == kind
         assert reg.make(tool.spec()).spec() == tool.spec()
+
+
+def test_numpy_numbers_in_spec_data_are_numbers():
+    reg = default_registry(entry_points=False)
+    spec = reg.spec({"kind": "push", "size_m": np.float64(0.04), "min_movable": np.int64(3)})
+    assert spec == reg.spec({"kind": "push", "size_m": 0.04, "min_movable": 3})
+    assert type(spec.size_m) is float and type(spec.min_movable) is int

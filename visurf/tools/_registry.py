@@ -65,6 +65,13 @@ BUILT_TOOLS_KEPT = 64
 Factory = Callable[..., Tool]
 
 
+def _plain(obj: Any) -> Any:
+    """A numpy scalar or array as the Python number or list it holds."""
+    if hasattr(obj, "tolist"):
+        return obj.tolist()
+    raise NotImplementedError(f"a tool parameter cannot be a {type(obj).__name__}")
+
+
 def _callable(obj: object) -> str:
     return "" if callable(obj) else f"{obj!r} is not callable"
 
@@ -202,6 +209,9 @@ class ToolRegistry:
             if type(data) is self.spec_type(data.kind):
                 return data
             data = msgspec.to_builtins(data)
+        elif isinstance(data, Mapping):
+            # data made in Python may hold numpy numbers, which msgspec takes as no number
+            data = msgspec.to_builtins(data, enc_hook=_plain)
         wanted = self.spec_type_of(data)
         return _schema.convert(
             data,
