@@ -30,7 +30,7 @@ REPO = Path(__file__).resolve().parents[1]
 #: of a strictly lower layer (siblings in one layer do not import each other):
 #: errors/messages/names/typing and the root helpers < forms < tools, exports
 #: < actors, drivers.canopen < drivers.haptics < nodes < recording < launch
-#: < viz < cli. The drivers sit beside the actor runtime: they never import it.
+#: < viz < experiments < cli. The drivers sit beside the actor runtime: they never import it.
 LAYERS: dict[str, int] = {
     "visurf": 0,  # the root: errors, messages, names, typing, _atomic, _plugins, _schema
     "visurf.forms": 1,
@@ -44,8 +44,9 @@ LAYERS: dict[str, int] = {
     "visurf.recording": 6,
     "visurf.launch": 7,
     "visurf.viz": 8,
-    "visurf.cli": 9,
-    "visurf.__main__": 10,
+    "visurf.experiments": 9,
+    "visurf.cli": 10,
+    "visurf.__main__": 11,
 }
 
 

@@ -24,6 +24,8 @@ expects those keeps working::
     ├── ExportError                   (ValueError)  unknown export format, unwritable path
     ├── DisplayError                                   no usable vispy / OpenGL backend (viz)
     ├── UsageError                    (ValueError)  command-line options that cannot be honoured
+    ├── ExperimentError                              a sweep that cannot run: no cluster, other
+    │                                               versions on its workers
     └── DeviceError                                  ``code``: the device's error code, if any
         ├── CanBusError                              python-can / canopen failures, wrapped
         │   └── BusConflictError                     frames another master sent (SYNC, NMT, RPDO)
@@ -190,3 +192,8 @@ class UsageError(VisurfError, ValueError):
     """A command-line request that cannot be carried out as asked (options that
     contradict each other, an output the command cannot write, a window with no
     display). ``visurf`` prints it as one line and exits 2."""
+
+
+class ExperimentError(VisurfError):
+    """A parameter sweep cannot run: the cluster is unreachable, has no workers, or its
+    workers run another ViSurf (or none)."""
