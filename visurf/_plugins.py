@@ -40,6 +40,27 @@ _NAME = re.compile(r"^[a-z0-9][a-z0-9_.-]{0,63}$")
 _PATH = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_][\w.]*$")
 
 
+class _EntryPoint:
+    """An installed entry point, held until first use.
+
+    Kept in a class of ours rather than tested with ``isinstance(...,
+    importlib.metadata.EntryPoint)``: once the ``importlib_metadata`` backport
+    is imported (Dask does), ``entry_points()`` hands out the backport's class.
+    """
+
+    __slots__ = ("entry_point",)
+
+    def __init__(self, entry_point: Any) -> None:
+        self.entry_point = entry_point
+
+    @property
+    def value(self) -> str:
+        return str(self.entry_point.value)
+
+    def load(self) -> Any:
+        return self.entry_point.load()
+
+
 def import_path(path: str) -> Any:
     """Import ``"package.module:attr.sub"`` and return the attribute.
 
@@ -86,7 +107,7 @@ class Registry(Generic[T]):
         self._group = group
         self._check = check
         self._hint = hint
-        self._entries: dict[str, T | str | importlib.metadata.EntryPoint] = {}
+        self._entries: dict[str, T | str | _EntryPoint] = {}
         self._loaded: dict[str, T] = {}
         for name, target in (builtins or {}).items():
             self.register(name, target)
@@ -166,7 +187,7 @@ class Registry(Generic[T]):
                     "entry point %r (%s) shadowed by a registered one", ep.name, ep.value
                 )
                 continue
-            self._entries[ep.name] = ep
+            self._entries[ep.name] = _EntryPoint(ep)
             added.append(ep.name)
         return added
 
@@ -198,7 +219,7 @@ class Registry(Generic[T]):
                 obj = import_path(entry)
             except (ImportError, AttributeError) as err:
                 raise self._error(f"{self.what} {name!r}: cannot import {entry!r}: {err}") from err
-        elif isinstance(entry, importlib.metadata.EntryPoint):
+        elif isinstance(entry, _EntryPoint):
             try:
                 obj = entry.load()
             except Exception as err:  # a third-party package may raise anything on import

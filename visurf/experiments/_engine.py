@@ -148,12 +148,18 @@ def check_versions(client: Any, where: str) -> dict[str, str]:
 
 
 @contextlib.contextmanager
-def open_client(scheduler: str | None = None, workers: int | None = None) -> Iterator[Any]:
+def open_client(
+    scheduler: str | None = None,
+    workers: int | None = None,
+    *,
+    timeout_s: float = CONNECT_TIMEOUT_S,
+) -> Iterator[Any]:
     """A Dask client: a new loopback LocalCluster, or the scheduler at ``scheduler``.
 
     Args:
         scheduler: ``tcp://host:port`` of a running scheduler, or None for a LocalCluster.
         workers: worker processes of the LocalCluster (default: one per core).
+        timeout_s: how long to wait for the scheduler, and for its first worker, s.
 
     Yields:
         The ``distributed.Client``, its workers warmed up. Leaving closes the
@@ -188,7 +194,7 @@ def open_client(scheduler: str | None = None, workers: int | None = None) -> Ite
         else:
             try:
                 client = stack.enter_context(
-                    Client(scheduler, timeout=f"{CONNECT_TIMEOUT_S}s", set_as_default=False)
+                    Client(scheduler, timeout=f"{timeout_s}s", set_as_default=False)
                 )
             except (OSError, TimeoutError) as err:
                 raise ExperimentError(
@@ -196,7 +202,7 @@ def open_client(scheduler: str | None = None, workers: int | None = None) -> Ite
                     "(dask scheduler) or leave out --scheduler for a cluster on this machine"
                 ) from err
             try:
-                client.wait_for_workers(1, timeout=CONNECT_TIMEOUT_S)
+                client.wait_for_workers(1, timeout=timeout_s)
             except TimeoutError as err:
                 raise ExperimentError(
                     f"the scheduler at {scheduler} has no workers; start some "

@@ -415,9 +415,13 @@ def _sweep(
         while pending:
             if cancel is not None and cancel.is_set():
                 raise KeyboardInterrupt
-            finished, _ = distributed.wait(
-                list(pending), timeout=POLL_S, return_when="FIRST_COMPLETED"
-            )
+            try:
+                with client.as_current():  # wait() asks for the current client
+                    finished, _ = distributed.wait(
+                        list(pending), timeout=POLL_S, return_when="FIRST_COMPLETED"
+                    )
+            except TimeoutError:  # nothing finished within POLL_S
+                finished = set()
             for fut in finished:
                 batch = pending.pop(fut)
                 for result in _batch_results(fut, batch):

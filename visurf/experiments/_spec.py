@@ -114,7 +114,10 @@ class AxisSpec(_Table, frozen=True, kw_only=True):
 
     path: PathText
     name: Annotated[str, Meta(min_length=1)] | None = None
-    values: Annotated[tuple[Any, ...], Meta(min_length=1)] | None = None
+    values: (
+        Annotated[tuple[Any, ...], Meta(min_length=1, description="a non-empty array of values")]
+        | None
+    ) = None
     range: RangeSpec | None = None
     uniform: tuple[float, float] | None = None
     log_uniform: tuple[Positive, Positive] | None = None
