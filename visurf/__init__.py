@@ -16,6 +16,7 @@ in this list; ``tests/test_layers.py`` checks it):
 - :mod:`visurf.recording`: MCAP recordings and replay; :mod:`visurf.launch`:
   launch files and the runner that composes the nodes.
 - :mod:`visurf.viz`: vispy visualization (consumes messages only).
+- :mod:`visurf.experiments`: parameter sweeps of deformations on Dask.
 - :mod:`visurf.cli`: the ``visurf`` command.
 """
 

@@ -1,6 +1,6 @@
 """The one plugin mechanism of ViSurf: a lazy registry ``name -> "module:attr"``.
 
-Every kind of plugin (tools, CAN backends, export formats) is a
+Every kind of plugin (tools, CAN backends, export formats, metrics) is a
 :class:`Registry`: a name maps to an object, or to an import path
 ``"package.module:attribute"`` resolved on first use, or to an installed
 package's entry point in the kind's group, loaded on first use too. So the
@@ -15,6 +15,7 @@ kind                          entry-point group       where
 tools                         ``visurf.tools``        :mod:`visurf.tools`
 CAN backends                  ``visurf.can_backends`` :mod:`visurf.drivers.canopen`
 export formats                ``visurf.exports``      :mod:`visurf.exports`
+experiment metrics            ``visurf.metrics``      :mod:`visurf.experiments`
 ============================  ======================  ============================
 
 There is no module-level registry: each package makes a new one from its

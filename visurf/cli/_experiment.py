@@ -24,6 +24,7 @@ finished sweep and the lowest and highest variant of each metric.
 from __future__ import annotations
 
 import argparse
+import logging
 import os
 import sys
 from pathlib import Path
@@ -65,6 +66,9 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
 
 def run(args: argparse.Namespace) -> int:
     from visurf.experiments import format_report, load_spec, run_experiment
+
+    # Dask logs every start and stop at INFO on its own handlers: keep to warnings unless -v
+    logging.getLogger("distributed").setLevel(logging.INFO if args.verbose else logging.WARNING)
 
     if args.report is not None:
         if args.spec is not None:

@@ -29,7 +29,7 @@ from typing import Any
 from distributed import Client, LocalCluster, WorkerPlugin
 
 import visurf
-from visurf.errors import DeformationError, ExperimentError
+from visurf.errors import ExperimentError
 
 logger = logging.getLogger(__name__)
 
@@ -42,28 +42,32 @@ CHECKED_PACKAGES = ("visurf", "numba", "numpy", "msgspec")
 
 
 def warm_up_kernels() -> float:
-    """Compile (or load) the kernels a variant needs: every built-in tool, compaction, metrics.
+    """Compile (or load) what a variant needs: a small process of every built-in tool, replayed
+    and measured as a variant is (compaction, every built-in metric).
 
     Returns:
         The seconds it took.
     """
     started = time.perf_counter()
-    from visurf.forms import flat_patch, project_surface
+    from visurf.experiments._metrics import BUILTIN_METRICS
+    from visurf.experiments._run import Job, ProcessPayload, run_variant
+    from visurf.forms import default_tolerance_m, flat_patch
     from visurf.forms.lowlevel import warm_up
-    from visurf.tools import Locus, compact_deformed, default_registry
+    from visurf.tools import DeformationProcess, Locus, ProcessStep, default_registry
 
     warm_up()
-    registry = default_registry(entry_points=False)
     patch = flat_patch(8, 8, (3, 3), (0.2, 0.2))
-    for kind in registry.kinds():
-        tool = registry.make({"kind": kind})
-        locus = Locus((0.0, 0.0, -WARM_UP_DEPTH_M))
-        tool.collide(patch, locus)
-        with contextlib.suppress(DeformationError):
-            result = tool.deform(patch, locus)
-            if result.changed:
-                compact_deformed(result.form, result.region, 1e-9)
-    project_surface(patch, [[0.0, 0.0, 0.01]])
+    press = tuple(Locus((0.0, 0.004 * k, -WARM_UP_DEPTH_M), time_s=0.1 * k) for k in range(2))
+    for kind in default_registry(entry_points=False).kinds():
+        # each tool on a fresh patch: one after the other they would grow a net for nothing
+        step = ProcessStep({"kind": kind}, press)
+        process = DeformationProcess(patch, (step,), default_tolerance_m(patch))
+        payload = ProcessPayload(process, "warm-up", 1000.0, 2.0, BUILTIN_METRICS)
+        result = run_variant(payload, Job(0, "", (), 0), patch)
+        if result.status != "ok":
+            logger.warning(
+                "warm-up with %s failed (a first variant will compile): %s", kind, result.error
+            )
     return time.perf_counter() - started
 
 
