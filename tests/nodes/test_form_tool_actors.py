@@ -27,6 +27,7 @@ from visurf.messages import (
 from visurf.nodes import (
     FormActor,
     ToolActor,
+    WarmUp,
 )
 from visurf.tools import (
     DeformResult,
@@ -148,6 +149,22 @@ async def _offloaded_same_forms(system: ActorSystem) -> None:
     )
     assert isinstance(out, DeformRejected) and "C3" in out.reason and worker.form is before
     assert worker.removed_knots == inline.removed_knots
+
+
+async def test_a_warm_up_runs_every_tool_where_the_node_deforms_and_changes_nothing() -> None:
+    """Before a device moves, the launch runner warms every form node where it deforms:
+    in its worker process beside a device, so no kernel compiles there mid-run."""
+    tools = ({"kind": "trowel", "length_m": 0.03, "width_m": 0.03}, {"kind": "curving"})
+    async with ActorSystem(clock=WallClock()) as system:
+        inline = FormActor("plate", plate())
+        worker = FormActor("lid", plate(), offload=True)
+        system.spawn(inline)
+        system.spawn(worker)
+        for node in (inline, worker):
+            before = node.form
+            assert await node.ask(WarmUp(tools), timeout_s=120.0) == 2
+            assert node.version == 0 and node.form is before  # nothing changed
+        assert worker._worker is not None  # it ran in the worker process
 
 
 async def test_undo_redo_bump_versions(system: ActorSystem) -> None:

@@ -15,7 +15,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-from visurf import forms
+from visurf import forms, names
 from visurf.actors import (
     ActorSystem,
     Clock,
@@ -158,9 +158,27 @@ async def _spawn_nodes(
     for t in spec.tools:
         if system.stopping:  # stopped (Ctrl-C) while starting: start nothing more
             return form_actors
-        extra = tuple(e.tool for s in spec.scripted for e in s.events if e.tool_actor == t.name)
+        extra = _switched_to(spec, t.name)
         try:
             await system.actor(t.name).ask(WarmUp(extra), timeout_s=WARM_UP_TIMEOUT_S)
+        except ActorStoppedError:
+            if not system.stopping:
+                raise
+            return form_actors
+    # and every form node where it deforms (its worker process beside a device)
+    for f in spec.forms:
+        if system.stopping:
+            return form_actors
+        specs = tuple(
+            tool
+            for t in spec.tools
+            if f.id in t.forms
+            for tool in (t.tool, *_switched_to(spec, t.name))
+        )
+        try:
+            await system.actor(names.form_node(f.id)).ask(
+                WarmUp(specs), timeout_s=WARM_UP_TIMEOUT_S
+            )
         except ActorStoppedError:
             if not system.stopping:
                 raise
@@ -179,6 +197,14 @@ async def _spawn_nodes(
     if spec.device is not None:
         system.spawn(make_device_node(spec.device, spec.source))
     return form_actors
+
+
+def _switched_to(spec: LaunchSpec, tool_node: str) -> tuple[Any, ...]:
+    """The tools a timed switch (of a scripted pose source or the device) gives ``tool_node``."""
+    events = [e for s in spec.scripted for e in s.events]
+    if spec.device is not None:
+        events.extend(spec.device.events)
+    return tuple(e.tool for e in events if e.tool_actor == tool_node)
 
 
 def make_device_node(spec: DeviceSpec, source: str = "<launch>") -> DeviceNode:

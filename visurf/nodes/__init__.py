@@ -6,7 +6,7 @@
 * :class:`ScriptedPoseSource`: plays a pose trajectory (:class:`Waypoint`) with
   timed tool switches (:class:`SelectEvent`), in place of the device.
 * :class:`DeviceNode`: the haptic rig (CANopen master, haptic loop) as a node.
-* :class:`WarmUp`: ask a tool actor to compile its kernels before the device moves.
+* :class:`WarmUp`: ask a tool or form node to compile its kernels before the device moves.
 * :func:`deform_step` / :class:`DeformWorker`: a form node's deforming step
   (the tool's deformation, then compaction), in process or in a worker process.
 """
@@ -15,7 +15,8 @@ from visurf.nodes._device import DeviceNode
 from visurf.nodes._form_actor import FormActor
 from visurf.nodes._offload import DeformWorker, deform_step
 from visurf.nodes._scripted import ScriptedPoseSource, SelectEvent, Waypoint
-from visurf.nodes._tool_actor import ToolActor, WarmUp
+from visurf.nodes._tool_actor import ToolActor
+from visurf.nodes._warmup import WarmUp
 
 __all__ = [
     "DeformWorker",

@@ -46,7 +46,8 @@ from visurf.messages import (
     SaveFormRequest,
     UndoRequest,
 )
-from visurf.nodes._offload import DeformWorker, deform_step
+from visurf.nodes._offload import DeformWorker, deform_step, warm_step
+from visurf.nodes._warmup import WarmUp
 from visurf.tools import History, Locus, ToolRegistry, ToolSpec, default_registry, reuse_samples
 
 logger = logging.getLogger(__name__)
@@ -251,6 +252,14 @@ class FormActor(Actor):
         self.history.push(form)
         return self._changed(())
 
+    async def _warm_up(self, tools: tuple[Any, ...]) -> int:
+        """Run each tool's whole deforming step once where this node deforms (see
+        :class:`~visurf.nodes.WarmUp`); the form is not changed."""
+        specs = tuple(self.registry.spec(t) for t in tools)
+        if self._worker is not None:
+            return await self._worker.warm(specs, self.form, self.compaction_tol_m)
+        return warm_step(self.registry, specs, self.form, self.compaction_tol_m)
+
     async def receive(self, message: Any) -> Any:
         """Apply one request (see the class docstring for the replies)."""
         if isinstance(message, DeformRequest):
@@ -265,6 +274,8 @@ class FormActor(Actor):
                     return self.snapshot()
                 self.history.redo()
             return self._changed(())
+        if isinstance(message, WarmUp):
+            return await self._warm_up(message.tools)
         if isinstance(message, SaveFormRequest):
             return self._save(message.path)
         if isinstance(message, RestoreFormRequest):

@@ -15,13 +15,16 @@ from __future__ import annotations
 
 import asyncio
 import concurrent.futures
+import contextlib
 import logging
 import multiprocessing
 import time
 from typing import Any
 
+from visurf.errors import DeformationError
 from visurf.forms import Compaction, form_json
 from visurf.forms.lowlevel import warm_up
+from visurf.nodes._warmup import warm_up_locus
 from visurf.tools import DeformResult, Locus, ToolRegistry, ToolSpec, compact_deformed
 
 logger = logging.getLogger(__name__)
@@ -58,8 +61,26 @@ def _job(
 
 
 def _warm_up() -> None:
-    """Import and compile what a deformation needs, before the first request."""
+    """Import and compile the forms' kernels as the process starts."""
     warm_up()
+
+
+def warm_step(registry: ToolRegistry, specs: tuple[ToolSpec, ...], form: Any, tol_m: float) -> int:
+    """Run :func:`deform_step` (and the state's JSON) once per tool on ``form``, results
+    discarded, so that every kernel a deformation needs is compiled where it runs.
+
+    Returns:
+        The number of tools run.
+    """
+    locus = warm_up_locus(form)
+    if locus is None:
+        return 0
+    for spec in specs:
+        with contextlib.suppress(DeformationError):
+            _, compaction, _ = deform_step(registry.make(spec), form, locus, tol_m)
+            if compaction is not None:
+                form_json(compaction.form)
+    return len(specs)
 
 
 class DeformWorker:
@@ -96,6 +117,13 @@ class DeformWorker:
         if compaction is not None and text is not None:
             form_json(compaction.form, text)
         return result, compaction, seconds
+
+    async def warm(self, specs: tuple[ToolSpec, ...], form: Any, tol_m: float) -> int:
+        """:func:`warm_step` in the worker (reply: tools run)."""
+        loop = asyncio.get_running_loop()
+        return await loop.run_in_executor(  # type: ignore[no-any-return]
+            self._pool, warm_step, self._registry, specs, form, tol_m
+        )
 
     def close(self) -> None:
         """Stop the worker (a step still running is abandoned)."""

@@ -22,10 +22,7 @@ from __future__ import annotations
 import contextlib
 import logging
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
 from typing import Any
-
-import numpy as np
 
 from visurf import names
 from visurf.actors import Actor, OverflowPolicy, QoS
@@ -40,28 +37,13 @@ from visurf.messages import (
     SelectTool,
 )
 from visurf.nodes._form_actor import DEFAULT_HARDNESS_N
+from visurf.nodes._warmup import WarmUp, warm_up_locus
 from visurf.tools import Locus, ToolRegistry, ToolSpec, default_registry
 from visurf.typing import ToolSpecLike
 
 logger = logging.getLogger(__name__)
 
 DEFAULT_STIFFNESS_N_PER_M = 1000.0
-WARM_UP_DEPTH_M = 0.002
-
-
-@dataclass(frozen=True, slots=True)
-class WarmUp:
-    """Ask a tool actor to run each tool once against each form (compiles numba kernels).
-
-    The first contact of a tool otherwise stalls for a few hundred
-    milliseconds while its kernels compile, which a live device would feel.
-    Reply: the number of tool/form pairs exercised.
-
-    Attributes:
-        tools: extra tool specs to prime (the active tool is always primed).
-    """
-
-    tools: tuple[ToolSpecLike, ...] = ()
 
 
 class ToolActor(Actor):
@@ -209,18 +191,12 @@ class ToolActor(Actor):
         tools = [self.tool, *(self.registry.make(s) for s in specs)]
         for tool in tools:
             for snap in self.snapshots.values():
-                form: Any = snap.form  # a surface has normal() and domain; a curve is skipped
-                if not hasattr(form, "normal") or not hasattr(form, "domain"):
+                locus = warm_up_locus(snap.form)
+                if locus is None:  # a curve: no surface to touch
                     continue
-                (u0, u1), (v0, v1) = form.domain
-                u, v = 0.5 * (u0 + u1), 0.5 * (v0 + v1)
-                point = np.asarray(form.evaluate(np.array(u), np.array(v)), dtype=float)
-                normal = np.asarray(form.normal(np.array(u), np.array(v)), dtype=float)
-                pos = tuple(float(c) for c in point - WARM_UP_DEPTH_M * normal)
-                locus = Locus(pos)  # type: ignore[arg-type]
-                tool.collide(form, locus)
+                tool.collide(snap.form, locus)
                 with contextlib.suppress(DeformationError):
-                    tool.deform(form, locus)  # result discarded: the form is not touched
+                    tool.deform(snap.form, locus)  # result discarded: the form is not touched
                 pairs += 1
         return pairs
 
