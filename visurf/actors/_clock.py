@@ -8,10 +8,11 @@ deterministically on a :class:`SimClock` without a single real sleep.
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import heapq
 import itertools
 import logging
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from typing import Protocol, TypeVar, runtime_checkable
 
 logger = logging.getLogger(__name__)
@@ -107,6 +108,22 @@ class SimClock:
         self._idle_yields = idle_yields
         self._heap: list[tuple[float, int, asyncio.Future[None]]] = []
         self._counter = itertools.count()
+        self._holds = 0
+
+    @contextlib.contextmanager
+    def held(self) -> Iterator[None]:
+        """Keep :meth:`run_auto` from moving time while the block runs.
+
+        For work that takes real time off the event loop and must not let
+        simulated time jump meanwhile: a device booting over its bus in a
+        worker thread leaves the loop idle, yet nothing simulated should
+        happen before it is up. :meth:`advance` is not held.
+        """
+        self._holds += 1
+        try:
+            yield
+        finally:
+            self._holds -= 1
 
     def now_s(self) -> float:
         """Return the simulated time, seconds."""
@@ -188,7 +205,7 @@ class SimClock:
                 quiet = quiet + 1 if now == last else 0
                 last = now
             nxt = self._next_deadline()
-            if nxt is None:
+            if nxt is None or self._holds:
                 continue
             self._now_s = max(self._now_s, nxt)
             self._fire_due()

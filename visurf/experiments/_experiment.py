@@ -43,13 +43,15 @@ from visurf import _schema
 from visurf._atomic import write_json_atomically
 from visurf.errors import ConfigError, DisplayError, ExperimentError, ExportError
 from visurf.experiments._engine import open_client
+from visurf.experiments._launch_base import LaunchBase
 from visurf.experiments._metrics import BUILTIN_METRICS, default_metrics
 from visurf.experiments._paths import parse_path
-from visurf.experiments._process_base import ProcessBase, edited_process
+from visurf.experiments._process_base import ProcessBase
 from visurf.experiments._results import ID_COLUMNS, RUN_COLUMNS, ResultStore, plain
 from visurf.experiments._run import (
     BASE_INDEX,
     Job,
+    LaunchPayload,
     Payload,
     ProcessPayload,
     VariantResult,
@@ -148,15 +150,17 @@ class Experiment:
     def __init__(self, spec: ExperimentSpec) -> None:
         self.spec = spec
         src = spec.source
-        if spec.base.process is None:
-            raise ConfigError(f"{src}: $.base.launch: closed-loop bases are not available yet")
-        self.base = ProcessBase(
-            spec.resolve(spec.base.process),
-            stiffness_n_per_m=spec.base.stiffness_n_per_m or DEFAULT_STIFFNESS_N_PER_M,
-            hardness_n=spec.base.hardness_n
-            if spec.base.hardness_n is not None
-            else DEFAULT_HARDNESS_N,
-        )
+        self.base: ProcessBase | LaunchBase
+        if spec.base.launch is not None:
+            self.base = LaunchBase(spec.resolve(spec.base.launch))
+        else:
+            self.base = ProcessBase(
+                spec.resolve(spec.base.process or ""),
+                stiffness_n_per_m=spec.base.stiffness_n_per_m or DEFAULT_STIFFNESS_N_PER_M,
+                hardness_n=(
+                    spec.base.hardness_n if spec.base.hardness_n is not None else DEFAULT_HARDNESS_N
+                ),
+            )
         registry = default_metrics()
         self.metrics = spec.metrics or BUILTIN_METRICS
         for i, name in enumerate(self.metrics):
@@ -171,34 +175,26 @@ class Experiment:
 
     def _check_axes(self) -> None:
         tools = default_registry()
-        name = self.base.path.name
         for i, axis in enumerate(self.spec.axes):
             tokens = parse_path(axis.path)
             values = axis.listed()
-            probes = (
-                list(values) if values is not None else list(axis.uniform or axis.log_uniform or ())
-            )
+            probes = values if values is not None else (axis.uniform or axis.log_uniform or ())
             for k, value in enumerate(probes):
                 where = f"$.axes[{i}].values[{k}]" if values is not None else f"$.axes[{i}]"
                 try:
-                    edited_process(self.base.process, [(tokens, value)], 0, tools, source=name)
+                    self.base.check([(tokens, value)], tools)
                 except ValueError as err:
-                    _schema.fail(
-                        ConfigError,
-                        self.spec.source,
-                        where,
-                        f"{axis.path} = {_schema.show(value)}: {err}",
-                    )
+                    reason = f"{axis.path} = {_schema.show(value)}: {err}"
+                    _schema.fail(ConfigError, self.spec.source, where, reason)
 
     def payload(self) -> Payload:
         """The base as the workers get it."""
-        return ProcessPayload(
-            self.base.process,
-            self.base.path.name,
-            self.base.stiffness_n_per_m,
-            self.base.hardness_n,
-            tuple(self.metrics),
-        )
+        metrics = tuple(self.metrics)
+        if isinstance(self.base, LaunchBase):
+            b = self.base
+            return LaunchPayload(dict(b.data), b.path.name, str(b.path.parent), metrics)
+        p = self.base
+        return ProcessPayload(p.process, p.path.name, p.stiffness_n_per_m, p.hardness_n, metrics)
 
     @property
     def columns(self) -> list[str]:

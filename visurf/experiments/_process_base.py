@@ -211,3 +211,11 @@ class ProcessBase:
     def initial_form(self) -> BSplineCurve | BSplineSurface:
         """The form before the first step."""
         return self.process.initial_form
+
+    def check(self, edits: Sequence[tuple[tuple[Token, ...], Any]], registry: ToolRegistry) -> None:
+        """Refuse edits the process or its tools refuse.
+
+        Raises:
+            ValueError: naming the process file, the path and the reason.
+        """
+        edited_process(self.process, edits, 0, registry, source=self.path.name)

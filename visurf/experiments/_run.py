@@ -17,8 +17,10 @@ import socket
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Protocol
 
+from visurf.experiments._launch_base import edited_launch, run_closed_loop
 from visurf.experiments._metrics import default_metrics
 from visurf.experiments._outcome import ContactTrace, Outcome
 from visurf.experiments._paths import parse_path
@@ -122,6 +124,40 @@ class ProcessPayload:
         )
         return Simulated(
             process.initial_form, out.form, out.process, out.contacts, out.applied, out.refused
+        )
+
+
+@dataclass(frozen=True, slots=True)
+class LaunchPayload:
+    """A launch base for the workers (see :mod:`visurf.experiments._launch_base`).
+
+    Attributes:
+        data: the launch file's data as parsed.
+        source: its file name, for messages.
+        folder: its folder (relative rig and form paths).
+        metrics: the metric names to take.
+    """
+
+    data: dict[str, Any]
+    source: str
+    folder: str
+    metrics: tuple[str, ...]
+
+    def simulate(self, job: Job, registry: ToolRegistry) -> Simulated:
+        """Run the launch file closed loop in simulated time with ``job``'s edits."""
+        edits = [(parse_path(p), v) for p, v in job.params]
+        spec = edited_launch(
+            self.data, edits, source=self.source, folder=Path(self.folder), registry=registry
+        )
+        out = run_closed_loop(spec, registry)
+        return Simulated(
+            out.initial_form,
+            out.form,
+            out.process,
+            out.contacts,
+            out.applied,
+            out.refused,
+            out.sim_time_s,
         )
 
 

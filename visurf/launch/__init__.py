@@ -21,6 +21,7 @@ from visurf.launch._spec import (
     ToolNodeSpec,
     load_launch,
     parse_launch,
+    read_launch_data,
 )
 
 __all__ = [
@@ -36,5 +37,6 @@ __all__ = [
     "make_device_node",
     "make_form",
     "parse_launch",
+    "read_launch_data",
     "run_launch",
 ]

@@ -15,6 +15,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+import msgspec
+
 from visurf import forms, names
 from visurf.actors import (
     ActorSystem,
@@ -124,6 +126,7 @@ class LaunchResult:
 async def _spawn_nodes(
     system: ActorSystem, spec: LaunchSpec, registry: ToolRegistry
 ) -> list[FormActor]:
+    simulated = isinstance(system.clock, SimClock)
     form_actors = []
     for f in spec.forms:
         form = make_form(f, spec.source)
@@ -135,8 +138,9 @@ async def _spawn_nodes(
             hardness_n=f.hardness_n,
             history_limit_mb=f.history_limit_mb,
             compaction_tol_m=f.compaction_tol_m,
-            # a device's cycle thread shares this process: deform in a worker
-            offload=spec.device is not None,
+            # a device's cycle thread shares this process: deform in a worker (in
+            # simulated time the cycle is a task of this loop: deforming here keeps it exact)
+            offload=spec.device is not None and not simulated,
         )
         form_actors.append(actor)
         system.spawn(actor)
@@ -195,7 +199,7 @@ async def _spawn_nodes(
             )
         )
     if spec.device is not None:
-        system.spawn(make_device_node(spec.device, spec.source))
+        system.spawn(make_device_node(spec.device, spec.source, simulated=simulated))
     return form_actors
 
 
@@ -207,13 +211,28 @@ def _switched_to(spec: LaunchSpec, tool_node: str) -> tuple[Any, ...]:
     return tuple(e.tool for e in events if e.tool_actor == tool_node)
 
 
-def make_device_node(spec: DeviceSpec, source: str = "<launch>") -> DeviceNode:
+def make_device_node(
+    spec: DeviceSpec, source: str = "<launch>", *, simulated: bool = False
+) -> DeviceNode:
     """Build the ``[device]`` node: rig file, its ``haptics`` section plus overrides, hand.
 
+    Args:
+        spec: the ``[device]`` section.
+        source: the launch file, for messages.
+        simulated: the node runs in simulated time (a SimClock): backend ``sim`` only.
+
     Raises:
-        ConfigError: for an unreadable or invalid rig file, hand or override.
+        ConfigError: for an unreadable or invalid rig file, hand or override, or
+            simulated time on a rig that is not simulated.
     """
     rig = load_rig(spec.rig)
+    if simulated and rig.backend != "sim":
+        raise ConfigError(
+            f"{source}: $.system.clock: simulated time needs the simulated rig (backend sim); "
+            f'{spec.rig} has backend {rig.backend!r}: use clock = "wall"'
+        )
+    if spec.seed is not None:
+        rig = msgspec.structs.replace(rig, sim=msgspec.structs.replace(rig.sim, seed=spec.seed))
     params = merge_haptics(
         load_haptics(spec.rig), spec.haptics, source=source, path="$.device.haptics"
     )
@@ -261,11 +280,6 @@ async def run_launch(
     """
     if clock is None:
         clock = SimClock() if spec.clock == "sim" else WallClock()
-    if spec.device is not None and isinstance(clock, SimClock):
-        raise ConfigError(
-            f"{spec.source}: the [device] runs in real time; use the wall clock "
-            '(system.clock = "wall", no --sim)'
-        )
     policy = SupervisionPolicy(spec.strategy, spec.max_restarts, spec.window_s)  # type: ignore[arg-type]
     result = LaunchResult(duration_s=spec.duration_s, end=spec.end)
     system = ActorSystem(clock=clock, supervision=policy, auto_advance=isinstance(clock, SimClock))

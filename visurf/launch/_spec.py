@@ -137,6 +137,11 @@ class DeviceSpec(_Table, frozen=True, kw_only=True):
             against its schema when the file is read).
         settle_s: how long the node keeps running after the hand's script ends.
         events: timed tool switches, on the rig's time.
+        seed: the simulated rig's sensor-noise seed (None: the rig file's ``sim.seed``).
+
+    With ``system.clock = "sim"`` the device runs in simulated time (backend
+    ``sim`` only): the rig in lockstep, one cycle per period of the simulated
+    clock, as fast as the machine computes it (see :class:`visurf.nodes.DeviceNode`).
     """
 
     rig: Annotated[str, Meta(min_length=1)]
@@ -145,6 +150,7 @@ class DeviceSpec(_Table, frozen=True, kw_only=True):
     haptics: dict[str, Any] = msgspec.field(default_factory=dict)
     settle_s: NonNegative = 0.5
     events: tuple[SelectEvent, ...] = ()
+    seed: Annotated[int, Meta(ge=0)] | None = None
 
 
 class RecordSpec(_Table, frozen=True, kw_only=True):
@@ -232,7 +238,11 @@ class _Hooks:
 
 
 def parse_launch(
-    data: Any, source: str = "<launch>", registry: ToolRegistry | None = None
+    data: Any,
+    source: str = "<launch>",
+    registry: ToolRegistry | None = None,
+    *,
+    folder: str | os.PathLike[str] | None = None,
 ) -> LaunchSpec:
     """Validate an already-parsed launch mapping.
 
@@ -241,6 +251,8 @@ def parse_launch(
         source: its name, for messages.
         registry: the tool registry that knows the tool kinds (default
             :func:`visurf.tools.default_registry`).
+        folder: resolve the forms' relative ``file`` and the device's ``rig``
+            against this folder (the launch file's); None leaves them as written.
 
     Raises:
         ConfigError: one line naming ``source``, the key's JSON path and the reason.
@@ -259,7 +271,45 @@ def parse_launch(
     )
     spec = msgspec.structs.replace(spec, _source=source)
     _check(spec, registry)
-    return spec
+    return spec if folder is None else _resolved(spec, Path(folder))
+
+
+def _resolved(spec: LaunchSpec, folder: Path) -> LaunchSpec:
+    """``spec`` with relative form files and rig resolved against ``folder``."""
+    forms = tuple(
+        msgspec.structs.replace(f, file=str((folder / f.file).resolve())) if f.file else f
+        for f in spec.forms
+    )
+    device = spec.device
+    if device is not None:
+        device = msgspec.structs.replace(device, rig=str((folder / device.rig).resolve()))
+    return msgspec.structs.replace(spec, forms=forms, device=device)
+
+
+def read_launch_data(path: str | os.PathLike[str]) -> tuple[Any, Path]:
+    """A launch file's data as parsed (``.toml``, ``.yaml`` or ``.yml``), and its path.
+
+    Raises:
+        ConfigError: a missing file or a syntax error (one line naming the file).
+    """
+    p = Path(path)
+    if not p.exists() and not p.suffix:
+        for suffix in (".toml", ".yaml", ".yml"):
+            if p.with_suffix(suffix).is_file():
+                p = p.with_suffix(suffix)
+                break
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as err:
+        raise ConfigError(f"{p}: cannot read launch file: {err.strerror or err}") from err
+    try:
+        if p.suffix == ".toml":
+            return tomllib.loads(text), p
+        if p.suffix in (".yaml", ".yml"):
+            return yaml.safe_load(text), p
+        raise ConfigError(f"{p}: launch files are .toml, .yaml or .yml, not {p.suffix!r}")
+    except (tomllib.TOMLDecodeError, yaml.YAMLError) as err:
+        raise ConfigError(f"{p}: syntax error: {err}") from err
 
 
 def _fail(source: str, path: str, reason: str) -> NoReturn:
@@ -307,8 +357,6 @@ def _check(spec: LaunchSpec, registry: ToolRegistry) -> None:
     if device is not None:
         _check_events(src, "$.device.events", device.events, tool_names, registry)
         merge_haptics(HapticsParams(), device.haptics, source=src, path="$.device.haptics")
-        if spec.clock == "sim":
-            _fail(src, "$.system.clock", 'a [device] runs in real time: use clock = "wall"')
         if spec.scripted:
             _fail(
                 src,
@@ -358,31 +406,5 @@ def load_launch(path: str | os.PathLike[str], registry: ToolRegistry | None = No
         ConfigError: for a missing file, a syntax error, an unknown key or a
             wrong value (one line naming the file, the key's path and the reason).
     """
-    p = Path(path)
-    if not p.exists() and not p.suffix:
-        for suffix in (".toml", ".yaml", ".yml"):
-            if p.with_suffix(suffix).is_file():
-                p = p.with_suffix(suffix)
-                break
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as err:
-        raise ConfigError(f"{p}: cannot read launch file: {err.strerror or err}") from err
-    try:
-        if p.suffix == ".toml":
-            data = tomllib.loads(text)
-        elif p.suffix in (".yaml", ".yml"):
-            data = yaml.safe_load(text)
-        else:
-            raise ConfigError(f"{p}: launch files are .toml, .yaml or .yml, not {p.suffix!r}")
-    except (tomllib.TOMLDecodeError, yaml.YAMLError) as err:
-        raise ConfigError(f"{p}: syntax error: {err}") from err
-    spec = parse_launch(data, str(p), registry)
-    forms = tuple(
-        msgspec.structs.replace(f, file=str((p.parent / f.file).resolve())) if f.file else f
-        for f in spec.forms
-    )
-    device = spec.device
-    if device is not None:
-        device = msgspec.structs.replace(device, rig=str((p.parent / device.rig).resolve()))
-    return msgspec.structs.replace(spec, forms=forms, device=device)
+    data, p = read_launch_data(path)
+    return parse_launch(data, str(p), registry, folder=p.parent)

@@ -24,7 +24,12 @@ parameters, so the force the user feels and the point where the form yields
 agree, and a hardness changed at run time is felt at once.
 
 Stamps are the cycle's SYNC time on the monotonic clock, which is the
-:class:`~visurf.actors.WallClock`'s time: a device runs in real time only.
+:class:`~visurf.actors.WallClock`'s time. Under a :class:`~visurf.actors.SimClock`
+(``system.clock = "sim"``, backend ``sim`` only) the node runs in simulated
+time instead: no clock thread, the simulated rig in lockstep, and one
+:meth:`~visurf.drivers.canopen.CanopenMaster.step` per period of the
+simulated clock, stamped with its time (see :meth:`DeviceNode._step`): the
+whole device path, deterministic and faster than real time.
 
 On a fault (heartbeat lost, EMCY, drive fault, stuck sensor, non-finite
 input, loop overruns, a malformed EMCY, another master's NMT or RPDO frames,
@@ -62,10 +67,10 @@ from collections.abc import Sequence
 from typing import Any, Literal
 
 from visurf import names
-from visurf.actors import Actor, OverflowPolicy, QoS
+from visurf.actors import Actor, OverflowPolicy, QoS, SimClock
 from visurf.drivers.canopen import CanopenMaster, DeviceSample, RigConfig, open_device
 from visurf.drivers.haptics import HapticLoop, HapticsParams
-from visurf.errors import ActorError, DeviceError, SafetyStopError
+from visurf.errors import ActorError, ConfigError, DeviceError, SafetyStopError
 from visurf.messages import Contact, DeviceStatus, ForceCommand, SelectTool
 from visurf.nodes._scripted import SelectEvent
 
@@ -79,6 +84,9 @@ SIM_SWITCH_INTERVAL_S = 0.001
 #: node checks that the cycle still runs; a cycle that stopped is a fault.
 CYCLE_WATCHDOG_CYCLES = 50
 CYCLE_WATCHDOG_MIN_S = 0.5
+#: In simulated time, how long a step waits for the rig's TPDOs, s (in lockstep they are
+#: in before it waits; the bound only keeps a broken bus from hanging the run).
+STEP_WAIT_S = 0.5
 
 
 class DeviceNode(Actor):
@@ -176,26 +184,39 @@ class DeviceNode(Actor):
         self.subscribe(names.CONTACT, self._on_contact, QoS.latest())
         if self.master is not None:
             return  # a restart: the device is still open and publishing
+        clock = self.system.clock
+        simulated = isinstance(clock, SimClock)
+        if simulated and self.rig.backend != "sim":
+            raise ConfigError(
+                f"{self.name}: a real rig ({self.rig.backend}) runs in real time; use the "
+                "wall clock, or the sim backend for simulated time"
+            )
         stack = contextlib.AsyncExitStack()
-        if self.switch_interval_s is not None:
+        if self.switch_interval_s is not None and not simulated:
             stack.callback(sys.setswitchinterval, sys.getswitchinterval())
             sys.setswitchinterval(self.switch_interval_s)
         try:
             options: dict[str, Any] = {}
             if self.rig.backend == "sim":
                 options["hand"] = self.hand
-            master = await stack.enter_async_context(
-                open_device(
-                    self.rig,
-                    on_cycle=self.loop.on_cycle,
-                    notifier_cycle_s=self.notifier_cycle_s,
-                    **options,
+            # booting takes real time in worker threads: simulated time waits for it
+            with clock.held() if isinstance(clock, SimClock) else contextlib.nullcontext():
+                master = await stack.enter_async_context(
+                    open_device(
+                        self.rig,
+                        on_cycle=self.loop.on_cycle,
+                        clock=not simulated,
+                        notifier_cycle_s=self.notifier_cycle_s,
+                        **options,
+                    )
                 )
-            )
             # before enabling: the loop may need to quick-stop from its first enabled cycle
             self.master = master
             stream = master.subscribe()
             stack.callback(master.unsubscribe, stream)
+            if simulated:
+                master.start_stepping()
+                self.system.add_task(self._step(master), name=f"{self.name}:cycle", daemon=True)
             if self.enable_drives:
                 await master.enable()
             if self.freeze_gc:
@@ -208,14 +229,33 @@ class DeviceNode(Actor):
         self._stack = stack
         logger.info("%s: rig %s up at %.0f Hz", self.name, self.rig.source, self.rig.cycle_hz)
         self.system.add_task(self._pump(stream), name=f"{self.name}:samples", daemon=True)
-        self.system.add_task(self._watchdog(), name=f"{self.name}:watchdog", daemon=True)
+        if not simulated:  # in simulated time the cycle is a task of the loop: no clock to watch
+            self.system.add_task(self._watchdog(), name=f"{self.name}:watchdog", daemon=True)
+
+    async def _step(self, master: CanopenMaster) -> None:
+        """The cycle in simulated time: one :meth:`CanopenMaster.step` per period of the clock.
+
+        Each step runs the whole cycle on the loop's thread (SYNC, the
+        simulated rig in lockstep, its TPDOs, the haptic loop, the RPDOs),
+        stamped with the simulated time, so a run is deterministic and as
+        fast as the machine computes it.
+        """
+        clock = self.system.clock
+        while self.master is master and not self._stopping:
+            await clock.sleep(self.rig.cycle_s)
+            if self.master is not master or self._stopping:
+                return
+            master.step(STEP_WAIT_S, start_s=clock.now_s())
 
     async def on_stop(self) -> None:
         """Quick-stop the drives if moving and close the rig. Raises nothing it can avoid."""
         stack, self._stack = self._stack, None
         self._stopping = True  # the orderly quick stop on the way out is not a fault
         if stack is not None:
-            await stack.aclose()
+            clock = self.system.clock
+            # closing takes real time in worker threads: simulated time waits for it
+            with clock.held() if isinstance(clock, SimClock) else contextlib.nullcontext():
+                await stack.aclose()
         self.done = True
 
     @property

@@ -179,19 +179,22 @@ class CanopenMaster:
         engine.set_state("operational")
         engine.armed = True
 
-    def step(self, wait_s: float = 1.0) -> DeviceSample:
-        """Run one cycle now on this thread (tests and tools; not with the clock running).
+    def step(self, wait_s: float = 1.0, *, start_s: float | None = None) -> DeviceSample:
+        """Run one cycle now on this thread (tests, tools, simulated time; not with the clock running).
 
         Args:
             wait_s: wait up to this long for the cycle's TPDOs, so stepping is
                 deterministic however loaded the machine is.
+            start_s: the cycle's start time, the sample's stamp (default: the
+                monotonic clock; a simulated run passes its simulated time).
 
         Raises:
             DeviceError: the clock thread is running.
         """
         if self._clock.running:
             raise DeviceError("step() while the cycle clock runs; stop the clock first")
-        sample = self.engine.run_cycle(self._step_index, time.monotonic(), wait_s)
+        start = time.monotonic() if start_s is None else start_s
+        sample = self.engine.run_cycle(self._step_index, start, wait_s)
         self._step_index += 1
         self._publish(sample)
         return sample
@@ -208,6 +211,16 @@ class CanopenMaster:
         put in lockstep: the callable it returns runs on the clock thread right
         after each SYNC, so the device side answers without a thread hand-off.
         """
+        self.start_stepping()
+        self._clock.start()
+
+    def start_stepping(self) -> None:
+        """Lockstep and direct receive as under the clock thread, but no thread: :meth:`step` cycles.
+
+        For simulated time: each :meth:`step` then sends SYNC, has the
+        simulated rig answer on this thread and reads its TPDOs, with no
+        thread hand-off and no wall-clock wait. :meth:`stop_clock` undoes it.
+        """
         engine = self.engine
         start_lockstep = getattr(self.backend, "start_lockstep", None)
         if start_lockstep is not None and engine.service is None:
@@ -216,8 +229,8 @@ class CanopenMaster:
             for network in self._networks.values():
                 if network.notifier is not None:
                     network.notifier.stop(network.NOTIFIER_SHUTDOWN_TIMEOUT)
+                    network.notifier = None
             engine.direct_receive = True
-        self._clock.start()
 
     def stop_clock(self, *, restart_notifier: bool = True) -> None:
         """Stop the cycle clock thread and give the bus back to a Notifier (idempotent).
