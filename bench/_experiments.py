@@ -19,7 +19,13 @@ same run (its processes warmed as the Dask workers are, by
   result, 2 workers; ``variant_s`` the base's compute time, ``batch_size``
   the variants per task.
 
-Each configuration runs twice, in turn, and its best wall time is kept (the
+Case ``closed_loop``: the demo's sculpting (``configs/launch/demo.toml``, the
+base of ``configs/experiments/hardness_stiffness.toml``) run closed loop in
+simulated time in this process, the scripted hand on the simulated rig in
+lockstep; ``sim_speed_vs_real_time`` = simulated seconds / wall seconds
+(target >= 5), the better of two runs (the first loads the kernels).
+
+Each configuration of ``sweep`` runs twice, in turn, and its best wall time is kept (the
 load of other processes drifts over minutes). On this shared 2-core machine
 that load still lowers the scaling: ``load_average_1min`` is reported beside it.
 """
@@ -162,7 +168,33 @@ def _sweep(quick: bool) -> dict[str, Any]:
     }
 
 
+def _closed_loop(quick: bool) -> dict[str, Any]:
+    """The demo's sculpting closed loop in simulated time: one variant of the hardness sweep."""
+    spec = (
+        Path(__file__).resolve().parents[1] / "configs" / "experiments" / "hardness_stiffness.toml"
+    )
+    experiment = Experiment(load_spec(spec))
+    payload = experiment.payload()
+    job = Job(0, "", (), 0)
+    runs = []
+    for _ in range(1 if quick else 2):  # the first also imports and loads numba's cache
+        t0 = time.perf_counter()
+        sim = payload.simulate(job, default_registry())
+        runs.append((time.perf_counter() - t0, sim.sim_time_s, sim.applied))
+    wall, sim_s, applied = min(runs)
+    return {
+        "visurf_s": wall,
+        "simulated_s": sim_s,
+        "sim_speed_vs_real_time": sim_s / wall,
+        "deformations_applied": applied,
+        "load_average_1min": os.getloadavg()[0],
+    }
+
+
 def run(args: argparse.Namespace) -> dict[str, Any]:
     """Run the experiment suite (see the module docstring)."""
     quick = bool(getattr(args, "quick", False))
-    return {"suite": "experiments", "cases": {"sweep": _sweep(quick)}}
+    return {
+        "suite": "experiments",
+        "cases": {"sweep": _sweep(quick), "closed_loop": _closed_loop(quick)},
+    }

@@ -273,3 +273,31 @@ def test_the_default_local_cluster_listens_on_loopback_only(tmp_path: Path) -> N
         # the scheduler, the nanny, the worker and their HTTP servers: all on loopback
         listening = _listening(me)
     assert len(listening) >= 3 and set(listening) == {"127.0.0.1"}, listening
+
+
+def test_a_closed_loop_sweep_in_simulated_time(client: Any, tmp_path: Path) -> None:
+    # the hand pushes a trowel with 4 N; the plate yields beyond its hardness (3 N)
+    launch = Path(__file__).resolve().parents[1] / "data" / "push_trowel.toml"
+    (tmp_path / "sweep.toml").write_text(
+        """
+base = { launch = "LAUNCH" }
+[[axes]]
+path = 'params."/forms/plate/hardness_n"'
+name = "hardness_n"
+values = [3.0, 3.9]
+""".replace("LAUNCH", str(launch)),
+        encoding="utf-8",
+    )
+    run = run_experiment(tmp_path / "sweep.toml", tmp_path / "out", client=client, figures=False)
+    same, harder = run.rows
+    assert same["status"] == harder["status"] == "ok", (same["error"], harder["error"])
+    assert same["max_deviation_m"] < 1e-12  # the base's own hardness: the base's plate
+    assert 0 < harder["deformations_applied"] < same["deformations_applied"]
+    assert 1.7 <= same["sim_time_s"] <= 2.0  # the 1.5 s script and 0.3 s settling
+    for row in run.rows:
+        assert 0 < row["peak_contact_force_n"] <= row["hardness_n"] + 1e-9
+        assert row["time_in_contact_s"] > 0 and row["penetration_p99_m"] > 0
+    assert not (launch.parent / "push.mcap").exists()  # tasks write nothing
+    folder = tmp_path / "out" / "variants" / harder["key"][:16]
+    replayed = replay_process(load_process(folder / "process.json"), default_registry())
+    assert replayed == load_form(folder / "form.json")

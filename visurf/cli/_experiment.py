@@ -1,7 +1,7 @@
 """``visurf experiment SPEC.toml``: a parameter sweep of deformations, on Dask.
 
-The spec names a base (a process file replayed with edits) and axes over its
-parameters (``steps[*].tool.radius_m = [0.01, 0.02]``, loci offsets, seeds),
+The spec names a base (a process file replayed with edits, or a launch file
+run closed loop in simulated time) and axes over its parameters (``steps[*].tool.radius_m = [0.01, 0.02]``, loci offsets, seeds),
 combined as a grid or drawn by seed (see ``configs/experiments/``). Every
 variant runs on a Dask cluster: by default a LocalCluster on 127.0.0.1 with
 no dashboard, one worker process per core (``--workers N``); ``--scheduler

@@ -6,7 +6,8 @@ deformations, what another locus gives) and notes that the tool/form design
 suits massively parallel computing. ``visurf experiment SPEC.toml`` runs one:
 
 * :func:`load_spec` / :class:`ExperimentSpec`: a base (a process file
-  replayed with edits) and axes over its parameters (``steps[*].tool.radius_m``,
+  replayed with edits, or a launch file run closed loop in simulated time)
+  and axes over its parameters (``steps[*].tool.radius_m``,
   loci offsets, seeds), combined as a grid or drawn by seed; checked with
   msgspec, one line per mistake naming the file and the key's path.
 * :func:`run_experiment`: the variants on a Dask cluster (a loopback
