@@ -96,3 +96,19 @@ def test_user_metrics_come_from_entry_points(with_plugin: Path) -> None:
     assert metrics.load("fragile")(_outcome(initial, initial, applied=2)) == 4.0
     with pytest.raises(ConfigError, match=r"unknown metric 'nope'; known: .*groove_depth_m"):
         metrics.load("nope")
+
+
+def test_the_same_net_as_the_base_deviates_by_nothing() -> None:
+    # a curved net: projecting its samples onto an equal copy rounds to ~1e-17, not 0
+    initial = flat_patch(8, 8, (3, 3), (SIZE_M, SIZE_M))
+    net = np.array(initial.control_points)
+    net[..., 2] += 0.01 * np.sin(40.0 * net[..., 0]) * np.cos(30.0 * net[..., 1])
+    curved = initial.with_control_points(net)
+    copy = initial.with_control_points(net.copy())
+    out = _outcome(curved, initial, base=copy)
+    assert _metric("max_deviation_m", out) == 0.0
+    assert _metric("rms_deviation_m", out) == 0.0
+    nudged = net.copy()
+    nudged[3, 3, 2] += 1e-6
+    out = _outcome(initial.with_control_points(nudged), initial, base=copy)
+    assert 0.0 < _metric("max_deviation_m", out) < 1e-6

@@ -10,7 +10,7 @@ NaN but for the deviation and the net size):
 metric                      what
 ==========================  ============================================================
 ``max_deviation_m``         largest distance of the final form from the base's (closest
-                            point on the base's final form), m
+                            point on the base's final form; 0 for the same net), m
 ``rms_deviation_m``         root mean square of the same distances, m
 ``groove_depth_m``          deepest press into the form, along its initial normal, m
 ``flatness_m``              peak to valley of the pressed floor about its least-squares
@@ -66,9 +66,9 @@ Metric = Callable[[Outcome], float]
 
 def _deviations(outcome: Outcome) -> FloatArray | None:
     base = outcome.base_form
-    if base is None:
-        return np.zeros(1)
     form = outcome.form
+    if base is None or form == base:  # the same net: 0, not the projection's rounding
+        return np.zeros(1)
     if isinstance(form, BSplineSurface) and isinstance(base, BSplineSurface):
         samples = outcome.samples
         points = (
