@@ -11,7 +11,7 @@ from visurf.errors import ConfigError
 from visurf.experiments import Experiment, expand, format_path, load_spec, parse_path
 from visurf.experiments._paths import All, Index, Key, Match, set_in
 from visurf.experiments._process_base import edited_process
-from visurf.tools import default_registry
+from visurf.tools import default_registry, replay_process
 
 
 def test_paths_parse_select_and_set() -> None:
@@ -127,6 +127,11 @@ def test_edits_move_loci_and_jitter_by_seed() -> None:
             "width",
         ),
         (
+            "[[axes]]\npath = 'steps[kind=push].tool.continuity'\nvalues = [0, -1]\n",
+            "$.axes[0].values[1]",
+            "continuity must be None or an int k >= 0",
+        ),
+        (
             "[[axes]]\npath = 'steps[*].loci.jitter_m'\nvalues = [-1.0]\n",
             "$.axes[0].values[0]",
             "expected a number in [0, 1]",
@@ -171,3 +176,48 @@ def test_a_missing_or_broken_file_is_one_line(tmp_path: Path) -> None:
     (tmp_path / "gone.toml").write_text(missing_base)
     with pytest.raises(ConfigError, match="cannot read the base process"):
         Experiment(load_spec(tmp_path / "gone.toml"))
+
+
+@pytest.mark.parametrize(
+    ("path", "value", "where", "says"),
+    [
+        ("forms.plate.hardness_n", "-1.0", "$.forms[0].hardness_n", "expected a number >= 0"),
+        ("tools.nobody.stiffness_n_per_m", "1.0", "tools.nobody", "no element named 'nobody'"),
+        (
+            "device.haptics.admittance.damping_n_s_per_m",
+            "-2.0",
+            "$.device.haptics.admittance.damping_n_s_per_m",
+            "expected a number > 0",
+        ),
+        ("tools.hand.tool.width_m", "-0.01", "$.tools[0].tool", "width_m must be a positive"),
+    ],
+)
+def test_a_bad_axis_over_a_launch_base_is_one_line_in_the_launch_schemas_words(
+    tmp_path: Path, path: str, value: str, where: str, says: str
+) -> None:
+    launch = Path(__file__).resolve().parents[1] / "data" / "push_trowel.toml"
+    spec = tmp_path / "spec.toml"
+    spec.write_text(
+        f"base = {{ launch = '{launch}' }}\n[[axes]]\npath = '{path}'\nvalues = [{value}]\n"
+    )
+    with pytest.raises(ConfigError) as err:
+        Experiment(load_spec(spec))
+    text = str(err.value)
+    assert "\n" not in text
+    assert text.startswith(f"{spec}: $.axes[0].values[0]: {path} = {value}: "), text
+    assert where in text and says in text, text
+
+
+def test_a_continuity_axis_changes_the_border_of_a_push() -> None:
+    process = make_process(2)
+    tools = default_registry()
+    forms = [
+        replay_process(
+            edited_process(
+                process, [(parse_path("steps[kind=push].tool.continuity"), k)], 0, tools
+            ),
+            tools,
+        )
+        for k in (0, 1)
+    ]
+    assert forms[0] != forms[1]
