@@ -215,7 +215,7 @@ class DeviceNode(Actor):
             stream = master.subscribe()
             stack.callback(master.unsubscribe, stream)
             if simulated:
-                master.start_stepping()
+                master.start_stepping(simulated=True)
                 self.system.add_task(self._step(master), name=f"{self.name}:cycle", daemon=True)
             if self.enable_drives:
                 await master.enable()

@@ -36,7 +36,9 @@ _SYNCHRONOUS_EVERY_SYNC = 1
 class NodeLink:
     """The master's handle on one node: its remote node, layouts and heartbeat.
 
-    Heartbeat fields are written on the Notifier thread under :attr:`condition`.
+    Heartbeat fields are written on the Notifier thread under :attr:`condition`;
+    :attr:`heartbeat_at` on :attr:`clock` (the monotonic clock unless the
+    master runs in simulated time, see ``CanopenMaster.start_stepping``).
     """
 
     def __init__(
@@ -59,6 +61,7 @@ class NodeLink:
         self.condition = threading.Condition()
         self.nmt_state: int | None = None
         self.heartbeat_at = 0.0
+        self.clock: Callable[[], float] = time.monotonic
         self.bootups = 0
         self.remote.nmt.add_heartbeat_callback(self._on_heartbeat)
 
@@ -74,7 +77,7 @@ class NodeLink:
     def _on_heartbeat(self, state: int) -> None:
         with self.condition:
             self.nmt_state = state
-            self.heartbeat_at = time.monotonic()
+            self.heartbeat_at = self.clock()
             if state == _od.NMT_BOOTUP:
                 self.bootups += 1
             self.condition.notify_all()

@@ -126,6 +126,11 @@ class CycleEngine:
         #: are awaited: a simulated device side in lockstep answers there (see
         #: ``SimRig.start_lockstep``). None (hardware, and the default): nothing.
         self.service: Callable[[], None] | None = None
+        #: Heartbeats stamped with and judged on the cycles' start times (see
+        #: :meth:`time_heartbeats_by_cycle`) instead of the monotonic clock.
+        self.heartbeats_by_cycle = False
+        self._rebase_heartbeats = False
+        self._cycle_start_s = 0.0
         self._last_sample: DeviceSample | None = None
         self._tpdo_callbacks: dict[int, FrameCallback] = {}
         for link in self.links:
@@ -323,8 +328,40 @@ class CycleEngine:
             cycle_hz=self.measured_hz,
         )
 
+    def time_heartbeats_by_cycle(self) -> None:
+        """Stamp and judge heartbeats on the cycles' start times, not on the monotonic clock.
+
+        For simulated time, where each cycle's start is the simulated clock's
+        and the simulated rig beats on SYNCs: the consumer then counts
+        simulated time, so a stall of the machine is no lost heartbeat and a
+        silent node is found after the same cycles on every run. Every node
+        counts as heard at the first cycle after this.
+        """
+        self.heartbeats_by_cycle = True
+        self._rebase_heartbeats = True
+        for link in self.links:
+            link.clock = self._heartbeat_clock
+
+    def time_heartbeats_by_monotonic(self) -> None:
+        """Back to the monotonic clock (undoes :meth:`time_heartbeats_by_cycle`)."""
+        self.heartbeats_by_cycle = self._rebase_heartbeats = False
+        now = time.monotonic()
+        for link in self.links:
+            link.clock = time.monotonic
+            with link.condition:
+                link.heartbeat_at = now
+
+    def _heartbeat_clock(self) -> float:
+        return self._cycle_start_s
+
     def _run_cycle(self, index: int, start_s: float, wait_s: float | None) -> DeviceSample:
         period = self.rig.cycle_s
+        self._cycle_start_s = start_s
+        if self._rebase_heartbeats:
+            self._rebase_heartbeats = False
+            for link in self.links:
+                with link.condition:
+                    link.heartbeat_at = start_s
         if self._last_start_s is not None and start_s > self._last_start_s:
             # an exponential average over ~50 cycles of the start-to-start period
             # (averaging 1/dt would over-weight the short gap after a late start)
@@ -568,9 +605,9 @@ class CycleEngine:
                     )
                 )
 
-    @staticmethod
-    def _heartbeat_silent_s(link: NodeLink) -> float:
-        return time.monotonic() - link.heartbeat_at
+    def _heartbeat_silent_s(self, link: NodeLink) -> float:
+        now = self._cycle_start_s if self.heartbeats_by_cycle else time.monotonic()
+        return now - link.heartbeat_at
 
     def silent_nodes(self) -> list[str]:
         """Nodes whose heartbeat is overdue or whose TPDO was missing last cycle."""

@@ -214,17 +214,24 @@ class CanopenMaster:
         self.start_stepping()
         self._clock.start()
 
-    def start_stepping(self) -> None:
+    def start_stepping(self, *, simulated: bool = False) -> None:
         """Lockstep and direct receive as under the clock thread, but no thread: :meth:`step` cycles.
 
         For simulated time: each :meth:`step` then sends SYNC, has the
         simulated rig answer on this thread and reads its TPDOs, with no
         thread hand-off and no wall-clock wait. :meth:`stop_clock` undoes it.
+
+        Args:
+            simulated: the steps' ``start_s`` are simulated time: the simulated
+                rig beats on SYNCs and the heartbeat consumer counts the steps'
+                times, so no wall clock is left in the cycle.
         """
         engine = self.engine
         start_lockstep = getattr(self.backend, "start_lockstep", None)
         if start_lockstep is not None and engine.service is None:
-            engine.service = start_lockstep()
+            engine.service = start_lockstep(beats_on_sync=True) if simulated else start_lockstep()
+            if simulated:
+                engine.time_heartbeats_by_cycle()
         if len(self._networks) == 1:
             for network in self._networks.values():
                 if network.notifier is not None:
@@ -245,6 +252,8 @@ class CanopenMaster:
             stop_lockstep = getattr(self.backend, "stop_lockstep", None)
             if stop_lockstep is not None:
                 stop_lockstep()
+            if engine.heartbeats_by_cycle:
+                engine.time_heartbeats_by_monotonic()
         if engine is not None and engine.direct_receive:
             engine.direct_receive = False
             for network in self._networks.values():

@@ -51,9 +51,9 @@ class SimBackend:
         """Close the rig (idempotent)."""
         self.sim.stop()
 
-    def start_lockstep(self) -> Callable[[], None]:
+    def start_lockstep(self, *, beats_on_sync: bool = False) -> Callable[[], None]:
         """Lockstep service for the master's clock thread (see :meth:`SimRig.start_lockstep`)."""
-        return self.sim.start_lockstep()
+        return self.sim.start_lockstep(beats_on_sync=beats_on_sync)
 
     def stop_lockstep(self) -> None:
         """Back to the rig's own Notifier threads (idempotent)."""

@@ -36,6 +36,8 @@ EMCY_PDO_LENGTH_EXCEEDED = 0x8220
 #: Error register bit 4: communication error (CiA 301, object 0x1001).
 ERROR_REGISTER_COMMUNICATION = 0x11
 
+#: NMT state name (as canopen reports it) -> the state byte a heartbeat carries.
+_NMT_STATE_CODES = {name: code for code, name in canopen.nmt.NMT_STATES.items()}
 _NMT_RESET_NODE = 0x81
 _NMT_RESET_COMMUNICATION = 0x82
 _NMT_START = 0x01
@@ -107,6 +109,9 @@ class SimNode:
         self.network: canopen.Network | None = None
         self.silent = False
         self.drop_tpdo_frames = 0
+        #: While True the node's heartbeats go out on SYNCs (:meth:`beat_on_sync`),
+        #: not on canopen's wall-clock timer: simulated time (see ``SimRig.start_lockstep``).
+        self.beats_on_sync = False
         self._log = RateLimitedLog(logger)
         self.local.add_read_callback(self._on_read)
         self.local.add_write_callback(self._on_write)
@@ -135,6 +140,31 @@ class SimNode:
         """Whether the node is in NMT OPERATIONAL (only then PDOs count)."""
         return self.local.nmt.state == "OPERATIONAL"
 
+    def clock_heartbeats_by_sync(self, on: bool) -> None:
+        """Produce heartbeats on SYNCs (``on``) or on canopen's wall-clock timer again."""
+        with self.lock:
+            self.beats_on_sync = on
+            self.local.nmt.stop_heartbeat()
+            if not on and not self.silent and self.network is not None:
+                self.local.nmt.start_heartbeat(self._read_int(_od.PRODUCER_HEARTBEAT_TIME, 0))
+
+    def beat_on_sync(self, sync_count: int, cycle_s: float) -> None:
+        """Send the heartbeat if SYNC number ``sync_count`` completes its producer time.
+
+        The producer time (0x1017) counts in SYNC periods of ``cycle_s``: every
+        ``round(time / cycle_s)``-th SYNC (at least every one) carries a beat.
+        """
+        network = self.network
+        if not self.beats_on_sync or self.silent or network is None:
+            return
+        period_ms = self._read_int(_od.PRODUCER_HEARTBEAT_TIME, 0)
+        if period_ms <= 0:
+            return
+        every = max(1, round(period_ms / 1000.0 / cycle_s))
+        if sync_count % every == 0:
+            state = _NMT_STATE_CODES[self.local.nmt.state]
+            network.send_message(_od.HEARTBEAT_BASE_ID + self.node_id, bytes([state]))
+
     def go_silent(self) -> None:
         """Fault injection: stop heartbeat, PDOs and SDO answers, as if unpowered."""
         with self.lock:
@@ -152,6 +182,8 @@ class SimNode:
             return
         self.network.send_message(_od.HEARTBEAT_BASE_ID + self.node_id, b"\x00")
         self.local.nmt.send_command(0x80)  # INITIALISING -> PRE-OPERATIONAL, heartbeat from 0x1017
+        if self.beats_on_sync:  # ... but on SYNCs, not on canopen's timer
+            self.local.nmt.stop_heartbeat()
 
     def _on_nmt(self, can_id: int, data: bytearray, timestamp: float) -> None:
         if self.silent or len(data) != 2:  # CiA 301: an NMT frame has exactly 2 bytes

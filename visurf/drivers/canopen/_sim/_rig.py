@@ -130,7 +130,7 @@ class SimRig:
 
     # -- lockstep service ------------------------------------------------------------
 
-    def start_lockstep(self) -> Callable[[], None]:
+    def start_lockstep(self, *, beats_on_sync: bool = False) -> Callable[[], None]:
         """Pause the rig's Notifier threads; frames are then serviced by :meth:`service`.
 
         The master's clock thread calls the returned :meth:`service` right after
@@ -139,6 +139,12 @@ class SimRig:
         that reads them changes. While in lockstep, nothing answers between
         services (an SDO answer waits for the next cycle).
 
+        Args:
+            beats_on_sync: the nodes' heartbeats go out on SYNCs (every producer
+                time's worth of cycles, before the TPDOs) instead of on canopen's
+                wall-clock timer: in simulated time no wall clock is left on the
+                bus, and a stall of the machine cannot starve a heartbeat.
+
         Returns:
             :meth:`service`, to be called once per cycle after SYNC.
         """
@@ -146,6 +152,9 @@ class SimRig:
             if network.notifier is not None:
                 network.notifier.stop(network.NOTIFIER_SHUTDOWN_TIMEOUT)
                 network.notifier = None
+        if beats_on_sync:
+            for node in self.nodes.values():
+                node.clock_heartbeats_by_sync(True)
         self.lockstep = True
         return self.service
 
@@ -154,6 +163,9 @@ class SimRig:
         if not self.lockstep:
             return
         self.lockstep = False
+        for node in self.nodes.values():
+            if node.beats_on_sync:
+                node.clock_heartbeats_by_sync(False)
         for network in self.networks.values():
             if network.bus is not None and network.notifier is None:
                 network.notifier = can.Notifier(
@@ -273,6 +285,7 @@ class SimRig:
             if sensor is not None and sensor.operational:
                 sensor.step(force, torque, rotation_matrix(q[3], q[4], q[5]))
             for node in on_bus:
+                node.beat_on_sync(count, self.rig.cycle_s)
                 node.send_tpdos()
 
         return on_sync
