@@ -87,6 +87,7 @@ def run(args: argparse.Namespace) -> int:
 
         def show(p: Any) -> None:
             progress.total = p.total
+            progress.initial = p.resumed  # done before this run: not in the rate, nor the ETA
             progress.n = p.done + p.failed
             progress.set_postfix(done=p.done, failed=p.failed, running=p.running, refresh=False)
             progress.refresh()
