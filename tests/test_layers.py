@@ -28,19 +28,21 @@ REPO = Path(__file__).resolve().parents[1]
 
 #: Layer of every package, lowest first. A package may import only packages
 #: of a strictly lower layer (siblings in one layer do not import each other):
-#: errors/messages/names/typing and the root helpers < forms < tools, exports
-#: < actors, drivers.canopen < drivers.haptics < nodes < recording < launch
-#: < viz < cli. The drivers sit beside the actor runtime: they never import it.
+#: errors/messages/names/typing and the root helpers < forms < tools, exports,
+#: drawing < actors, drivers.canopen < drivers.haptics < nodes, foxglove
+#: < recording < launch < viz < cli. The drivers sit beside the actor runtime: they never import it.
 LAYERS: dict[str, int] = {
     "visurf": 0,  # the root: errors, messages, names, typing, _atomic, _plugins, _schema
     "visurf.forms": 1,
     "visurf.tools": 2,
     "visurf.exports": 2,
+    "visurf.drawing": 2,
     "visurf.actors": 3,
     "visurf.drivers.canopen": 3,
     "visurf.drivers": 3,
     "visurf.drivers.haptics": 4,
     "visurf.nodes": 5,
+    "visurf.foxglove": 5,
     "visurf.recording": 6,
     "visurf.launch": 7,
     "visurf.viz": 8,

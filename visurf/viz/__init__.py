@@ -1,7 +1,7 @@
 """Visualization with vispy: a scene that draws forms, tools and forces from messages.
 
 viz consumes :mod:`visurf.messages` only (live or from a recording) through a
-:class:`ViewModel`; :class:`FormView` draws the model on a vispy SceneCanvas;
+:class:`ViewModel` (from :mod:`visurf.drawing`, which also gives the meshes); :class:`FormView` draws the model on a vispy SceneCanvas;
 :class:`OffscreenRenderer` renders PNGs and GIFs headless (EGL, no display);
 :class:`DeviceStandIn` lets a desktop user drive the tool with the mouse;
 :class:`Viewer` takes messages from any thread (``viewer.post``) for the GUI
@@ -24,22 +24,31 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 from visurf._plugins import lazy_attributes
+from visurf.drawing import (
+    BACKGROUND,
+    Changes,
+    Glyph,
+    HudInfo,
+    ViewModel,
+    arrow_glyph,
+    grid_faces,
+    place,
+    rotation_matrix,
+    tool_glyph,
+    tool_mesh,
+)
 from visurf.viz._backend import BackendInfo, display_available, use_backend
-from visurf.viz._glyphs import Glyph, arrow_glyph, place, rotation_matrix, tool_glyph, tool_mesh
-from visurf.viz._model import Changes, HudInfo, ViewModel
 
 if TYPE_CHECKING:
     from visurf.viz._interactive import DeviceStandIn, Viewer, WindowSession, run_window
     from visurf.viz._render import OffscreenRenderer, render_png, save_gif, save_png
-    from visurf.viz._scene import BACKGROUND, FormView, grid_faces
+    from visurf.viz._scene import FormView
 
 #: The names that need vispy, imported on first use.
 __getattr__ = lazy_attributes(
     __name__,
     {
-        "BACKGROUND": "visurf.viz._scene:BACKGROUND",
         "FormView": "visurf.viz._scene:FormView",
-        "grid_faces": "visurf.viz._scene:grid_faces",
         "OffscreenRenderer": "visurf.viz._render:OffscreenRenderer",
         "render_png": "visurf.viz._render:render_png",
         "save_gif": "visurf.viz._render:save_gif",

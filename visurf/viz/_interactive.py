@@ -30,10 +30,10 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 from vispy import app
 
+from visurf.drawing import ViewModel, rotation_matrix, tool_data
 from visurf.messages import Pose, Quat, SelectTool, Vec3
 from visurf.typing import ToolSpecLike
 from visurf.viz._backend import use_backend
-from visurf.viz._model import ViewModel, tool_data
 from visurf.viz._scene import FormView
 
 logger = logging.getLogger(__name__)
@@ -121,8 +121,6 @@ class DeviceStandIn:
 
     def axis(self) -> Vec3:
         """The direction the tool pushes in (its local -z), world frame, unit."""
-        from visurf.viz._glyphs import rotation_matrix
-
         d = rotation_matrix(self.orientation_xyzw) @ np.array([0.0, 0.0, -1.0])
         return float(d[0]), float(d[1]), float(d[2])
 

@@ -22,10 +22,10 @@ import numpy as np
 from PIL import Image
 
 from visurf._atomic import write_atomically
+from visurf.drawing import ViewModel
 from visurf.errors import ExportError
 from visurf.messages import FormState
 from visurf.viz._backend import use_backend
-from visurf.viz._model import ViewModel
 
 logger = logging.getLogger(__name__)
 
@@ -100,7 +100,8 @@ class OffscreenRenderer:
 
     Args:
         size: image size in pixels (width, height).
-        samples: tessellation samples per direction.
+        samples: exactly this many samples per direction; None samples
+            every knot span (see :class:`FormView`).
         control_net: whether control nets are drawn.
 
     Raises:
@@ -108,7 +109,11 @@ class OffscreenRenderer:
     """
 
     def __init__(
-        self, size: tuple[int, int] = (800, 600), *, samples: int = 48, control_net: bool = False
+        self,
+        size: tuple[int, int] = (800, 600),
+        *,
+        samples: int | None = None,
+        control_net: bool = False,
     ) -> None:
         use_backend(headless=True)
         from visurf.viz._scene import FormView  # vispy only once the backend is chosen

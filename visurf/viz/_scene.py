@@ -20,25 +20,42 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 from vispy import scene
 from vispy.geometry import MeshData
 
+from visurf.drawing import (
+    ARROW_RADIUS_REL,
+    BACKGROUND,
+    CURVE_COLOR,
+    DEFAULT_MAX_SAMPLES,
+    DEFAULT_PER_SPAN,
+    NET_COLOR,
+    OUTLINE_LIFT_REL,
+    REGION_COLOR,
+    SURFACE_COLOR,
+    TOOL_COLOR,
+    Changes,
+    ViewModel,
+    arrow_glyph,
+    arrow_length_m,
+    as_3d,
+    axis_samples,
+    clip_interval,
+    curve_points,
+    net_segments,
+    place,
+    region_outline,
+    surface_mesh,
+    tool_mesh,
+)
 from visurf.messages import FormState
-from visurf.viz._glyphs import TOOL_COLOR, FloatArray, IntArray, arrow_glyph, place, tool_mesh
-from visurf.viz._model import Changes, ViewModel
+
+FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.int32]
 
 logger = logging.getLogger(__name__)
 
-BACKGROUND = (0.08, 0.09, 0.11, 1.0)
-SURFACE_COLOR = (0.55, 0.66, 0.82, 1.0)
-REGION_COLOR = (0.96, 0.78, 0.32, 1.0)
-NET_COLOR = (0.35, 0.85, 0.45, 1.0)
-CURVE_COLOR = (0.55, 0.80, 1.00, 1.0)
-
-#: Fraction of the scene size an infinitely strong force's arrow would reach.
-ARROW_MAX_REL = 0.35
-#: Force at which the arrow reaches half its maximum length, when no hardness is set.
-ARROW_HALF_FORCE_N = 5.0
 #: Specular exponent of the surface shading (vispy's default 100 is glossier).
 SHININESS = 40.0
 #: HUD line spacing, pixels.
@@ -70,48 +87,6 @@ class _SplineMeshData(MeshData):  # type: ignore[misc]
         raise ValueError(f"indexed must be None or 'faces', got {indexed!r}")
 
 
-def grid_faces(n_u: int, n_v: int) -> IntArray:
-    """Triangles of an (n_u, n_v) vertex grid laid out row-major, shape (2 (n_u-1)(n_v-1), 3)."""
-    i, j = np.meshgrid(np.arange(n_u - 1), np.arange(n_v - 1), indexing="ij")
-    a = (i * n_v + j).reshape(-1)
-    b, c = a + 1, a + n_v
-    d = c + 1
-    return np.concatenate((np.stack((a, c, b), 1), np.stack((b, c, d), 1))).astype(np.int32)
-
-
-def _samples(lo: float, hi: float, n: int, extra: tuple[float, ...]) -> FloatArray:
-    """n uniform samples of [lo, hi] merged with the in-range ``extra`` values."""
-    pts = np.linspace(lo, hi, n)
-    inside = [x for x in extra if lo <= x <= hi]
-    return np.unique(np.concatenate((pts, inside))) if inside else pts
-
-
-def _clip(interval: Any, lo: float, hi: float) -> tuple[float, ...]:
-    """``interval`` clipped to [lo, hi]; () when it is malformed or empty there."""
-    try:
-        a, b = (float(x) for x in interval)
-    except (TypeError, ValueError):
-        logger.warning("ignoring a malformed region interval %r", interval)
-        return ()
-    a, b = max(a, lo), min(b, hi)
-    return (a, b) if a < b else ()
-
-
-def _net_segments(ctrl: FloatArray) -> FloatArray:
-    """Line-segment endpoints (2K, 3) of a control net (n_u, n_v, 3)."""
-    along_u = np.stack((ctrl[:-1, :], ctrl[1:, :]), axis=2).reshape(-1, 3)
-    along_v = np.stack((ctrl[:, :-1], ctrl[:, 1:]), axis=2).reshape(-1, 3)
-    return np.concatenate((along_u, along_v))
-
-
-def _as_3d(points: FloatArray) -> FloatArray:
-    if points.shape[1] == 3:
-        return points
-    out = np.zeros((points.shape[0], 3))
-    out[:, : min(3, points.shape[1])] = points[:, :3]
-    return out
-
-
 @dataclass(slots=True)
 class _FormVisuals:
     """The visuals of one form and the points it spans (for framing)."""
@@ -133,8 +108,12 @@ class FormView:
     Args:
         size: canvas size in pixels (width, height).
         show: whether to show a window (False for offscreen rendering).
-        samples: tessellation samples per parametric direction (surfaces) or
-            one tenth of the samples along a curve.
+        samples: exactly this many samples per parametric direction (every
+            knot among them while there are enough); None samples each knot
+            span with ``per_span`` sub-intervals, at most ``max_samples`` per
+            direction (curves: four times as many of each).
+        per_span: sub-intervals per knot span when ``samples`` is None.
+        max_samples: the bound on samples per direction.
         control_net: whether the control net starts visible.
         auto_frame: fit the camera to the forms when the first form arrives.
 
@@ -147,7 +126,9 @@ class FormView:
         size: tuple[int, int] = (800, 600),
         *,
         show: bool = False,
-        samples: int = 48,
+        samples: int | None = None,
+        per_span: int = DEFAULT_PER_SPAN,
+        max_samples: int = DEFAULT_MAX_SAMPLES,
         control_net: bool = False,
         auto_frame: bool = True,
     ) -> None:
@@ -157,9 +138,16 @@ class FormView:
             raise ValueError(
                 f"size must be (width, height) in pixels, each an int >= 16, got {size!r}"
             )
-        if isinstance(samples, bool) or not isinstance(samples, int) or samples < 2:
-            raise ValueError(f"samples must be an int >= 2, got {samples!r}")
+        for value, what, least in ((samples, "samples", 2), (per_span, "per_span", 1)):
+            if value is not None and (
+                isinstance(value, bool) or not isinstance(value, int) or value < least
+            ):
+                raise ValueError(f"{what} must be an int >= {least}, got {value!r}")
+        if isinstance(max_samples, bool) or not isinstance(max_samples, int) or max_samples < 2:
+            raise ValueError(f"max_samples must be an int >= 2, got {max_samples!r}")
         self.samples = samples
+        self.per_span = per_span
+        self.max_samples = max_samples
         self.auto_frame = auto_frame
         self._show_net = control_net
         # A window gets vispy's "interactive" keys (Escape closes, F11 fullscreen).
@@ -177,7 +165,6 @@ class FormView:
         self._extent_m = 0.1
         self._hardness_n: float | None = None
         self._tool_mesh: tuple[dict[str, Any], FloatArray, IntArray] | None = None
-        self._faces: tuple[tuple[int, int], IntArray] | None = None
         self.tool = scene.visuals.Mesh(shading="smooth", parent=self.view.scene)
         self.tool.visible = False
         self.arrow = scene.visuals.Mesh(shading="smooth", parent=self.view.scene)
@@ -285,77 +272,52 @@ class FormView:
 
     def _fill_surface(self, fv: _FormVisuals, state: FormState) -> None:
         form: Any = state.form  # a BSplineSurface: the model checked it
-        (u0, u1), (v0, v1) = form.domain
-        ru: tuple[float, ...] = ()
-        rv: tuple[float, ...] = ()
-        if len(state.region) == 2:
-            ru, rv = _clip(state.region[0], u0, u1), _clip(state.region[1], v0, v1)
-            if not (ru and rv):
-                ru = rv = ()
-        region = bool(ru)
-        us = _samples(u0, u1, self.samples, ru)
-        vs = _samples(v0, v1, self.samples, rv)
-        pts, nrm = form.tessellate(us, vs)
-        colors = np.empty((us.size, vs.size, 4), dtype=np.float32)
+        n = self.samples
+        mesh = surface_mesh(
+            form,
+            state.region,
+            per_span=self.per_span,
+            max_samples=self.max_samples,
+            samples=None if n is None else (n, n),
+        )
+        colors = np.empty((*mesh.in_region.shape, 4), dtype=np.float32)
         colors[:] = SURFACE_COLOR
-        if region:
-            inside_u = (us >= ru[0]) & (us <= ru[1])
-            inside_v = (vs >= rv[0]) & (vs <= rv[1])
-            colors[np.ix_(inside_u, inside_v)] = REGION_COLOR
-        key = (us.size, vs.size)
-        if self._faces is None or self._faces[0] != key:
-            self._faces = (key, grid_faces(*key))
+        colors[mesh.in_region] = REGION_COLOR
         md = _SplineMeshData(
-            pts.reshape(-1, 3).astype(np.float32),
-            self._faces[1],
-            nrm.reshape(-1, 3),
+            mesh.points_m.reshape(-1, 3).astype(np.float32),
+            mesh.faces,
+            mesh.normals.reshape(-1, 3),
             colors.reshape(-1, 4),
         )
         fv.body.set_data(meshdata=md)
         if fv.body.shading_filter.shininess != SHININESS:
             fv.body.shading_filter.shininess = SHININESS  # needs mesh data to be set
         ctrl = np.asarray(form.control_points, dtype=np.float64)
-        fv.net.set_data(pos=_net_segments(ctrl))
-        lo = np.minimum(pts.reshape(-1, 3).min(0), ctrl.reshape(-1, 3).min(0))
-        hi = np.maximum(pts.reshape(-1, 3).max(0), ctrl.reshape(-1, 3).max(0))
+        fv.net.set_data(pos=net_segments(ctrl))
+        lo, hi = mesh.bounds()
+        lo = np.minimum(lo, ctrl.reshape(-1, 3).min(0))
+        hi = np.maximum(hi, ctrl.reshape(-1, 3).max(0))
         fv.bounds = (lo, hi)
-        if region:
-            fv.region.set_data(
-                pos=self._region_outline(form, ru, rv, float(np.linalg.norm(hi - lo)))
-            )
-        fv.region.visible = bool(region)
-
-    @staticmethod
-    def _region_outline(
-        form: Any, ru: tuple[float, ...], rv: tuple[float, ...], diag_m: float
-    ) -> FloatArray:
-        """The region's border on the surface, lifted a little along the normal."""
-        n = 24
-        tu, tv = np.linspace(ru[0], ru[1], n), np.linspace(rv[0], rv[1], n)
-        sides = []
-        for us, vs in (
-            (tu, np.array([rv[0]])),
-            (np.array([ru[1]]), tv),
-            (tu[::-1], np.array([rv[1]])),
-            (np.array([ru[0]]), tv[::-1]),
-        ):
-            p, nrm = form.tessellate(us, vs)
-            sides.append(p.reshape(-1, 3) + 2e-3 * diag_m * nrm.reshape(-1, 3))
-        return np.concatenate(sides)
+        if mesh.region:
+            lift = OUTLINE_LIFT_REL * float(np.linalg.norm(hi - lo))
+            fv.region.set_data(pos=region_outline(form, mesh.region, lift))
+        fv.region.visible = bool(mesh.region)
 
     def _fill_curve(self, fv: _FormVisuals, state: FormState) -> None:
         form: Any = state.form  # a BSplineCurve: the model checked it
         t0, t1 = form.domain
-        ts = np.linspace(t0, t1, 10 * self.samples)
-        pts = _as_3d(np.asarray(form.evaluate_many(ts), dtype=np.float64))
+        if self.samples is None:
+            pts = curve_points(form, per_span=4 * self.per_span, max_samples=4 * self.max_samples)
+        else:
+            ts = axis_samples(form.knots, t0, t1, samples=10 * self.samples)
+            pts = as_3d(np.asarray(form.evaluate_many(ts), dtype=np.float64))
         fv.body.set_data(pos=pts)
-        ctrl = _as_3d(np.asarray(form.control_points, dtype=np.float64))
+        ctrl = as_3d(np.asarray(form.control_points, dtype=np.float64))
         fv.net.set_data(pos=ctrl)
-        region = _clip(state.region[0], t0, t1) if len(state.region) == 1 else ()
+        region = clip_interval(state.region[0], t0, t1) if len(state.region) == 1 else ()
         shown = bool(region)
         if shown:
-            seg_t = np.linspace(region[0], region[1], 2 * self.samples)
-            fv.region.set_data(pos=_as_3d(np.asarray(form.evaluate_many(seg_t), dtype=np.float64)))
+            fv.region.set_data(pos=curve_points(form, (region[0], region[1])))
         fv.region.visible = shown
         fv.bounds = (np.minimum(pts.min(0), ctrl.min(0)), np.maximum(pts.max(0), ctrl.max(0)))
 
@@ -379,10 +341,9 @@ class FormView:
             return
         origin, vec = force
         magnitude = math.sqrt(sum(c * c for c in vec))
-        half = self._hardness_n or ARROW_HALF_FORCE_N
-        length = ARROW_MAX_REL * self._extent_m * magnitude / (magnitude + half)
+        length = arrow_length_m(magnitude, self._extent_m, self._hardness_n)
         direction = np.asarray(vec, dtype=np.float64) / magnitude
-        glyph = arrow_glyph(origin, direction * length, radius_m=0.008 * self._extent_m)
+        glyph = arrow_glyph(origin, direction * length, radius_m=ARROW_RADIUS_REL * self._extent_m)
         self.arrow.set_data(
             vertices=glyph.vertices_m.astype(np.float32), faces=glyph.faces, color=glyph.color
         )

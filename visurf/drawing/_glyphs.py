@@ -3,7 +3,7 @@
 A tool is drawn with its real shape and size, read from its spec (the
 JSON-safe mapping ``tool.spec()`` of :mod:`visurf.tools`, as carried by
 :class:`visurf.messages.SelectTool`), and placed at the device pose in the
-tool frame of :mod:`visurf.tools._collide`: local ``-z`` is the direction the
+tool frame of the tools' collision tests: local ``-z`` is the direction the
 tool pushes in, local ``+z`` points back toward the handle (with the identity
 orientation the tool pushes straight down onto a patch in the plane z = 0).
 
@@ -35,18 +35,16 @@ import numpy as np
 import numpy.typing as npt
 from scipy.spatial.transform import Rotation
 
+from visurf.drawing._palette import ARROW_COLOR, TOOL_COLOR, Rgba
+
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int32]
-Rgba = tuple[float, float, float, float]
 
 #: Radius used for kinds that have no size of their own, metres.
 DEFAULT_MARKER_RADIUS_M = 0.005
 
 #: Blade thickness relative to its larger side, when the spec gives none.
 BLADE_THICKNESS_REL = 0.04
-
-TOOL_COLOR: Rgba = (0.80, 0.55, 0.20, 1.0)
-ARROW_COLOR: Rgba = (0.90, 0.15, 0.15, 1.0)
 
 
 @dataclass(frozen=True, slots=True)
