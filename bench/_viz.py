@@ -24,9 +24,10 @@ from typing import Any
 
 import numpy as np
 
+from visurf.drawing import ViewModel
 from visurf.forms import BSplineSurface, flat_patch
 from visurf.messages import FormState, Pose, SelectTool
-from visurf.viz import OffscreenRenderer, ViewModel
+from visurf.viz import OffscreenRenderer
 
 SIZE = (640, 480)
 SAMPLES = 48
@@ -72,7 +73,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     from vispy import scene
     from vispy.geometry import MeshData
 
-    from visurf.viz import grid_faces
+    from visurf.drawing import grid_faces
 
     view.auto_frame = False
     view.clear()

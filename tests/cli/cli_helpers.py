@@ -41,7 +41,7 @@ def image(path: Path) -> np.ndarray:
 
 def surface_mask(img: np.ndarray, tol: int = 12) -> np.ndarray:
     """Pixels that are not the background colour, (H, W) bool."""
-    from visurf.viz import BACKGROUND
+    from visurf.drawing import BACKGROUND
 
     bg = np.array(BACKGROUND[:3]) * 255.0
     return (np.abs(img.astype(float) - bg) > tol).any(axis=2)

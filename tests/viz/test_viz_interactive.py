@@ -11,8 +11,9 @@ import pytest
 from vispy.util import keys
 from viz_helpers import patch
 
+from visurf.drawing import ViewModel
 from visurf.messages import FormState, Pose, SelectTool
-from visurf.viz import DeviceStandIn, Viewer, ViewModel, WindowSession
+from visurf.viz import DeviceStandIn, Viewer, WindowSession
 
 TOOLS = [
     {"kind": "trowel", "width_m": 0.04, "length_m": 0.01},

@@ -5,6 +5,7 @@ from __future__ import annotations
 import pytest
 from viz_helpers import bumped, patch
 
+from visurf.drawing import ViewModel
 from visurf.messages import (
     Contact,
     DeviceStatus,
@@ -15,7 +16,6 @@ from visurf.messages import (
     VelocityCommand,
     Wrench,
 )
-from visurf.viz import ViewModel
 
 
 def test_keeps_the_highest_version_per_form_and_reports_it_once() -> None:

@@ -7,10 +7,10 @@ from pathlib import Path
 from viz_helpers import bumped, changed
 
 from visurf import names
+from visurf.drawing import ViewModel
 from visurf.messages import Contact, ForceCommand, FormState, Pose, SelectTool
 from visurf.recording import RecordingWriter, read_recording
 from visurf.tools import CurvingSpec
-from visurf.viz import ViewModel
 
 #: A tool switch is told to a tool actor, not published; the test records it on a
 #: topic of its own so that the file carries it as the live stream does.

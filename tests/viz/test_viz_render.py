@@ -9,10 +9,11 @@ import pytest
 from PIL import Image
 from viz_helpers import HEIGHT, WIDTH, background_mask, bbox, bumped, changed, patch
 
+from visurf.drawing import ViewModel
 from visurf.forms import curve_through_points
 from visurf.messages import Contact, ForceCommand, FormState, Pose, SelectTool
 from visurf.tools import PushSpec, TrowelSpec
-from visurf.viz import ViewModel, render_png, save_gif
+from visurf.viz import render_png, save_gif
 
 TOP = (90.0, 0.0)  # camera (elevation, azimuth): looking straight down
 

@@ -30,7 +30,7 @@ def changed(a: np.ndarray, b: np.ndarray, tol: int = 12) -> np.ndarray:
 
 def background_mask(img: np.ndarray, tol: int = 12) -> np.ndarray:
     """Pixels that show the background colour, (H, W) bool."""
-    from visurf.viz import BACKGROUND
+    from visurf.drawing import BACKGROUND
 
     bg = np.array(BACKGROUND[:3]) * 255.0
     return (np.abs(img[..., :3].astype(float) - bg) <= tol).all(axis=2)

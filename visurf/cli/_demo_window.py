@@ -17,7 +17,7 @@ from typing import Any
 
 from visurf.actors import ActorSystem
 from visurf.cli._demo import DemoResult, run_demo
-from visurf.cli._render import ToolSelections
+from visurf.drawing import ToolSelections
 from visurf.launch import LaunchSpec
 
 logger = logging.getLogger(__name__)
@@ -34,7 +34,8 @@ def run_with_window(spec: LaunchSpec, out: Path, *, resolution: int) -> DemoResu
     """
     from vispy import app
 
-    from visurf.viz import FormView, Viewer, ViewModel, use_backend
+    from visurf.drawing import ViewModel
+    from visurf.viz import FormView, Viewer, use_backend
 
     use_backend(headless=False)
     view = FormView(WINDOW_SIZE, show=True)

@@ -18,35 +18,15 @@ from typing import Any
 
 from visurf.cli._args import add_command, image_size, int_at_least
 from visurf.cli._progress import bar
+from visurf.drawing import ToolSelections
 from visurf.errors import RecordingError, UsageError
-from visurf.messages import DeformRequest, FormState, SelectTool
-from visurf.typing import ToolSpecLike
+from visurf.messages import FormState
 
 #: Default image size, pixels.
 DEFAULT_SIZE = (800, 600)
 
 #: Default most frames of an animation.
 DEFAULT_FRAMES = 40
-
-
-class ToolSelections:
-    """Restores tool switches for a viewer from the deform requests that follow them.
-
-    A tool switch is told to the tool actor, not published, so a recording
-    (or a bus tap) carries it only in the spec of the deform requests that
-    follow; :meth:`before` gives the SelectTool to show ahead of a request
-    that uses a new tool.
-    """
-
-    def __init__(self) -> None:
-        self._current: ToolSpecLike | None = None
-
-    def before(self, msg: object) -> SelectTool | None:
-        """The SelectTool to show before ``msg``, or None."""
-        if isinstance(msg, DeformRequest) and msg.tool != self._current:
-            self._current = msg.tool
-            return SelectTool(msg.stamp_s, msg.tool)
-        return None
 
 
 def with_tool_selections(messages: Iterable[object]) -> Iterator[object]:
@@ -130,7 +110,7 @@ def render_messages(
         UsageError: for an extension other than .png / .gif.
         RecordingError: for messages with no form state.
     """
-    from visurf.viz import ViewModel
+    from visurf.drawing import ViewModel
 
     model = ViewModel(hardness_n=hardness_n)
     suffix = out.suffix.lower()

@@ -5,7 +5,8 @@ No graphics library here (numpy only): :mod:`visurf.viz` draws it with vispy,
 
 * :class:`ViewModel`: the latest state of every stream a view shows (forms,
   pose, contact, force, tool, device status), fed by messages, with
-  :class:`Changes` since the last look and the :class:`HudInfo` numbers.
+  :class:`Changes` since the last look and the :class:`HudInfo` numbers;
+  :class:`ToolSelections` restores tool switches from deform requests.
 * Forms for display, sampled per knot span within a bound
   (:func:`surface_mesh`, :func:`curve_points`, :func:`axis_samples`,
   :func:`region_outline`, :func:`net_segments`, :func:`grid_faces`).
@@ -37,7 +38,7 @@ from visurf.drawing._mesh import (
     span_samples,
     surface_mesh,
 )
-from visurf.drawing._model import Changes, HudInfo, ViewModel, tool_data
+from visurf.drawing._model import Changes, HudInfo, ToolSelections, ViewModel, tool_data
 from visurf.drawing._palette import (
     ARROW_COLOR,
     ARROW_RADIUS_REL,
@@ -69,6 +70,7 @@ __all__ = [
     "HudInfo",
     "Rgba",
     "SurfaceMesh",
+    "ToolSelections",
     "ViewModel",
     "arrow_glyph",
     "arrow_length_m",

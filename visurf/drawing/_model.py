@@ -20,6 +20,7 @@ import msgspec
 
 from visurf.messages import (
     Contact,
+    DeformRequest,
     DeviceStatus,
     ForceCommand,
     FormState,
@@ -334,3 +335,23 @@ class ViewModel:
         self._dirty_forms.clear()
         self._dirty_tool = self._dirty_force = self._dirty_hud = False
         return changes
+
+
+class ToolSelections:
+    """Restores tool switches for a viewer from the deform requests that follow them.
+
+    A tool switch is told to the tool actor, not published, so a recording
+    (or a bus tap) carries it only in the spec of the deform requests that
+    follow; :meth:`before` gives the SelectTool to show ahead of a request
+    that uses a new tool.
+    """
+
+    def __init__(self) -> None:
+        self._current: ToolSpecLike | None = None
+
+    def before(self, msg: object) -> SelectTool | None:
+        """The SelectTool to show before ``msg``, or None."""
+        if isinstance(msg, DeformRequest) and msg.tool != self._current:
+            self._current = msg.tool
+            return SelectTool(msg.stamp_s, msg.tool)
+        return None

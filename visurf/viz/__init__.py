@@ -1,7 +1,8 @@
 """Visualization with vispy: a scene that draws forms, tools and forces from messages.
 
 viz consumes :mod:`visurf.messages` only (live or from a recording) through a
-:class:`ViewModel` (from :mod:`visurf.drawing`, which also gives the meshes); :class:`FormView` draws the model on a vispy SceneCanvas;
+:class:`visurf.drawing.ViewModel` (:mod:`visurf.drawing` also gives the
+meshes and colours); :class:`FormView` draws the model on a vispy SceneCanvas;
 :class:`OffscreenRenderer` renders PNGs and GIFs headless (EGL, no display);
 :class:`DeviceStandIn` lets a desktop user drive the tool with the mouse;
 :class:`Viewer` takes messages from any thread (``viewer.post``) for the GUI
@@ -24,19 +25,6 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 from visurf._plugins import lazy_attributes
-from visurf.drawing import (
-    BACKGROUND,
-    Changes,
-    Glyph,
-    HudInfo,
-    ViewModel,
-    arrow_glyph,
-    grid_faces,
-    place,
-    rotation_matrix,
-    tool_glyph,
-    tool_mesh,
-)
 from visurf.viz._backend import BackendInfo, display_available, use_backend
 
 if TYPE_CHECKING:
@@ -62,27 +50,16 @@ __getattr__ = lazy_attributes(
 
 
 __all__ = [
-    "BACKGROUND",
     "BackendInfo",
-    "Changes",
     "DeviceStandIn",
     "FormView",
-    "Glyph",
-    "HudInfo",
     "OffscreenRenderer",
-    "ViewModel",
     "Viewer",
     "WindowSession",
-    "arrow_glyph",
     "display_available",
-    "grid_faces",
-    "place",
     "render_png",
-    "rotation_matrix",
     "run_window",
     "save_gif",
     "save_png",
-    "tool_glyph",
-    "tool_mesh",
     "use_backend",
 ]

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from visurf.viz import arrow_glyph, rotation_matrix, tool_glyph
+from visurf.drawing import arrow_glyph, rotation_matrix, tool_glyph
 
 TROWEL = {"kind": "trowel", "length_m": 0.08, "width_m": 0.02, "confine": "paper", "margin": 0.1}
 
