@@ -44,6 +44,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import msgspec
+
 from visurf import names
 from visurf.actors import ActorSystem
 from visurf.cli._args import add_command, add_resolution, image_size
@@ -290,6 +292,7 @@ def run_demo(
     start = time.perf_counter()
     out.mkdir(parents=True, exist_ok=True)
     result = DemoResult(out=out, stats=DemoStats())
+    spec = _without_missing_foxglove(spec, result.notes)
     initial = {f.id: make_form(f, spec.source) for f in spec.forms}
     recording = out / RECORDING_NAME
     launch = asyncio.run(_live(spec, recording, result.stats, tap, on_system, handle_sigint))
@@ -324,6 +327,15 @@ def run_demo(
         )
     result.total_s = time.perf_counter() - start
     return result
+
+
+def _without_missing_foxglove(spec: LaunchSpec, notes: list[str]) -> LaunchSpec:
+    """``spec`` without the recording's Foxglove channels when the SDK is missing (with a note)."""
+    record = spec.record
+    if record is None or not record.foxglove or importlib.util.find_spec("foxglove"):
+        return spec
+    notes.append("Foxglove channels not recorded: install the extra `pip install visurf[foxglove]`")
+    return msgspec.structs.replace(spec, record=msgspec.structs.replace(record, foxglove=False))
 
 
 def _net_size(form: Any) -> str:

@@ -7,8 +7,9 @@ import asyncio
 import sys
 from pathlib import Path
 
-from visurf.actors import SimClock, format_info
-from visurf.launch import LaunchResult, load_launch, run_launch
+from visurf.actors import ActorSystem, SimClock, format_info
+from visurf.foxglove import DEFAULT_HOST, DEFAULT_PORT
+from visurf.launch import FOXGLOVE_NODE, LaunchResult, load_launch, run_launch
 
 
 def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -26,7 +27,32 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     parser.add_argument(
         "--save-forms", metavar="DIR", type=Path, help="save every final form as DIR/<id>.json"
     )
+    add_foxglove(parser)
     parser.set_defaults(func=run)
+
+
+def add_foxglove(parser: argparse.ArgumentParser) -> None:
+    """The ``--foxglove [HOST:PORT]`` option (the live 3D view)."""
+    parser.add_argument(
+        "--foxglove",
+        nargs="?",
+        const=f"{DEFAULT_HOST}:{DEFAULT_PORT}",
+        metavar="HOST:PORT",
+        help=(
+            "serve the live 3D view to Foxglove (default 127.0.0.1:8765; port 0: any free one); "
+            "other machines reach it only if HOST is not a loopback address"
+        ),
+    )
+
+
+def announce(result_url: str | None) -> None:
+    """Tell the user where the Foxglove view is served."""
+    if result_url:
+        print(
+            f"foxglove: serving the 3D view at {result_url} "
+            "(Foxglove: Open connection > Foxglove WebSocket)",
+            flush=True,
+        )
 
 
 def print_result(result: LaunchResult, show_info: bool) -> None:
@@ -55,10 +81,26 @@ def exit_code(result: LaunchResult, command: str) -> int:
     return 0
 
 
+def started(system: ActorSystem) -> None:
+    """Print the Foxglove view's address once the nodes run (an ``on_started`` callback)."""
+    names = {a.name for a in system.actors()}
+    if FOXGLOVE_NODE in names:
+        announce(getattr(system.actor(FOXGLOVE_NODE), "url", None))
+
+
 def run(args: argparse.Namespace) -> int:
     spec = load_launch(args.config)
     clock = SimClock() if args.sim else None
-    result = asyncio.run(run_launch(spec, clock=clock, record_path=args.record, handle_sigint=True))
+    result = asyncio.run(
+        run_launch(
+            spec,
+            clock=clock,
+            record_path=args.record,
+            handle_sigint=True,
+            foxglove=args.foxglove,
+            on_started=started,
+        )
+    )
     if args.save_forms:
         from visurf.forms import save_form
 

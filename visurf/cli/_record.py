@@ -38,7 +38,10 @@ def run(args: argparse.Namespace) -> int:
         topics = tuple(names.topic(t) for t in args.topic)
     except ValueError as err:
         raise UsageError(f"--topic: {err}") from err
-    spec = msgspec.structs.replace(spec, record=RecordSpec(path=args.output, topics=topics))
+    record = spec.record or RecordSpec(path=args.output)  # keeps the file's foxglove switch
+    spec = msgspec.structs.replace(
+        spec, record=msgspec.structs.replace(record, path=args.output, topics=topics)
+    )
     clock = SimClock() if args.sim else None
     result = asyncio.run(run_launch(spec, clock=clock, handle_sigint=True))
     print_result(result, args.info)

@@ -10,7 +10,15 @@
 See ``configs/launch/*.toml`` for examples.
 """
 
-from visurf.launch._run import LaunchResult, make_device_node, make_form, run_launch
+from visurf.launch._run import (
+    FOXGLOVE_NODE,
+    LaunchResult,
+    foxglove_endpoint,
+    make_device_node,
+    make_form,
+    make_view_node,
+    run_launch,
+)
 from visurf.launch._spec import (
     DeviceSpec,
     FormSpec,
@@ -19,11 +27,13 @@ from visurf.launch._spec import (
     ScriptedSpec,
     SystemSpec,
     ToolNodeSpec,
+    ViewerSpec,
     load_launch,
     parse_launch,
 )
 
 __all__ = [
+    "FOXGLOVE_NODE",
     "DeviceSpec",
     "FormSpec",
     "LaunchResult",
@@ -32,9 +42,12 @@ __all__ = [
     "ScriptedSpec",
     "SystemSpec",
     "ToolNodeSpec",
+    "ViewerSpec",
+    "foxglove_endpoint",
     "load_launch",
     "make_device_node",
     "make_form",
+    "make_view_node",
     "parse_launch",
     "run_launch",
 ]

@@ -29,6 +29,7 @@ from visurf.actors import (
 from visurf.drivers.canopen import load_rig
 from visurf.drivers.haptics import hand_from_spec, load_haptics, merge_haptics
 from visurf.errors import ActorStoppedError, AskTimeoutError, ConfigError
+from visurf.foxglove import DEFAULT_HOST, DEFAULT_PORT, FoxgloveViewNode, parse_endpoint
 from visurf.launch._spec import DeviceSpec, FormSpec, LaunchSpec
 from visurf.messages import DeviceStatus, FormState
 from visurf.nodes import DeviceNode, FormActor, ScriptedPoseSource, ToolActor, WarmUp
@@ -39,6 +40,8 @@ logger = logging.getLogger(__name__)
 
 SHAPE_FACTORIES = ("flat_patch",)
 WARM_UP_TIMEOUT_S = 120.0
+#: The node name of the Foxglove view.
+FOXGLOVE_NODE = "foxglove"
 
 
 def make_form(spec: FormSpec, source: str = "<launch>") -> Any:
@@ -91,6 +94,7 @@ class LaunchResult:
     duration_s: float | None = None
     end: str = "done"
     recorder: str | None = None
+    foxglove_url: str | None = None
 
     def problem(self) -> str | None:
         """Why the run did not end as it should, in one line; None when it did.
@@ -181,6 +185,34 @@ async def _spawn_nodes(
     return form_actors
 
 
+def foxglove_endpoint(spec: LaunchSpec, override: str | None = None) -> str | None:
+    """The ``HOST:PORT`` the Foxglove view serves on: ``override``, else ``[viewer] foxglove``."""
+    if override is not None:
+        return override
+    wanted = spec.viewer.foxglove if spec.viewer is not None else False
+    if wanted is True:
+        return f"{DEFAULT_HOST}:{DEFAULT_PORT}"
+    return wanted or None
+
+
+def make_view_node(spec: LaunchSpec, endpoint: str) -> FoxgloveViewNode:
+    """The Foxglove view node of a launch: its forms, first tool and hardness, at ``endpoint``.
+
+    Raises:
+        ConfigError: for a malformed endpoint.
+    """
+    host, port = parse_endpoint(endpoint)
+    return FoxgloveViewNode(
+        FOXGLOVE_NODE,
+        form_ids=[f.id for f in spec.forms],
+        host=host,
+        port=port,
+        rate_hz=spec.viewer.rate_hz if spec.viewer is not None else 30.0,
+        hardness_n=spec.forms[0].hardness_n,
+        tool_spec=spec.tools[0].tool if spec.tools else None,
+    )
+
+
 def make_device_node(spec: DeviceSpec, source: str = "<launch>") -> DeviceNode:
     """Build the ``[device]`` node: rig file, its ``haptics`` section plus overrides, hand.
 
@@ -217,6 +249,8 @@ async def run_launch(
     registry: ToolRegistry | None = None,
     handle_sigint: bool = False,
     on_started: Callable[[ActorSystem], Any] | None = None,
+    foxglove: str | None = None,
+    until_stopped: bool = False,
 ) -> LaunchResult:
     """Run ``spec`` until done, ``duration_s``, or a stop request.
 
@@ -228,9 +262,14 @@ async def run_launch(
             one for every node, so each tool is built once.
         handle_sigint: make Ctrl-C stop the system cleanly instead of cancelling it.
         on_started: called with the running system once every node is spawned.
+        foxglove: serve the Foxglove view at this ``HOST:PORT`` (overrides
+            ``[viewer] foxglove``).
+        until_stopped: run until something stops the system (a window closed,
+            Ctrl-C), not until the nodes are done; the reason is then ``"stopped"``.
 
     Raises:
-        ConfigError: if a node cannot be built from the file.
+        ConfigError: if a node cannot be built from the file, or the Foxglove
+            view cannot serve at its address.
         ActorError: if supervision stopped the system after a failure.
     """
     if clock is None:
@@ -252,11 +291,23 @@ async def run_launch(
                 system.params.preset(name, value)
             path = record_path or (spec.record.path if spec.record else None)
             if path:
-                topics = spec.record.topics if spec.record else ()
-                recorder = RecorderActor(path, topics)
+                record = spec.record
+                recorder = RecorderActor(
+                    path,
+                    record.topics if record else (),
+                    foxglove=record is not None and record.foxglove,
+                    foxglove_rate_hz=record.foxglove_rate_hz if record else 30.0,
+                    hardness_n=spec.forms[0].hardness_n,
+                    tool_spec=spec.tools[0].tool if spec.tools else None,
+                )
                 system.spawn(recorder)
                 result.recording = path
                 result.recorder = recorder.name
+            endpoint = foxglove_endpoint(spec, foxglove)
+            if endpoint is not None:
+                view = make_view_node(spec, endpoint)
+                result.foxglove_url = view.serve()  # a bad address fails here, in one line
+                system.spawn(view)
             form_actors = await _spawn_nodes(
                 system, spec, registry if registry is not None else default_registry()
             )
@@ -264,9 +315,14 @@ async def run_launch(
                 on_started(system)
             timeout = spec.duration_s if spec.duration_s is not None else float("inf")
             try:
-                await system.wait_idle(timeout_s=timeout)
-                result.reason = "stopped" if system.stopping else "done"
-            except AskTimeoutError:
+                if until_stopped:
+                    cap = None if spec.duration_s is None else spec.duration_s
+                    await asyncio.wait_for(system.wait_stopped(), cap)
+                    result.reason = "stopped"
+                else:
+                    await system.wait_idle(timeout_s=timeout)
+                    result.reason = "stopped" if system.stopping else "done"
+            except (AskTimeoutError, TimeoutError):
                 result.reason = "duration"
             result.info = introspect(system)
             result.forms = {a.form_id: a.snapshot() for a in form_actors}

@@ -148,10 +148,37 @@ class DeviceSpec(_Table, frozen=True, kw_only=True):
 
 
 class RecordSpec(_Table, frozen=True, kw_only=True):
-    """``[record]``: where, and which topics (empty = all)."""
+    """``[record]``: where, which topics (empty = all), and the Foxglove channels.
+
+    Attributes:
+        path: the MCAP file.
+        topics: the topics to record; empty records every topic.
+        foxglove: also write the 3D scene in Foxglove's schemas (``/foxglove/...``
+            channels beside visurf's own), so Foxglove's 3D panel shows the
+            recording; needs the ``foxglove`` extra.
+        foxglove_rate_hz: most scene frames per second of the recording.
+    """
 
     path: str
     topics: tuple[names.Topic[Any], ...] = ()
+    foxglove: bool = False
+    foxglove_rate_hz: Annotated[float, Meta(gt=0, le=30)] = 30.0
+
+
+class ViewerSpec(_Table, frozen=True, kw_only=True):
+    """``[viewer]``: the live views of a run.
+
+    Attributes:
+        foxglove: serve the 3D scene to Foxglove over its WebSocket protocol at
+            ``"HOST:PORT"`` (``true``: 127.0.0.1:8765; a port of 0 takes any
+            free one); it runs beside the forms (the modeller), never in the
+            device's process. Anything but a loopback address serves other
+            machines too: give it only on purpose.
+        rate_hz: most frames per second sent to Foxglove.
+    """
+
+    foxglove: str | bool = False
+    rate_hz: Annotated[float, Meta(gt=0, le=30)] = 30.0
 
 
 class LaunchSpec(_Table, frozen=True, kw_only=True):
@@ -165,6 +192,7 @@ class LaunchSpec(_Table, frozen=True, kw_only=True):
         device: the haptic device node, or None.
         params: parameters preset by name (numbers, strings, booleans).
         record: recording, or None.
+        viewer: the live views (Foxglove), or None.
     """
 
     forms: Annotated[tuple[FormSpec, ...], Meta(min_length=1)]
@@ -174,6 +202,7 @@ class LaunchSpec(_Table, frozen=True, kw_only=True):
     device: DeviceSpec | None = None
     params: dict[str, Any] = msgspec.field(default_factory=dict)
     record: RecordSpec | None = None
+    viewer: ViewerSpec | None = None
     _source: str = ""
 
     @property

@@ -4,8 +4,10 @@
   JSON schema per type) for recordings.
 * :class:`RecordingWriter` / :class:`RecordingReader` (:func:`read_recording`,
   :func:`recording_info`, :func:`format_recording_info`): MCAP files that
-  Foxglove and the ``mcap`` CLI open; a crash leaves a readable prefix.
-* :class:`RecorderActor`: records a running system's topics.
+  Foxglove and the ``mcap`` CLI open; a crash leaves a readable prefix;
+  channels of other encodings (Foxglove's protobuf scene) are listed, not read.
+* :class:`RecorderActor`: records a running system's topics, and with
+  ``foxglove=True`` the 3D scene in Foxglove's schemas beside them.
 * Replay: :func:`replay_recording` into a running system, :func:`replay_file`
   into fresh form actors, :func:`export_process` / :func:`replay_process_file`
   between recordings and deformation processes.
@@ -20,8 +22,8 @@ from visurf.recording._mcap import (
     read_recording,
     recording_info,
 )
+from visurf.recording._recorder import FOXGLOVE_ENCODING, RecorderActor
 from visurf.recording._replay import (
-    RecorderActor,
     ReplayReport,
     export_process,
     process_to_requests,
@@ -32,6 +34,7 @@ from visurf.recording._replay import (
 )
 
 __all__ = [
+    "FOXGLOVE_ENCODING",
     "MessageCodec",
     "RecordedMessage",
     "RecorderActor",

@@ -4,6 +4,8 @@ Recordings are plain MCAP files (profile ``""``, message encoding ``json``,
 schema encoding ``jsonschema``) so Foxglove and the ``mcap`` CLI open them.
 Each topic is one channel; the schema is named after the message class,
 which is how a reader knows what to rebuild. Reading parses data only.
+Channels of another encoding (the Foxglove scene the recorder may write
+beside, ``protobuf``) are counted and listed, never decoded.
 
 Crash safety: the writer closes a chunk at least every ``flush_interval_s``
 (and whenever it grows past ``chunk_size``), so a crash loses at most the
@@ -85,6 +87,8 @@ class RecordingWriter:
         self._channels: dict[str, int] = {}
         self._chunk_start_ns: int | None = None
         self._unknown_topics: set[str] = set()
+        self._foreign_schemas: dict[tuple[str, str], int] = {}
+        self._foreign_channels: dict[str, tuple[int, str]] = {}
 
     def _channel(self, topic: str, cls: type) -> int:
         cid = self._channels.get(topic)
@@ -100,6 +104,44 @@ class RecordingWriter:
         cid = self._writer.register_channel(topic, MESSAGE_ENCODING, sid)
         self._channels[topic] = cid
         return cid
+
+    def write_encoded(
+        self,
+        topic: str,
+        schema_name: str,
+        schema_encoding: str,
+        schema_data: bytes,
+        message_encoding: str,
+        data: bytes,
+        log_time_ns: int,
+    ) -> None:
+        """Append an already-encoded message of another schema family (e.g. Foxglove's protobuf).
+
+        Raises:
+            RecordingError: if the recording is closed, or ``topic`` is a channel
+                of another schema or encoding already.
+        """
+        if self._fh is None:
+            raise RecordingError(f"recording {self.path} is closed")
+        key = (schema_name, schema_encoding)
+        sid = self._foreign_schemas.get(key)
+        if sid is None:
+            sid = self._writer.register_schema(schema_name, schema_encoding, schema_data)
+            self._foreign_schemas[key] = sid
+        cid = self._channels.get(topic)
+        if cid is None:
+            cid = self._writer.register_channel(topic, message_encoding, sid)
+            self._channels[topic] = cid
+            self._foreign_channels[topic] = (sid, message_encoding)
+        elif self._foreign_channels.get(topic) != (sid, message_encoding):
+            raise RecordingError(
+                f"recording {self.path}: topic {topic!r} already carries another schema"
+            )
+        t_ns = max(0, int(log_time_ns))
+        self._writer.add_message(
+            cid, log_time=t_ns, data=data, publish_time=t_ns, sequence=self.messages_written
+        )
+        self.messages_written += 1
 
     def write(self, topic: Topic[M], message: M, log_time_s: float) -> None:
         """Append ``message`` published on ``topic`` at ``log_time_s``.
@@ -199,6 +241,14 @@ class TopicSummary:
     count: int = 0
     first_s: float = 0.0
     last_s: float = 0.0
+    encoding: str = MESSAGE_ENCODING
+
+    def add(self, t_s: float) -> None:
+        """Count one more message at ``t_s``."""
+        if self.count == 0:
+            self.first_s = t_s
+        self.count += 1
+        self.last_s = t_s
 
     @property
     def rate_hz(self) -> float:
@@ -225,6 +275,8 @@ class RecordingReader:
     Iterate it to get :class:`RecordedMessage` items. A file cut short (no
     footer, a torn chunk) yields everything up to its last complete chunk;
     afterwards ``truncated`` is True and ``note`` says what was lost.
+    Messages of channels in another encoding than ViSurf's JSON (Foxglove's
+    protobuf scene) are not yielded: ``other_topics`` counts them.
 
     Args:
         path: the MCAP file.
@@ -241,6 +293,7 @@ class RecordingReader:
         self.truncated = False
         self.note = ""
         self.complete_chunks = 0
+        self.other_topics: dict[str, TopicSummary] = {}
         if not self.path.is_file():
             raise RecordingError(f"no recording at {self.path}")
 
@@ -286,6 +339,8 @@ class RecordingReader:
                     elif isinstance(rec, Channel):
                         channels[rec.id] = rec
                     elif isinstance(rec, Message):
+                        if self._other(rec, schemas, channels):
+                            continue
                         yield self._decode(rec, schemas, channels)
                         count += 1
                 if isinstance(record, Footer):
@@ -301,17 +356,30 @@ class RecordingReader:
         )
         logger.warning("%s", self.note)
 
+    def _other(
+        self, rec: Message, schemas: dict[int, Schema], channels: dict[int, Channel]
+    ) -> bool:
+        """Count ``rec`` if its channel is of another encoding; whether it was."""
+        channel = channels.get(rec.channel_id)
+        if channel is None or channel.message_encoding == MESSAGE_ENCODING:
+            return False
+        summary = self.other_topics.get(channel.topic)
+        if summary is None:
+            schema = schemas.get(channel.schema_id)
+            summary = self.other_topics[channel.topic] = TopicSummary(
+                channel.topic,
+                schema.name if schema is not None else "?",
+                encoding=channel.message_encoding,
+            )
+        summary.add(rec.log_time / _NS)
+        return True
+
     def _decode(
         self, rec: Message, schemas: dict[int, Schema], channels: dict[int, Channel]
     ) -> RecordedMessage:
         channel = channels.get(rec.channel_id)
         if channel is None:
             raise RecordingError(f"{self.path}: message on unknown channel {rec.channel_id}")
-        if channel.message_encoding != MESSAGE_ENCODING:
-            raise RecordingError(
-                f"{self.path}: topic {channel.topic!r} uses encoding "
-                f"{channel.message_encoding!r}; ViSurf reads only {MESSAGE_ENCODING!r}"
-            )
         schema = schemas.get(channel.schema_id)
         if schema is None:
             raise RecordingError(f"{self.path}: topic {channel.topic!r} has no schema")
@@ -338,14 +406,16 @@ def recording_info(
     for item in reader:
         s = by_topic.get(item.topic)
         if s is None:
-            s = by_topic[item.topic] = TopicSummary(
-                item.topic, type(item.message).__name__, 0, item.log_time_s, item.log_time_s
-            )
-        s.count += 1
-        s.last_s = item.log_time_s
+            s = by_topic[item.topic] = TopicSummary(item.topic, type(item.message).__name__)
+        s.add(item.log_time_s)
         info.messages += 1
         first = item.log_time_s if first is None else min(first, item.log_time_s)
         last = item.log_time_s if last is None else max(last, item.log_time_s)
+    for other in reader.other_topics.values():
+        by_topic[other.topic] = other
+        info.messages += other.count
+        first = other.first_s if first is None else min(first, other.first_s)
+        last = other.last_s if last is None else max(last, other.last_s)
     info.topics = [by_topic[k] for k in sorted(by_topic)]
     info.duration_s = (last - first) if first is not None and last is not None else 0.0
     info.truncated = reader.truncated
@@ -362,7 +432,9 @@ def format_recording_info(info: RecordingInfo) -> str:
     ]
     if info.truncated:
         lines.append(f"WARNING:   {info.note}")
-    lines.append(f"{'topic':<36} {'type':<16} {'count':>8} {'rate_hz':>10}")
+    lines.append(f"{'topic':<36} {'type':<26} {'count':>8} {'rate_hz':>10}  encoding")
     for t in info.topics:
-        lines.append(f"{t.topic:<36} {t.type_name:<16} {t.count:>8} {t.rate_hz:>10.4g}")
+        lines.append(
+            f"{t.topic:<36} {t.type_name:<26} {t.count:>8} {t.rate_hz:>10.4g}  {t.encoding}"
+        )
     return "\n".join(lines)

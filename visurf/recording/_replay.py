@@ -1,4 +1,4 @@
-"""The recorder node, replay into a running system, and deformation-process export/import.
+"""Replay into a running system, and deformation-process export/import.
 
 Replaying a recording feeds every deform request, in the order the form
 actor applied it (``/forms/<id>/deform_requests``), to the form actors of
@@ -14,21 +14,18 @@ from __future__ import annotations
 
 import logging
 import os
-from collections.abc import Iterable
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import msgspec
 
 from visurf import names
-from visurf.actors import Actor, ActorSystem, OverflowPolicy, QoS, SimClock, Subscription, WallClock
+from visurf.actors import ActorSystem, SimClock, WallClock
 from visurf.errors import RecordingError
 from visurf.forms import as_form
 from visurf.messages import DeformRejected, DeformRequest, FormState
 from visurf.nodes import FormActor
-from visurf.recording._codec import MessageCodec
-from visurf.recording._mcap import RecordedMessage, RecordingReader, RecordingWriter
+from visurf.recording._mcap import RecordedMessage, RecordingReader
 from visurf.tools import (
     DeformationProcess,
     Locus,
@@ -40,93 +37,6 @@ from visurf.tools import (
 from visurf.typing import ToolSpecLike
 
 logger = logging.getLogger(__name__)
-
-
-class RecorderActor(Actor):
-    """Records topics to an MCAP file (``visurf record`` and the launch ``[record]`` table).
-
-    Messages are taken from the bus synchronously (a tap: none is missed
-    however fast the publisher) into a bounded queue of ``depth`` messages
-    and written in this actor's task; an overflow is counted in ``dropped``
-    and logged, never silent. The file is closed in :meth:`on_stop`.
-
-    Args:
-        path: the MCAP file to write.
-        topics: the topics to record; empty records every topic.
-        name: node name.
-        depth: queue length between the bus and the file.
-        flush_interval_s: chunk flush interval (bounds what a crash loses).
-    """
-
-    def __init__(
-        self,
-        path: str | os.PathLike[str],
-        topics: Iterable[names.Topic[Any]] = (),
-        name: str = "recorder",
-        depth: int = 100_000,
-        flush_interval_s: float = 0.1,
-        codec: MessageCodec | None = None,
-    ) -> None:
-        super().__init__(name, mailbox_capacity=8, overflow=OverflowPolicy.REJECT)
-        self.path = Path(path)
-        self.topics = frozenset(t.name for t in topics)
-        self.flush_interval_s = flush_interval_s
-        self.codec = codec or MessageCodec()
-        self.writer: RecordingWriter | None = None
-        self._queue: Subscription[tuple[names.Topic[Any], float, Any]] = Subscription(
-            "/*", QoS(depth), notify=self._on_sub_ready
-        )
-        self._queue.handler = self._write
-        self._queue.owner = name
-        self._remove_tap: Any = None
-
-    @property
-    def dropped_messages(self) -> int:
-        """Messages lost because the queue to the file overflowed."""
-        return self._queue.dropped
-
-    async def on_start(self) -> None:
-        """Open the file (once) and start tapping the bus.
-
-        Raises:
-            RecordingError: if the file cannot be created (supervision decides).
-        """
-        if self.writer is None:
-            self.writer = RecordingWriter(
-                self.path, self.codec, flush_interval_s=self.flush_interval_s
-            )
-        if self._remove_tap is None:
-            self._remove_tap = self.system.bus.add_tap(self._tap)
-
-    def _tap(self, topic: names.Topic[Any], message: Any) -> None:
-        if self.topics and topic.name not in self.topics:
-            return
-        before = self._queue.dropped
-        self._queue._push((topic, self.system.clock.now_s(), message))
-        if self._queue.dropped != before and self._queue.dropped % 1000 == 1:
-            logger.error("%s: recording queue full, %d messages dropped", self.name, before + 1)
-
-    def _write(self, item: tuple[names.Topic[Any], float, Any]) -> None:
-        if self.writer is not None:
-            topic, t_s, message = item
-            self.writer.write(topic, message, t_s)
-
-    async def on_stop(self) -> None:
-        """Write what is still queued and close the file (summary and footer)."""
-        if self._remove_tap is not None:
-            self._remove_tap()
-            self._remove_tap = None
-        for item in self._queue.drain():
-            self._write(item)
-        if self.writer is not None:
-            self.writer.close()
-            logger.info(
-                "%s: wrote %s (%d messages, %d dropped)",
-                self.name,
-                self.path,
-                self.writer.messages_written,
-                self._queue.dropped,
-            )
 
 
 @dataclass(slots=True)
