@@ -16,6 +16,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -39,6 +40,7 @@ EXPECTED = [
     "before.png",
     "after.png",
     "sculpt.gif",
+    "session.png",
     "plate.3dm",
     "plate.igs",
     "plate.obj",
@@ -104,6 +106,43 @@ def test_recording_holds_the_run(demo_run: tuple[int, str, str, Path]) -> None:
     assert topics["/device/status"] > 100 and topics["/device/force"] > 100
     assert topics["/forms/plate/state"] > 10
     assert not info.truncated
+
+
+def test_the_recording_holds_the_scene_in_foxglove_schemas(
+    demo_run: tuple[int, str, str, Path],
+) -> None:
+    """Foxglove's 3D panel draws only its own schemas: demo.mcap carries them, and they decode."""
+    pytest.importorskip("foxglove", reason="the foxglove extra is not installed")
+    from mcap.reader import make_reader
+    from mcap_protobuf.decoder import DecoderFactory
+
+    *_, out = demo_run
+    final = load_form(out / "plate.json")
+
+    def decoded(topic: str) -> list[Any]:
+        with open(out / "demo.mcap", "rb") as fh:
+            reader = make_reader(fh, decoder_factories=[DecoderFactory()])
+            return [m for *_, m in reader.iter_decoded_messages(topics=[topic])]
+
+    scenes = decoded("/foxglove/forms/plate")
+    assert len(scenes) > 2
+    last = scenes[-1]
+    assert last.DESCRIPTOR.full_name == "foxglove.SceneUpdate"
+    (entity,) = last.entities
+    assert entity.id == "form/plate" and entity.models[0].media_type == "model/gltf-binary"
+    tf = decoded("/foxglove/tf")
+    assert len(tf) > 30 and tf[-1].DESCRIPTOR.full_name == "foxglove.FrameTransforms"
+    logs = decoded("/foxglove/device")
+    assert logs and "device" in logs[0].message
+    # the last scene is the final form: the model's deepest point is the plate's (glTF is Y-up)
+    import io
+
+    import trimesh
+
+    model = trimesh.load(io.BytesIO(entity.models[0].data), file_type="glb", process=False)
+    lowest = min(float(g.vertices[:, 1].min()) for g in model.geometry.values())
+    deepest = final.evaluate_grid(np.linspace(0, 1, 201), np.linspace(0, 1, 201))[..., 2].min()
+    assert lowest == pytest.approx(deepest, abs=5e-4)
 
 
 def test_final_form_is_sculpted_and_the_process_replays_to_it(

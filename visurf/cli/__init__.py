@@ -27,6 +27,7 @@ SUBCOMMANDS: tuple[str, ...] = (
     "_info",
     "_render",
     "_export",
+    "_plot",
 )
 
 EXIT_OK = 0

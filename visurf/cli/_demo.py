@@ -10,12 +10,16 @@ the form actor deforms it, while the contact force goes back to the hand.
 Then it writes, into the output folder (``--out``,
 default ``./visurf-out/``):
 
-* ``demo.mcap``: the recording of every topic;
+* ``demo.mcap``: the recording of every topic, with the 3D scene in
+  Foxglove's schemas beside (the ``foxglove`` extra), so Foxglove's 3D
+  panel shows it;
 * ``<form>-initial.json`` and ``<form>.json``: the form before and after
   (``visurf.form`` JSON);
 * ``<form>.process.json``: the deformation process (tool loci), which
   replays to the final form bit for bit (checked);
 * ``before.png``, ``after.png`` and ``sculpt.gif``: headless renders;
+* ``session.png``: force and hardness, penetration, loop rate and skipped
+  cycles, deformations over time (as ``visurf plot`` draws them);
 * ``<form>.3dm``, ``.igs``, ``.obj``, ``.stl``, ``.ply`` (and ``.step``
   when the ``step`` extra is installed): the exports;
 
@@ -318,6 +322,9 @@ def run_demo(
         result.replay_matches[fid] = replay_process(process, registry) == state.form
     if render:
         _render_snapshots(spec, initial, recording, out, size, gif, result)
+    from visurf.cli._plot import session_from_recording, write_plots
+
+    result.files.extend(write_plots(session_from_recording(recording), out, each=False))
     formats = [f for f in DEMO_FORMATS if f != "step" or importlib.util.find_spec("OCP")]
     if "step" not in formats:
         result.notes.append("STEP skipped: install the extra `pip install visurf[step]`")

@@ -15,6 +15,8 @@
 
 from visurf.recording._codec import MessageCodec, message_types
 from visurf.recording._mcap import (
+    PARAMETERS_METADATA,
+    ParameterValues,
     RecordedMessage,
     RecordingReader,
     RecordingWriter,
@@ -35,7 +37,9 @@ from visurf.recording._replay import (
 
 __all__ = [
     "FOXGLOVE_ENCODING",
+    "PARAMETERS_METADATA",
     "MessageCodec",
+    "ParameterValues",
     "RecordedMessage",
     "RecorderActor",
     "RecordingReader",

@@ -5,7 +5,9 @@ schema encoding ``jsonschema``) so Foxglove and the ``mcap`` CLI open them.
 Each topic is one channel; the schema is named after the message class,
 which is how a reader knows what to rebuild. Reading parses data only.
 Channels of another encoding (the Foxglove scene the recorder may write
-beside, ``protobuf``) are counted and listed, never decoded.
+beside, ``protobuf``) are counted and listed, never decoded. The system's
+parameters, whenever they change, are MCAP metadata records named
+:data:`PARAMETERS_METADATA` (``t_s`` and each parameter's JSON value).
 
 Crash safety: the writer closes a chunk at least every ``flush_interval_s``
 (and whenever it grows past ``chunk_size``), so a crash loses at most the
@@ -16,7 +18,9 @@ reads a file cut short up to its last complete chunk and says so.
 
 from __future__ import annotations
 
+import json
 import logging
+import math
 import os
 import struct
 from collections.abc import Iterator
@@ -25,7 +29,7 @@ from pathlib import Path
 from typing import Any, BinaryIO, TypeVar
 
 from mcap.exceptions import McapError
-from mcap.records import Channel, Chunk, Footer, Header, Message, Schema
+from mcap.records import Channel, Chunk, Footer, Header, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap.writer import CompressionType, Writer
 
@@ -40,6 +44,8 @@ M = TypeVar("M")
 MESSAGE_ENCODING = "json"
 SCHEMA_ENCODING = "jsonschema"
 PROFILE = ""
+#: Name of the metadata records that hold the parameters' values.
+PARAMETERS_METADATA = "visurf.parameters"
 _NS = 1_000_000_000
 
 
@@ -96,8 +102,6 @@ class RecordingWriter:
             return cid
         sid = self._schemas.get(cls)
         if sid is None:
-            import json
-
             schema = json.dumps(self.codec.schema(cls)).encode()
             sid = self._writer.register_schema(cls.__name__, SCHEMA_ENCODING, schema)
             self._schemas[cls] = sid
@@ -142,6 +146,19 @@ class RecordingWriter:
             cid, log_time=t_ns, data=data, publish_time=t_ns, sequence=self.messages_written
         )
         self.messages_written += 1
+
+    def write_parameters(self, t_s: float, values: dict[str, Any]) -> None:
+        """Record the parameters' values as of ``t_s`` (a metadata record; values as JSON).
+
+        Raises:
+            RecordingError: if the recording is closed.
+        """
+        if self._fh is None:
+            raise RecordingError(f"recording {self.path} is closed")
+        data = {"t_s": repr(float(t_s))}
+        data.update({name: json.dumps(value) for name, value in values.items()})
+        self._writer.add_metadata(PARAMETERS_METADATA, data)
+        self._chunk_start_ns = None
 
     def write(self, topic: Topic[M], message: M, log_time_s: float) -> None:
         """Append ``message`` published on ``topic`` at ``log_time_s``.
@@ -232,6 +249,19 @@ class RecordedMessage:
         return Topic(self.topic, type(self.message))
 
 
+@dataclass(frozen=True, slots=True)
+class ParameterValues:
+    """The parameters' values from some time on.
+
+    Attributes:
+        t_s: since when, seconds on the recording system's clock.
+        values: each parameter's value, by name.
+    """
+
+    t_s: float
+    values: dict[str, Any]
+
+
 @dataclass(slots=True)
 class TopicSummary:
     """Per-topic figures of a recording."""
@@ -294,6 +324,7 @@ class RecordingReader:
         self.note = ""
         self.complete_chunks = 0
         self.other_topics: dict[str, TopicSummary] = {}
+        self.parameters: list[ParameterValues] = []
         if not self.path.is_file():
             raise RecordingError(f"no recording at {self.path}")
 
@@ -331,6 +362,8 @@ class RecordingReader:
                     return
                 if isinstance(record, Header):
                     header_seen = True
+                elif isinstance(record, Metadata) and record.name == PARAMETERS_METADATA:
+                    self._parameters(record)
                 if isinstance(record, Chunk):
                     self.complete_chunks += 1
                 for rec in inner:
@@ -355,6 +388,17 @@ class RecordingReader:
             f"after the last complete chunk is lost ({type(err).__name__}: {err})"
         )
         logger.warning("%s", self.note)
+
+    def _parameters(self, record: Metadata) -> None:
+        data = dict(record.metadata)
+        try:
+            t_s = float(data.pop("t_s"))
+            values = {name: json.loads(text) for name, text in data.items()}
+        except (KeyError, ValueError) as err:
+            logger.warning("%s: a malformed parameters record was skipped: %s", self.path, err)
+            return
+        if math.isfinite(t_s):
+            self.parameters.append(ParameterValues(t_s, values))
 
     def _other(
         self, rec: Message, schemas: dict[int, Schema], channels: dict[int, Channel]

@@ -6,7 +6,9 @@ well-known schemas (``/foxglove/...`` channels, protobuf; see
 :mod:`visurf.foxglove`) at most ``foxglove_rate_hz`` times a second of the
 recording's time, so Foxglove's 3D panel shows the recording. Readers of
 ViSurf skip those channels (:class:`~visurf.recording.RecordingReader` lists
-them); replay ignores them.
+them); replay ignores them. The parameters' values (a form's hardness, a
+tool's stiffness) are recorded whenever they change, checked every flush
+interval, as metadata records.
 """
 
 from __future__ import annotations
@@ -80,6 +82,8 @@ class RecorderActor(Actor):
             else None
         )
         self._last_s = 0.0
+        self._params_checked_s = -float("inf")
+        self._params: dict[str, Any] = {}
         self._queue: Subscription[tuple[names.Topic[Any], float, Any]] = Subscription(
             "/*", QoS(depth), notify=self._on_sub_ready
         )
@@ -119,8 +123,18 @@ class RecorderActor(Actor):
         topic, t_s, message = item
         self.writer.write(topic, message, t_s)
         self._last_s = t_s
+        if t_s >= self._params_checked_s + self.flush_interval_s:
+            self._record_parameters(t_s)
         if self.scene is not None:
             self._write_scene(self.scene.take(message, t_s))
+
+    def _record_parameters(self, t_s: float) -> None:
+        """Write the parameters' values when they changed (checked every flush interval)."""
+        self._params_checked_s = t_s
+        values = {p.name: p.value for p in self.system.params.items()}
+        if values != self._params and self.writer is not None:
+            self.writer.write_parameters(t_s, values)
+            self._params = values
 
     def _write_scene(self, frame: list[FoxgloveMessage]) -> None:
         writer = self.writer
@@ -148,6 +162,7 @@ class RecorderActor(Actor):
         if self.scene is not None:
             self._write_scene(self.scene.flush(self._last_s))
         if self.writer is not None:
+            self._record_parameters(self._last_s)
             self.writer.close()
             logger.info(
                 "%s: wrote %s (%d messages, %d dropped)",
