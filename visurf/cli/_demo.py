@@ -248,6 +248,10 @@ async def _live(
 
         def started(system: ActorSystem) -> None:
             system.bus.add_tap(tap)
+            if extra_tap is not None:  # the first states went out before the tap
+                for channel in system.bus.topics():
+                    if channel.last is not None:
+                        extra_tap(channel.topic, channel.last)
             if on_system is not None:
                 on_system(system)
 

@@ -6,8 +6,10 @@ import argparse
 import asyncio
 import sys
 from pathlib import Path
+from typing import Any
 
 from visurf.actors import ActorSystem, SimClock, format_info
+from visurf.errors import UsageError
 from visurf.foxglove import DEFAULT_HOST, DEFAULT_PORT
 from visurf.launch import FOXGLOVE_NODE, LaunchResult, load_launch, run_launch
 
@@ -28,6 +30,12 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         "--save-forms", metavar="DIR", type=Path, help="save every final form as DIR/<id>.json"
     )
     add_foxglove(parser)
+    parser.add_argument(
+        "--window",
+        action="store_true",
+        help="open the viewer window (needs a display and a GUI toolkit); without a pose "
+        "source in the file, its mouse stand-in is the device",
+    )
     parser.set_defaults(func=run)
 
 
@@ -90,6 +98,8 @@ def started(system: ActorSystem) -> None:
 
 def run(args: argparse.Namespace) -> int:
     spec = load_launch(args.config)
+    if args.window:
+        return _run_window(args, spec)
     clock = SimClock() if args.sim else None
     result = asyncio.run(
         run_launch(
@@ -107,5 +117,24 @@ def run(args: argparse.Namespace) -> int:
         args.save_forms.mkdir(parents=True, exist_ok=True)
         for fid, state in result.forms.items():
             save_form(args.save_forms / f"{fid}.json", state.form)
+    print_result(result, args.info)
+    return exit_code(result, "launch")
+
+
+def _run_window(args: argparse.Namespace, spec: Any) -> int:
+    from visurf.cli._launch_window import run_launch_window
+    from visurf.viz import display_available
+
+    if not display_available():
+        raise UsageError(
+            "--window needs a display (DISPLAY / WAYLAND_DISPLAY unset); run without it"
+        )
+    if args.sim:
+        raise UsageError("--window runs in real time: drop --sim")
+    result, closed = run_launch_window(
+        spec, record_path=args.record, foxglove=args.foxglove, on_started=started
+    )
+    if closed and result.reason == "stopped" and result.problem() is None:
+        result.reason = "window closed"
     print_result(result, args.info)
     return exit_code(result, "launch")

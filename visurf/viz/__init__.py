@@ -28,7 +28,13 @@ from visurf._plugins import lazy_attributes
 from visurf.viz._backend import BackendInfo, display_available, use_backend
 
 if TYPE_CHECKING:
-    from visurf.viz._interactive import DeviceStandIn, Viewer, WindowSession, run_window
+    from visurf.viz._interactive import (
+        DeviceStandIn,
+        Viewer,
+        WindowSession,
+        run_event_loop,
+        run_window,
+    )
     from visurf.viz._render import OffscreenRenderer, render_png, save_gif, save_png
     from visurf.viz._scene import FormView
 
@@ -45,6 +51,7 @@ __getattr__ = lazy_attributes(
         "Viewer": "visurf.viz._interactive:Viewer",
         "WindowSession": "visurf.viz._interactive:WindowSession",
         "run_window": "visurf.viz._interactive:run_window",
+        "run_event_loop": "visurf.viz._interactive:run_event_loop",
     },
 )
 
@@ -58,6 +65,7 @@ __all__ = [
     "WindowSession",
     "display_available",
     "render_png",
+    "run_event_loop",
     "run_window",
     "save_gif",
     "save_png",

@@ -125,9 +125,10 @@ def use_backend(headless: bool | None = None, app: str | None = None) -> Backend
     import vispy
 
     try:
-        vispy.use(app=wanted)
         from vispy import app as vapp
 
+        if wanted is not None:  # vispy.use() insists on a name; use_app() tries each toolkit
+            vispy.use(app=wanted)
         vapp.use_app()
         name = _current_backend_name() or "unknown"
     except Exception as err:  # vispy raises RuntimeError / ImportError variously

@@ -50,6 +50,32 @@ TURN_STEP_RAD = math.radians(5.0)
 #: (state streams: the latest value wins).
 INBOX_LIMIT = 4096
 
+#: How often the glfw event loop polls, hertz (vispy's own glfw loop never sleeps).
+POLL_HZ = 250.0
+
+
+def run_event_loop(canvas: Any, *, poll_hz: float = POLL_HZ) -> None:
+    """Run the GUI toolkit's event loop until ``canvas`` closes (its close button, Escape).
+
+    vispy's loop for glfw polls events without ever sleeping: a core at 100 %
+    that also takes the GIL from the job running beside the window. For glfw
+    this loop polls ``poll_hz`` times a second instead; other toolkits run
+    their own loop (``app.run()``).
+    """
+    application = app.use_app()
+    if "glfw" not in str(application.backend_name).lower():
+        app.run()
+        return
+    closed: list[bool] = []
+    canvas.events.close.connect(lambda _event: closed.append(True))
+    period_s = 1.0 / poll_hz
+    try:
+        while not closed:
+            application.process_events()
+            time.sleep(period_s)
+    finally:
+        application.quit()
+
 
 class DeviceStandIn:
     """Drives a tool pose with mouse and keyboard on a FormView's canvas.
@@ -385,6 +411,6 @@ def run_window(
     session.start()
     logger.info("viz window open: %s", HELP)
     try:
-        app.run()
+        run_event_loop(view.canvas)
     finally:
         session.close()
