@@ -13,7 +13,6 @@ from visurf.drawing import (
     curve_points,
     grid_faces,
     net_segments,
-    region_outline,
     span_samples,
     surface_mesh,
 )
@@ -88,8 +87,14 @@ def test_surface_mesh_shapes_normals_and_region() -> None:
     assert 0 < inside.sum() < inside.size
     corner_u = mesh.us[mesh.faces[inside] // n_v]
     assert corner_u.min() >= 0.25 and corner_u.max() <= 0.6
-    outline = region_outline(plate, mesh.region, lift_m=1e-3, n=10)
-    assert outline.shape == (40, 3) and np.allclose(outline[:, 2], 1e-3)
+    outline = mesh.region_outline(lift_m=1e-3)
+    n_u_in = int(np.count_nonzero((mesh.us >= 0.25) & (mesh.us <= 0.6)))
+    n_v_in = int(np.count_nonzero((mesh.vs >= 0.1) & (mesh.vs <= 0.4)))
+    assert outline.shape == (2 * (n_u_in + n_v_in), 3) and np.allclose(outline[:, 2], 1e-3)
+    # it runs round the region: its corners are the region's, on the surface
+    corners = {tuple(np.round(p[:2], 9)) for p in outline}
+    for u, v in ((0.25, 0.1), (0.6, 0.1), (0.6, 0.4), (0.25, 0.4)):
+        assert tuple(np.round(plate.evaluate(u, v)[:2], 9)) in corners
 
 
 def test_grid_faces_and_net_segments() -> None:

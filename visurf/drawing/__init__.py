@@ -9,7 +9,7 @@ No graphics library here (numpy only): :mod:`visurf.viz` draws it with vispy,
   :class:`ToolSelections` restores tool switches from deform requests.
 * Forms for display, sampled per knot span within a bound
   (:func:`surface_mesh`, :func:`curve_points`, :func:`axis_samples`,
-  :func:`region_outline`, :func:`net_segments`, :func:`grid_faces`).
+  :func:`net_segments`, :func:`grid_faces`; :meth:`SurfaceMesh.region_outline`).
 * Tool and arrow meshes (:func:`tool_mesh`, :func:`tool_glyph`,
   :func:`arrow_glyph`, :func:`place`, :func:`rotation_matrix`) and the
   colours and arrow proportions (:func:`arrow_length_m`).
@@ -33,7 +33,6 @@ from visurf.drawing._mesh import (
     curve_points,
     grid_faces,
     net_segments,
-    region_outline,
     span_breaks,
     span_samples,
     surface_mesh,
@@ -81,7 +80,6 @@ __all__ = [
     "grid_faces",
     "net_segments",
     "place",
-    "region_outline",
     "rotation_matrix",
     "span_breaks",
     "span_samples",

@@ -71,8 +71,11 @@ def span_samples(breaks: npt.ArrayLike, n: int) -> FloatArray:
     counts = np.full(spans, per, dtype=np.int64)
     if extra:
         counts[np.argsort(-np.diff(b), kind="stable")[:extra]] += 1
-    parts = [np.linspace(b[i], b[i + 1], counts[i], endpoint=False) for i in range(spans)]
-    return np.concatenate((*parts, b[-1:]))
+    # span i holds b[i] + (b[i+1] - b[i]) * j / counts[i], j = 0 .. counts[i] - 1
+    span = np.repeat(np.arange(spans), counts)
+    j = np.arange(n - 1) - np.repeat(np.cumsum(counts) - counts, counts)
+    inner = b[span] + (b[span + 1] - b[span]) * (j / counts[span])
+    return np.concatenate((inner, b[-1:]))
 
 
 def sample_count(breaks: npt.ArrayLike, per_span: int, max_samples: int) -> int:
@@ -170,6 +173,28 @@ class SurfaceMesh:
         flat = self.points_m.reshape(-1, 3)
         return flat.min(axis=0), flat.max(axis=0)
 
+    def region_outline(self, lift_m: float) -> FloatArray:
+        """The region's border as a closed polyline on the surface, lifted ``lift_m`` along the
+        normal (so it is not hidden), shape (K, 3); empty without a region.
+
+        The region's bounds are samples of the mesh, so the border is its
+        rows and columns there: no evaluation.
+        """
+        if not self.region:
+            return np.zeros((0, 3))
+        (a, b), (c, d) = self.region
+        i0, i1 = int(np.searchsorted(self.us, a)), int(np.searchsorted(self.us, b))
+        j0, j1 = int(np.searchsorted(self.vs, c)), int(np.searchsorted(self.vs, d))
+        lifted = self.points_m + lift_m * self.normals
+        return np.concatenate(
+            (
+                lifted[i0 : i1 + 1, j0],
+                lifted[i1, j0 : j1 + 1],
+                lifted[i1 : i0 - 1 if i0 else None : -1, j1],
+                lifted[i0, j1 : j0 - 1 if j0 else None : -1],
+            )
+        )
+
 
 def surface_mesh(
     form: Any,
@@ -222,34 +247,6 @@ def surface_mesh(
         region=(ru, rv) if ru else (),  # type: ignore[arg-type]
         in_region=inside,
     )
-
-
-def region_outline(
-    form: Any, region: tuple[tuple[float, float], ...], lift_m: float, n: int = 24
-) -> FloatArray:
-    """The border of a surface's region as a closed polyline, lifted ``lift_m`` along the normal.
-
-    Args:
-        form: the surface.
-        region: ``((u0, u1), (v0, v1))``, inside the domain.
-        lift_m: how far above the surface to draw it (so it is not hidden), metres.
-        n: samples per side.
-
-    Returns:
-        Shape (4 n, 3), metres.
-    """
-    (a, b), (c, d) = region
-    tu, tv = np.linspace(a, b, n), np.linspace(c, d, n)
-    sides = []
-    for us, vs in (
-        (tu, np.array([c])),
-        (np.array([b]), tv),
-        (tu[::-1], np.array([d])),
-        (np.array([a]), tv[::-1]),
-    ):
-        p, nrm = form.tessellate(us, vs)
-        sides.append(p.reshape(-1, 3) + lift_m * nrm.reshape(-1, 3))
-    return np.concatenate(sides)
 
 
 def as_3d(points: npt.ArrayLike) -> FloatArray:

@@ -56,7 +56,6 @@ from visurf.drawing import (
     as_3d,
     clip_interval,
     curve_points,
-    region_outline,
     surface_mesh,
     tool_mesh,
 )
@@ -376,7 +375,7 @@ class SceneEncoder:
         lines = []
         if mesh.region:
             lift = OUTLINE_LIFT_REL * float(np.linalg.norm(hi - lo))
-            outline = region_outline(form, mesh.region, lift)
+            outline = mesh.region_outline(lift)
             lines.append(self._lines(outline, REGION_COLOR, strip=True, width_px=2.0))
         body = self._entity(f"form/{fid}", stamp_s, models=[model], lines=lines)
         n_u, n_v = ctrl.shape[:2]

@@ -45,7 +45,6 @@ from visurf.drawing import (
     curve_points,
     net_segments,
     place,
-    region_outline,
     surface_mesh,
     tool_mesh,
 )
@@ -300,7 +299,7 @@ class FormView:
         fv.bounds = (lo, hi)
         if mesh.region:
             lift = OUTLINE_LIFT_REL * float(np.linalg.norm(hi - lo))
-            fv.region.set_data(pos=region_outline(form, mesh.region, lift))
+            fv.region.set_data(pos=mesh.region_outline(lift))
         fv.region.visible = bool(mesh.region)
 
     def _fill_curve(self, fv: _FormVisuals, state: FormState) -> None:
