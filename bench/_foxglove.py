@@ -24,15 +24,10 @@ its own threads).
 from __future__ import annotations
 
 import argparse
-import statistics
-import time
-from collections.abc import Callable
 from typing import Any
 
-import numpy as np
-
+from bench._frames import bumped_nets, median_s
 from visurf.drawing import REGION_COLOR, SURFACE_COLOR, ViewModel, grid_faces, surface_mesh
-from visurf.forms import BSplineSurface, flat_patch
 from visurf.foxglove import (
     MEDIA_TYPE,
     Part,
@@ -48,25 +43,6 @@ NET = 32
 SAMPLES = (64, 64)
 REGION = ((0.35, 0.65), (0.35, 0.65))
 TROWEL = {"kind": "trowel", "length_m": 0.03, "width_m": 0.05}
-
-
-def _forms(n: int) -> list[BSplineSurface]:
-    base = flat_patch(NET, NET, size_m=(0.2, 0.2))
-    out = []
-    for k in range(n):
-        ctrl = np.array(base.control_points)
-        ctrl[12:20, 12:20, 2] -= 0.0005 * (k % 10 + 1)
-        out.append(base.with_control_points(ctrl))
-    return out
-
-
-def _median_s(frame: Callable[[int], Any], n: int) -> float:
-    times = []
-    for k in range(n):
-        t0 = time.perf_counter()
-        frame(k)
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
 
 
 class _Sink:
@@ -95,7 +71,7 @@ class _Sink:
 def run(args: argparse.Namespace) -> dict[str, Any]:
     n = 8 if getattr(args, "quick", False) else 40
     sink = _Sink()
-    forms = _forms(n + 1)
+    forms = bumped_nets(n + 1)
     encoder = SceneEncoder(samples=SAMPLES)
     model = ViewModel(hardness_n=2.0, tool_spec=TROWEL)
     model.consume(Pose(0.0, (0.0, 0.0, 0.01)))
@@ -114,7 +90,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             sink.log(m.topic, m.schema_name, m.payload, m.log_time_ns)
         sizes.append({m.topic: len(m.payload) for m in out})
 
-    surface_s = _median_s(surface_frame, n)
+    surface_s = median_s(surface_frame, n)
     last = sizes[-1]
     frame_bytes = sum(last.values())
     model_bytes = last[form_topic("plate")]
@@ -154,8 +130,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                                         color=fm.Color(r=0.55, g=0.66, b=0.82, a=1.0))  # fmt: skip
         peer_sizes.append(len(entity(1, triangles=[prim])))
 
-    model_s = _median_s(glb_model, n)
-    peer_s = _median_s(triangle_list, n)
+    model_s = median_s(glb_model, n)
+    peer_s = median_s(triangle_list, n)
 
     def pose_frame(k: int) -> None:
         t = 100.0 + 0.01 * k
@@ -165,7 +141,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             sink.log(m.topic, m.schema_name, m.payload, m.log_time_ns)
         sizes.append({m.topic: len(m.payload) for m in out})
 
-    pose_s = _median_s(pose_frame, n)
+    pose_s = median_s(pose_frame, n)
     pose_bytes = sum(sizes[-1].values())
     sink.close()
     return {

@@ -17,15 +17,12 @@ Cases, each at 640 x 480 on one shared offscreen canvas:
 from __future__ import annotations
 
 import argparse
-import statistics
-import time
-from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
+from bench._frames import bumped_nets, median_s
 from visurf.drawing import ViewModel
-from visurf.forms import BSplineSurface, flat_patch
 from visurf.messages import FormState, Pose, SelectTool
 from visurf.viz import OffscreenRenderer
 
@@ -33,30 +30,11 @@ SIZE = (640, 480)
 SAMPLES = 48
 
 
-def _forms(n: int) -> list[BSplineSurface]:
-    base = flat_patch(32, 32, size_m=(0.2, 0.2))
-    out = []
-    for k in range(n):
-        ctrl = np.array(base.control_points)
-        ctrl[12:20, 12:20, 2] += 0.002 * (k % 10)
-        out.append(base.with_control_points(ctrl))
-    return out
-
-
-def _median_s(frame: Callable[[int], None], n: int) -> float:
-    times = []
-    for k in range(n):
-        t0 = time.perf_counter()
-        frame(k)
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
-
-
 def run(args: argparse.Namespace) -> dict[str, Any]:
     n = 8 if getattr(args, "quick", False) else 40
     renderer = OffscreenRenderer(SIZE, samples=SAMPLES)
     view = renderer.view
-    forms = _forms(n)
+    forms = bumped_nets(n)
     model = ViewModel()
     model.consume(FormState(0.0, "s", 1, forms[0]))
     view.hud.visible = False  # both sides draw one surface and nothing else
@@ -67,7 +45,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         view.update(model)
         view.render()
 
-    visurf_s = _median_s(visurf_surface, n)
+    visurf_s = median_s(visurf_surface, n)
 
     # Peer: vispy's own mesh path on the same canvas and camera, ours cleared.
     from vispy import scene
@@ -87,7 +65,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         view.render()
 
     vispy_surface(0)
-    peer_s = _median_s(vispy_surface, n)
+    peer_s = median_s(vispy_surface, n)
     peer.parent = None
 
     view.auto_frame = True
@@ -100,7 +78,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         view.update(model)
         view.render()
 
-    pose_s = _median_s(pose_frame, n)
+    pose_s = median_s(pose_frame, n)
     renderer.close()
     return {
         "suite": "viz",
