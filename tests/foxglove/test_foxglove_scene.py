@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import io
+import json
 import math
+import struct
+from typing import Any
 
 import numpy as np
 import pytest
@@ -41,6 +44,13 @@ def _plate() -> forms.BSplineSurface:
     ctrl = np.array(plate.control_points)
     ctrl[4:8, 4:8, 2] -= 0.01  # a dent, so normals are not all +z
     return plate.with_control_points(ctrl)
+
+
+def _gltf(glb: bytes) -> dict[str, Any]:
+    """The JSON chunk of a GLB file (header 12 bytes, then the chunk's length and type)."""
+    (length,) = struct.unpack_from("<I", glb, 12)
+    document: dict[str, Any] = json.loads(glb[20 : 20 + length])
+    return document
 
 
 def _load(glb: bytes) -> list[trimesh.Trimesh]:
@@ -113,7 +123,11 @@ def test_a_frame_holds_every_entity_in_its_frame() -> None:
     assert len(_load(model_prim.data)) == 2  # the surface and its highlighted region
     assert len(entity.lines[0].points) > 8  # the region's outline
     net = decode(SCENE_UPDATE, out[net_topic("plate")].payload).entities[0]
-    assert len(net.lines[0].points) == 144 and len(net.lines[0].indices) == 2 * 2 * 11 * 12
+    (lines,) = _load(net.models[0].data)  # line segments: trimesh reads them as a path
+    assert len(lines.vertices) == 144
+    (primitive,) = _gltf(net.models[0].data)["meshes"][0]["primitives"]
+    accessor = _gltf(net.models[0].data)["accessors"][primitive["indices"]]
+    assert primitive["mode"] == 1 and accessor["count"] == 2 * 2 * 11 * 12  # LINES, one pair each
     tf = decode(FRAME_TRANSFORMS, out[TOPIC_TF].payload)
     chain = [(t.parent_frame_id, t.child_frame_id) for t in tf.transforms]
     assert chain == [(FRAME_WORLD, FRAME_DEVICE), (FRAME_DEVICE, FRAME_TOOL)]

@@ -67,7 +67,9 @@ class Part:
 def to_y_up(points: npt.ArrayLike) -> npt.NDArray[np.float32]:
     """Z-up points or normals (N, 3) in glTF's Y-up axes, float32: ``(x, z, -y)``."""
     p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    return np.ascontiguousarray(np.column_stack((p[:, 0], p[:, 2], -p[:, 1])), dtype=np.float32)
+    out = np.empty(p.shape, dtype=np.float32)
+    out[:, 0], out[:, 1], out[:, 2] = p[:, 0], p[:, 2], -p[:, 1]
+    return out
 
 
 def _pad(data: bytes, fill: bytes) -> bytes:

@@ -13,7 +13,8 @@ topic                          schema                  what
 ``/foxglove/forms/<id>``       ``foxglove.SceneUpdate`` the form: a surface as a GLB model (the
                                                        last region a second material) and the
                                                        region's outline; a curve as lines
-``/foxglove/forms/<id>/net``   ``foxglove.SceneUpdate`` its control net (polygon) as lines
+``/foxglove/forms/<id>/net``   ``foxglove.SceneUpdate`` its control net as lines (a GLB model of
+                                                       line segments; a curve's polygon as a line)
 ``/foxglove/tool``             ``foxglove.SceneUpdate`` the tool's shape, in frame ``tool``
 ``/foxglove/force``            ``foxglove.SceneUpdate`` the contact force as an arrow
 ``/foxglove/hud``              ``foxglove.SceneUpdate`` loop rate, force, tool, hardness as text
@@ -168,12 +169,12 @@ def _points(fm: ModuleType, pts: np.ndarray[Any, Any]) -> list[Any]:
     return [fm.Point3(x=x, y=y, z=z) for x, y, z in pts.reshape(-1, 3).tolist()]
 
 
-def _net_indices(n_u: int, n_v: int) -> list[int]:
-    """Line-list indices of an (n_u, n_v) control net laid out row-major."""
+def _net_indices(n_u: int, n_v: int) -> np.ndarray[Any, Any]:
+    """Line-list indices (pairs) of an (n_u, n_v) control net laid out row-major."""
     idx = np.arange(n_u * n_v).reshape(n_u, n_v)
     along_u = np.stack((idx[:-1, :], idx[1:, :]), axis=-1).reshape(-1)
     along_v = np.stack((idx[:, :-1], idx[:, 1:]), axis=-1).reshape(-1)
-    return np.concatenate((along_u, along_v)).tolist()  # type: ignore[no-any-return]
+    return np.concatenate((along_u, along_v))
 
 
 def _arrow_orientation(direction: np.ndarray[Any, Any]) -> tuple[float, float, float, float]:
@@ -297,25 +298,16 @@ class SceneEncoder:
             ]
         )
 
-    def _lines(
-        self,
-        pts: np.ndarray[Any, Any],
-        rgba: Rgba,
-        *,
-        strip: bool,
-        width_px: float,
-        indices: list[int] | None = None,
-    ) -> Any:
+    def _lines(self, pts: np.ndarray[Any, Any], rgba: Rgba, *, width_px: float) -> Any:
+        """A line strip through ``pts`` (N, 3), ``width_px`` wide on screen."""
         fm = self._fm
-        kind = fm.LinePrimitiveLineType.LineStrip if strip else fm.LinePrimitiveLineType.LineList
         return fm.LinePrimitive(
-            type=kind,
+            type=fm.LinePrimitiveLineType.LineStrip,
             pose=_pose(fm),
             thickness=width_px,
             scale_invariant=True,
             points=_points(fm, pts),
             color=_color(fm, rgba),
-            indices=indices,
         )
 
     def _form(self, state: FormState, stamp_s: float) -> tuple[Any, Any]:
@@ -325,11 +317,11 @@ class SceneEncoder:
         if not hasattr(form, "tessellate"):  # a curve
             t0, t1 = form.domain
             pts = curve_points(form)
-            lines = [self._lines(pts, CURVE_COLOR, strip=True, width_px=3.0)]
+            lines = [self._lines(pts, CURVE_COLOR, width_px=3.0)]
             region = clip_interval(state.region[0], t0, t1) if len(state.region) == 1 else ()
             if region:
                 part = curve_points(form, (region[0], region[1]))
-                lines.append(self._lines(part, REGION_COLOR, strip=True, width_px=5.0))
+                lines.append(self._lines(part, REGION_COLOR, width_px=5.0))
             ctrl3 = as_3d(ctrl)
             self._bounds[fid] = (
                 np.minimum(pts.min(0), ctrl3.min(0)),
@@ -339,7 +331,7 @@ class SceneEncoder:
             net = self._entity(
                 f"net/{fid}",
                 stamp_s,
-                lines=[self._lines(ctrl3, NET_COLOR, strip=True, width_px=1.0)],
+                lines=[self._lines(ctrl3, NET_COLOR, width_px=1.0)],
             )
             return self._update(body), self._update(net)
         mesh = surface_mesh(
@@ -376,13 +368,20 @@ class SceneEncoder:
         if mesh.region:
             lift = OUTLINE_LIFT_REL * float(np.linalg.norm(hi - lo))
             outline = mesh.region_outline(lift)
-            lines.append(self._lines(outline, REGION_COLOR, strip=True, width_px=2.0))
+            lines.append(self._lines(outline, REGION_COLOR, width_px=2.0))
         body = self._entity(f"form/{fid}", stamp_s, models=[model], lines=lines)
+        # the net as line segments in a GLB: numpy to bytes, no message per control point
         n_u, n_v = ctrl.shape[:2]
-        net_lines = self._lines(
-            ctrl, NET_COLOR, strip=False, width_px=1.0, indices=_net_indices(n_u, n_v)
+        net_glb = glb_mesh(ctrl.reshape(-1, 3), (Part(_net_indices(n_u, n_v), NET_COLOR, "lines"),))
+        net_model = fm.ModelPrimitive(
+            pose=_pose(fm),
+            scale=fm.Vector3(x=1.0, y=1.0, z=1.0),
+            color=_color(fm, NET_COLOR),
+            override_color=False,
+            media_type=MEDIA_TYPE,
+            data=net_glb,
         )
-        net = self._entity(f"net/{fid}", stamp_s, lines=[net_lines])
+        net = self._entity(f"net/{fid}", stamp_s, models=[net_model])
         return self._update(body), self._update(net)
 
     def _tool(self, spec: dict[str, Any], stamp_s: float) -> Any:
