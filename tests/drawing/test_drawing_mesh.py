@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from visurf import forms
@@ -35,6 +35,7 @@ def _creased_plate() -> forms.BSplineSurface:
     st.lists(st.floats(0.001, 0.999), min_size=1, max_size=30, unique=True),
     st.integers(2, 300),
 )
+@example(inner=[0.001, 0.0010000000000000002], n=7)  # knots one ulp apart
 def test_span_samples_hold_every_knot_while_there_are_enough(inner: list[float], n: int) -> None:
     breaks = np.unique(np.concatenate(([0.0], inner, [1.0])))
     samples = span_samples(breaks, n)
@@ -43,9 +44,11 @@ def test_span_samples_hold_every_knot_while_there_are_enough(inner: list[float],
     assert samples[0] == 0.0 and samples[-1] == 1.0
     if n >= breaks.size:
         assert set(breaks.tolist()) <= set(samples.tolist())
-        # each span gets its share: the counts per span differ by at most one
+        # each span gets its share: the counts per span differ by at most one,
+        # but for spans too narrow to hold distinct samples (a few ulps wide)
         per_span = np.diff(np.searchsorted(samples, breaks))
-        assert per_span.max() - per_span.min() <= 1
+        roomy = per_span[np.diff(breaks) > 1e-12]
+        assert roomy.max() - roomy.min() <= 1
     else:
         assert set(samples.tolist()) <= set(breaks.tolist())
 

@@ -45,11 +45,42 @@ def span_breaks(knots: npt.ArrayLike, lo: float, hi: float) -> FloatArray:
     return np.unique(np.concatenate(([lo], inside, [hi])))
 
 
+#: The least gap between two samples, in ulps of the larger: far enough apart
+#: that ``b[i] + w * j / c`` never rounds onto its neighbour.
+SAMPLE_GAP_ULPS = 4
+
+
+def _room(b: FloatArray) -> npt.NDArray[np.int64]:
+    """The most sub-intervals each span between breaks ``b`` holds, distinct in float64."""
+    ulp = np.spacing(np.maximum(np.abs(b[:-1]), np.abs(b[1:])))
+    return np.maximum(1, np.floor(np.diff(b) / (SAMPLE_GAP_ULPS * ulp))).astype(np.int64)
+
+
+def _share(widths: FloatArray, room: npt.NDArray[np.int64], total: int) -> npt.NDArray[np.int64]:
+    """``total`` sub-intervals shared out over spans: evenly, the remainder to the
+    longest, none past a span's ``room`` (what is left over goes to the others)."""
+    if total > int(room.sum()):
+        raise ValueError(f"{total + 1} samples do not fit between breaks this close")
+    counts = np.minimum(np.full(widths.size, total // widths.size, dtype=np.int64), room)
+    by_width = np.argsort(-widths, kind="stable")
+    while (left := total - int(counts.sum())) > 0:
+        open_ = by_width[counts[by_width] < room[by_width]]
+        even = max(1, left // open_.size)
+        grow = np.minimum(room[open_] - counts[open_], even)
+        if left < open_.size * even:  # the last few, one each to the longest
+            grow = np.minimum(grow, 1)
+            grow[np.cumsum(grow) > left] = 0
+        counts[open_] += grow
+    return counts
+
+
 def span_samples(breaks: npt.ArrayLike, n: int) -> FloatArray:
     """``n`` ascending samples that contain every break, shared out per span.
 
     Each span between consecutive breaks gets ``(n - 1) // spans``
-    sub-intervals; the remainder goes to the longest spans. With fewer than
+    sub-intervals; the remainder goes to the longest spans. A span too narrow
+    to hold that many distinct float64 samples (breaks a few ulps apart) gets
+    what it can hold, and the others share the rest. With fewer than
     ``spans + 1`` samples, ``n`` breaks spread evenly (the ends included) are
     the samples.
 
@@ -58,7 +89,8 @@ def span_samples(breaks: npt.ArrayLike, n: int) -> FloatArray:
         n: the number of samples, >= 2.
 
     Raises:
-        ValueError: for fewer than two breaks or ``n`` < 2.
+        ValueError: for fewer than two breaks, ``n`` < 2, or more samples than
+            the breaks' interval holds distinct float64 values.
     """
     b = np.asarray(breaks, dtype=np.float64)
     n = _check_count(n, "n", 2)
@@ -67,10 +99,7 @@ def span_samples(breaks: npt.ArrayLike, n: int) -> FloatArray:
     spans = b.size - 1
     if n < spans + 1:
         return b[np.round(np.linspace(0, spans, n)).astype(np.int64)]
-    per, extra = divmod(n - 1, spans)
-    counts = np.full(spans, per, dtype=np.int64)
-    if extra:
-        counts[np.argsort(-np.diff(b), kind="stable")[:extra]] += 1
+    counts = _share(np.diff(b), _room(b), n - 1)
     # span i holds b[i] + (b[i+1] - b[i]) * j / counts[i], j = 0 .. counts[i] - 1
     span = np.repeat(np.arange(spans), counts)
     j = np.arange(n - 1) - np.repeat(np.cumsum(counts) - counts, counts)
