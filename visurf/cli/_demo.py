@@ -10,12 +10,16 @@ the form actor deforms it, while the contact force goes back to the hand.
 Then it writes, into the output folder (``--out``,
 default ``./visurf-out/``):
 
-* ``demo.mcap``: the recording of every topic;
+* ``demo.mcap``: the recording of every topic, with the 3D scene in
+  Foxglove's schemas beside (the ``foxglove`` extra), so Foxglove's 3D
+  panel shows it;
 * ``<form>-initial.json`` and ``<form>.json``: the form before and after
   (``visurf.form`` JSON);
 * ``<form>.process.json``: the deformation process (tool loci), which
   replays to the final form bit for bit (checked);
 * ``before.png``, ``after.png`` and ``sculpt.gif``: headless renders;
+* ``session.png``: force and hardness, penetration, loop rate and skipped
+  cycles, deformations over time (as ``visurf plot`` draws them);
 * ``<form>.3dm``, ``.igs``, ``.obj``, ``.stl``, ``.ply`` (and ``.step``
   when the ``step`` extra is installed): the exports;
 
@@ -43,6 +47,8 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+
+import msgspec
 
 from visurf import names
 from visurf.actors import ActorSystem
@@ -242,6 +248,10 @@ async def _live(
 
         def started(system: ActorSystem) -> None:
             system.bus.add_tap(tap)
+            if extra_tap is not None:  # the first states went out before the tap
+                for channel in system.bus.topics():
+                    if channel.last is not None:
+                        extra_tap(channel.topic, channel.last)
             if on_system is not None:
                 on_system(system)
 
@@ -290,6 +300,7 @@ def run_demo(
     start = time.perf_counter()
     out.mkdir(parents=True, exist_ok=True)
     result = DemoResult(out=out, stats=DemoStats())
+    spec = _without_missing_foxglove(spec, result.notes)
     initial = {f.id: make_form(f, spec.source) for f in spec.forms}
     recording = out / RECORDING_NAME
     launch = asyncio.run(_live(spec, recording, result.stats, tap, on_system, handle_sigint))
@@ -315,6 +326,9 @@ def run_demo(
         result.replay_matches[fid] = replay_process(process, registry) == state.form
     if render:
         _render_snapshots(spec, initial, recording, out, size, gif, result)
+    from visurf.cli._plot import session_from_recording, write_plots
+
+    result.files.extend(write_plots(session_from_recording(recording), out, each=False))
     formats = [f for f in DEMO_FORMATS if f != "step" or importlib.util.find_spec("OCP")]
     if "step" not in formats:
         result.notes.append("STEP skipped: install the extra `pip install visurf[step]`")
@@ -324,6 +338,15 @@ def run_demo(
         )
     result.total_s = time.perf_counter() - start
     return result
+
+
+def _without_missing_foxglove(spec: LaunchSpec, notes: list[str]) -> LaunchSpec:
+    """``spec`` without the recording's Foxglove channels when the SDK is missing (with a note)."""
+    record = spec.record
+    if record is None or not record.foxglove or importlib.util.find_spec("foxglove"):
+        return spec
+    notes.append("Foxglove channels not recorded: install the extra `pip install visurf[foxglove]`")
+    return msgspec.structs.replace(spec, record=msgspec.structs.replace(record, foxglove=False))
 
 
 def _net_size(form: Any) -> str:
