@@ -23,6 +23,7 @@ SUITES: tuple[str, ...] = (
     "drivers",
     "deform",
     "viz",
+    "foxglove",
     "haptics",
     "busfuzz",
     "experiments",

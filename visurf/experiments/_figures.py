@@ -109,7 +109,8 @@ def contact_sheet(
     """
     from PIL import Image, ImageDraw
 
-    from visurf.viz import OffscreenRenderer, ViewModel
+    from visurf.drawing import ViewModel
+    from visurf.viz import OffscreenRenderer
 
     shown = _thin(tiles, SHEET_MAX_TILES)
     if not shown:

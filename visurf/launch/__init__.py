@@ -10,7 +10,15 @@
 See ``configs/launch/*.toml`` for examples.
 """
 
-from visurf.launch._run import LaunchResult, make_device_node, make_form, run_launch
+from visurf.launch._run import (
+    FOXGLOVE_NODE,
+    LaunchResult,
+    foxglove_endpoint,
+    make_device_node,
+    make_form,
+    make_view_node,
+    run_launch,
+)
 from visurf.launch._spec import (
     DeviceSpec,
     FormSpec,
@@ -19,12 +27,14 @@ from visurf.launch._spec import (
     ScriptedSpec,
     SystemSpec,
     ToolNodeSpec,
+    ViewerSpec,
     load_launch,
     parse_launch,
     read_launch_data,
 )
 
 __all__ = [
+    "FOXGLOVE_NODE",
     "DeviceSpec",
     "FormSpec",
     "LaunchResult",
@@ -33,9 +43,12 @@ __all__ = [
     "ScriptedSpec",
     "SystemSpec",
     "ToolNodeSpec",
+    "ViewerSpec",
+    "foxglove_endpoint",
     "load_launch",
     "make_device_node",
     "make_form",
+    "make_view_node",
     "parse_launch",
     "read_launch_data",
     "run_launch",
