@@ -10,13 +10,18 @@ rig:
   backend: sim              # sim: in-process simulated rig on the bus; canopen: real hardware
   cycle_hz: 800             # SYNC and control cycle, both buses
   mode: csv                 # csv (target_velocity) or csp (target_position)
+  force_mode: false         # true: use the mode even if a drive's 0x6502 does not list it (warns)
   bus_load_ceiling: 0.70    # refuse a PDO configuration above this fraction of the bit rate
   bit_stuffing: none        # none (nominal frame length) or worst_case
-  boot_timeout_s: 2.0       # boot-up / NMT state waits
-  sdo_timeout_s: 0.3        # SDO response timeout
+  boot_timeout_s: 2.0       # boot-up / NMT state waits (a node's own boot_timeout_s wins)
+  sdo_timeout_s: 0.3        # SDO response timeout (per node: sdo_timeout_s)
+  sdo_retries: 1            # SDO retransmissions after a timeout (per node: sdo_retries)
   state_timeout_s: 0.5      # CiA 402 transition timeout
-  heartbeat_producer_ms: 100
-  heartbeat_consumer_ms: 350
+  mode_timeout_s: 0.5       # wait for 0x6061 to show the mode written to 0x6060
+  heartbeat_producer_ms: 100  # written to every node's 0x1017
+  heartbeat_consumer_ms: 350  # a node silent this long is lost
+  master_node_id: 127       # the master's own heartbeat is 0x700 + this id ...
+  master_heartbeat_ms: 100  # ... every this many ms, sent by the cycle itself (0: none)
   pdo_miss_limit: 50        # consecutive cycles without a node's TPDO -> fault
   foreign_sync: warn        # SYNC frames another producer sent: warn, or quick_stop
 
@@ -37,11 +42,39 @@ defaults:
       - [controlword, target_velocity]          # 6 bytes, taken at the next SYNC
     tpdo:
       - [statusword, position_actual_value]     # 6 bytes, sent on every SYNC
+    # Any PDO number the device has (1..512), a COB-ID of your own, or the
+    # device's pre-mapped PDOs as they are:
+    #   rpdo: [{number: 4, objects: [controlword, target_velocity], cob_id: 0x501}]
+    #   use_existing_mapping: true   # then: rpdo: [4] (the EDS's RPDO4 mapping)
+    dead_master:                  # how the drive notices a hung or killed master
+      consumer_ms: 350            # 0x1016: watch the master's heartbeat (rig.master_*)
+      abort_connection: quick_stop  # 0x6007: none, fault, disable_voltage or quick_stop
+      communication_error: pre_operational  # 0x1029:01: pre_operational, no_change, stopped
+    quick_stop_option: 2          # 0x605A: 2 = quick stop ramp, then SWITCH ON DISABLED
+    sdo:                          # written in order after the PDO mapping, before enabling;
+                                  # checked against the EDS (exists, writable, type, range)
+      - {index: 0x6085, subindex: 0, value: 10000000}  # quick stop deceleration, counts/s^2
+      - {index: 0x605E, subindex: 0, value: 2}         # fault reaction: quick stop ramp
+    emcy_reaction:                # by EMCY code: quick_stop (the default) or warn
+      default: quick_stop
+      0x4000-0x4FFF: warn         # temperature warnings: logged and on /device/status
+    # mandatory: true             # only aux nodes may be optional (mandatory: false)
+    # boot_timeout_s: 2.0         # per node: its own boot, SDO timeout and retries
+    # identity: {vendor_id: 0x00000F5F, product_code: 1, serial_number: 4711}  # 0x1018
   ft_sensor:
     eds: eds/ft_sensor.eds
     tpdo:
       - [force_x, force_y, force_z]             # 3 x INTEGER16
       - [torque_x, torque_y, torque_z]
+    wrench:                       # which object is which axis: value x scale = unit
+      force_x: {object: force_x, scale: 0.01, unit: N}   # 0x6130:01, +-327 N range
+      force_y: {object: force_y, scale: 0.01, unit: N}
+      force_z: {object: force_z, scale: 0.01, unit: N}
+      torque_x: {object: torque_x, scale: 0.0005, unit: Nm}  # 0x6131:01, +-16 N.m range
+      torque_y: {object: torque_y, scale: 0.0005, unit: Nm}
+      torque_z: {object: torque_z, scale: 0.0005, unit: Nm}
+    emcy_reaction:
+      0x4000-0x4FFF: warn
 
 nodes:
   axis_x:
@@ -96,8 +129,6 @@ nodes:
     role: ft_sensor
     bus: can1
     node_id: 7
-    force_n_per_count: 0.01                    # +-327 N range
-    torque_nm_per_count: 0.0005                # +-16 N.m range
     frame: tool                                # the sensor rotates with the handle
 
 sim:

@@ -13,7 +13,8 @@ expects those keeps working::
     │   └── InvalidQueryError         (ValueError)  a bad query point, segment or ray
     ├── DeformationError              (ValueError)  a deformation that cannot be applied
     ├── ConfigError                   (ValueError)  launch / rig / EDS file rejected
-    │   └── ToolSpecError             (also DeformationError) unknown tool kind / bad tool param
+    │   ├── ToolSpecError             (also DeformationError) unknown tool kind / bad tool param
+    │   └── BusLoadError              (also DeviceError) the PDO configuration overloads the bus
     ├── ActorError
     │   ├── AskTimeoutError           (TimeoutError) an ask got no reply in time
     │   ├── ActorStoppedError                        message to a stopped actor
@@ -33,7 +34,8 @@ expects those keeps working::
         ├── EmergencyError                           an EMCY frame arrived (``code``,
         │                                            ``register``, ``node``)
         ├── HeartbeatLostError                       a node fell silent
-        ├── BusLoadError              (ValueError)  the PDO configuration overloads the bus
+        ├── NodeResetError                           a node reset itself (its boot-up was seen)
+        ├── BusLoadError              (also ConfigError, above)
         └── SafetyStopError                          the haptic loop went to quick stop
 
 Foreign exceptions are wrapped with ``raise ... from err`` so the cause stays
@@ -156,8 +158,15 @@ class HeartbeatLostError(DeviceError):
     """A node's heartbeat stopped arriving within its consumer time."""
 
 
-class BusLoadError(DeviceError, ValueError):
-    """The configured PDO traffic exceeds the allowed bus-load ceiling."""
+class NodeResetError(DeviceError):
+    """A node reset itself while the rig ran: its boot-up was on the bus, its
+    configuration (PDOs, mode, ``sdo`` list) is gone until the master re-configures it."""
+
+
+class BusLoadError(ConfigError, DeviceError):
+    """The configured PDO traffic exceeds the allowed bus-load ceiling (refused when the
+    rig file is loaded, so it is a :class:`ConfigError`; and a :class:`DeviceError` as
+    what the device cannot do)."""
 
 
 class SafetyStopError(DeviceError):

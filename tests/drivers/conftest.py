@@ -78,15 +78,16 @@ def _lenient(rig: RigConfig) -> RigConfig:
     """Timeouts that a loaded 2-core test machine cannot trip by accident.
 
     Quick boot / state timeouts keep failing tests fast; the heartbeat consumer
-    time and the PDO-miss limit are generous so a scheduler stall of a few
-    hundred ms never reads as a lost node (tests that want a fault inject one).
+    times (the master's of the nodes, the drives' of the master) and the
+    PDO-miss limit are generous so a scheduler stall of a few hundred ms never
+    reads as a lost node or a dead master (tests that want a fault inject one).
     """
     return rig.replace(
         boot_timeout_s=1.0,
         state_timeout_s=1.0,
         heartbeat_consumer_ms=1000,
         pdo_miss_limit=250,
-    )
+    ).with_dead_master_ms(3000)
 
 
 @pytest.fixture

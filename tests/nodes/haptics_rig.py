@@ -70,7 +70,7 @@ def make_rig(**changes: Any) -> RigConfig:
         "heartbeat_consumer_ms": 1000,
         "pdo_miss_limit": 250,
     }
-    return rig.replace(**(settings | changes))
+    return rig.replace(**(settings | changes)).with_dead_master_ms(3000)
 
 
 @dataclass(slots=True)

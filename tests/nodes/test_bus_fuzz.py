@@ -11,8 +11,9 @@ deforms the plate. After it, whatever the frames were:
   with a reason on the device status;
 * quick-stopped: the QUICK_STOP controlword is on the wire in the cycle the
   master first reported the fault, at the latest one cycle after the first
-  frame that by itself is a fault (a malformed or error EMCY of a rig node,
-  another master's RPDO or NMT stop/pre-operational/reset), and every RPDO
+  frame that by itself is a fault (a malformed EMCY of a rig node, or one whose
+  code the rig file's ``emcy_reaction`` does not call a warning, a boot-up of a
+  rig node, another master's RPDO or NMT stop/pre-operational/reset), and every RPDO
   after it carries it with no motion; no pose is published after the fault and
   the form's control points are finite.
 
@@ -75,7 +76,13 @@ class Frame:
             return False
         node = self.can_id - 0x080
         if node in RIG_NODES:  # an EMCY of a rig node: malformed, or a real error code
-            return len(self.data) != 8 or int.from_bytes(self.data[:2], "little") & 0xFF00 != 0
+            if len(self.data) != 8:
+                return True
+            code = int.from_bytes(self.data[:2], "little")
+            # configs/rig.yaml's emcy_reaction: temperature warnings (0x4xxx) do not stop
+            return code & 0xFF00 != 0 and not 0x4000 <= code <= 0x4FFF
+        if self.can_id - 0x700 in RIG_NODES and self.data == b"\x00":  # a boot-up: the node reset
+            return True
         if self.can_id - 0x200 in DRIVES:  # another device on a rig RPDO
             return True
         if self.can_id == 0x000 and len(self.data) == 2:  # another master's NMT

@@ -109,8 +109,8 @@ FAULTS: dict[str, tuple[Callable[[ClosedLoop], None], str, Callable[[ClosedLoop,
         _check_heartbeat,
     ),
     "emcy": (
-        lambda rig: rig.sim.emcy("axis_y", 0x4310),
-        r"axis_y sent EMCY 0x4310",
+        lambda rig: rig.sim.emcy("axis_y", 0x5530),
+        r"axis_y sent EMCY 0x5530",
         lambda rig, q: _check_frame(rig, q, EMCY_BASE + _node_id(rig, "axis_y")),
     ),
     "drive_fault": (

@@ -5,9 +5,10 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+import yaml
 
-from visurf.drivers.canopen import CanopenMaster, frame_bits, load_rig
-from visurf.errors import BusLoadError
+from visurf.drivers.canopen import CanopenMaster, frame_bits, load_rig, parse_rig
+from visurf.errors import BusLoadError, ConfigError
 
 CONFIGS = Path(__file__).resolve().parents[3] / "configs"
 
@@ -26,20 +27,26 @@ def test_default_rig_fits_at_500_hz_just_under_70_percent() -> None:
     (load,) = master.bus_loads
     # SYNC 47 + 6 RPDO x 95 + 6 TPDO x 95 + 2 sensor TPDO x 95 = 1377 bit per cycle
     assert load.bits_per_cycle == 1377 and load.frames_per_cycle == 15
-    # + 7 heartbeats of 55 bit at 10 Hz
-    assert load.load_fraction == pytest.approx((1377 * 500 + 7 * 55 * 10) / 1e6)
+    # + 7 node heartbeats and the master's own, 55 bit each at 10 Hz
+    assert load.load_fraction == pytest.approx((1377 * 500 + 8 * 55 * 10) / 1e6)
     assert load.load_fraction < 0.70
 
 
-def test_1_khz_on_one_bus_is_refused_with_the_load_and_the_remedy() -> None:
-    rig = load_rig(CONFIGS / "rig.yaml").replace(cycle_hz=1000.0)
-    with pytest.raises(BusLoadError) as info:
-        CanopenMaster(rig)
+def test_1_khz_on_one_bus_is_refused_when_the_rig_file_is_loaded() -> None:
+    data = yaml.safe_load((CONFIGS / "rig.yaml").read_text())
+    data["rig"]["cycle_hz"] = 1000
+    with pytest.raises(ConfigError) as info:
+        parse_rig(data, source="rig.yaml", base_dir=str(CONFIGS))
+    assert isinstance(info.value, BusLoadError)  # a ConfigError: the CLI exits 2
     text = str(info.value)
-    assert "bus can0 would be loaded 138.1 %" in text
+    assert text.startswith("rig.yaml: $.buses.can0: bus can0 would be loaded 138.1 %")
+    assert "\n" not in text
     assert "ceiling of 70 %" in text
     assert "lower rig.cycle_hz to at most 505 Hz" in text
     assert "split the nodes over two buses" in text
+    # a rig changed after loading is checked again by the master
+    with pytest.raises(BusLoadError, match=r"would be loaded 138\.1 %"):
+        CanopenMaster(load_rig(CONFIGS / "rig.yaml").replace(cycle_hz=1000.0))
 
 
 def test_the_ceiling_and_worst_case_stuffing_are_configurable() -> None:

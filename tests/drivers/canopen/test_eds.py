@@ -2,13 +2,21 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 from typing import Any
 
 import pytest
 
-from visurf.drivers.canopen import CanopenMaster, load_eds, load_rig, pdo_layouts
-from visurf.drivers.canopen._rigmodel import NodeConfig, PdoConfig
+from visurf.drivers.canopen import (
+    CanopenMaster,
+    NodeConfig,
+    PdoConfig,
+    load_eds,
+    load_rig,
+    pdo_layouts,
+    read_eds,
+)
 from visurf.errors import ConfigError
 
 CONFIGS = Path(__file__).resolve().parents[3] / "configs"
@@ -27,9 +35,9 @@ def test_shipped_eds_files_import_with_canopen() -> None:
 
 def test_pdo_layouts_follow_the_eds_data_types() -> None:
     rig = load_rig(CONFIGS / "rig.yaml")
-    od = load_eds(DRIVE_EDS, 1)
-    (rx,) = pdo_layouts(od, rig.drives[0], True)
-    (tx,) = pdo_layouts(od, rig.drives[0], False)
+    eds = read_eds(DRIVE_EDS, 1)
+    (rx,) = pdo_layouts(eds, rig.drives[0], True)
+    (tx,) = pdo_layouts(eds, rig.drives[0], False)
     assert rx.codec.format == "<Hi" and rx.size_bytes == 6
     assert tx.mapping_entries() == (0x60410010, 0x60640020)
 
@@ -53,7 +61,7 @@ def _drive(tmp: str, tpdo: tuple[tuple[int, int], ...]) -> NodeConfig:
     [
         (
             ((0x6041, 0), (0x6064, 0), (0x606C, 0)),
-            "need 10 bytes but a classic CAN frame carries 8",
+            "need 10 bytes (80 bits) but a classic CAN frame carries 8",
         ),
         (((0x6041, 0), (0x605A, 0)), "is not PDO-mappable"),
         (((0x6041, 0), (0x2222, 0)), "0x2222:00 is not in the EDS"),
@@ -63,8 +71,8 @@ def test_a_mapping_the_eds_cannot_carry_is_refused(
     tpdo: tuple[tuple[int, int], ...], message: str
 ) -> None:
     node = _drive(DRIVE_EDS, tpdo)
-    with pytest.raises(ConfigError, match=message):
-        pdo_layouts(load_eds(DRIVE_EDS, 1), node, False)
+    with pytest.raises(ConfigError, match=re.escape(message)):
+        pdo_layouts(read_eds(DRIVE_EDS, 1), node, False)
 
 
 def test_read_only_objects_cannot_go_into_an_rpdo() -> None:
@@ -75,8 +83,8 @@ def test_read_only_objects_cannot_go_into_an_rpdo() -> None:
             "rpdos": (PdoConfig(1, 0x201, ((0x6041, 0),)),),
         }
     )
-    with pytest.raises(ConfigError, match="read-only and cannot be in an RPDO"):
-        pdo_layouts(load_eds(DRIVE_EDS, 1), node, True)
+    with pytest.raises(ConfigError, match=re.escape("0x6041:00 (statusword) is read-only (ro)")):
+        pdo_layouts(read_eds(DRIVE_EDS, 1), node, True)
 
 
 def test_missing_and_garbage_eds_files_are_config_errors(tmp_path: Path) -> None:
@@ -84,11 +92,13 @@ def test_missing_and_garbage_eds_files_are_config_errors(tmp_path: Path) -> None
         load_eds(str(tmp_path / "none.eds"), 1)
     garbage = tmp_path / "garbage.eds"
     garbage.write_text("this is [not an EDS\n=== at all\n")
-    with pytest.raises(ConfigError, match="not a valid EDS file"):
+    with pytest.raises(
+        ConfigError, match=r"garbage\.eds: not an EDS file \(an INI file of sections\)"
+    ):
         load_eds(str(garbage), 1)
 
 
-def test_an_eds_without_a_drive_object_stops_the_master_before_any_bus_opens(
+def test_an_eds_without_a_drive_object_is_refused_when_the_rig_file_is_loaded(
     tmp_path: Path,
 ) -> None:
     text = Path(DRIVE_EDS).read_text()
@@ -98,9 +108,13 @@ def test_an_eds_without_a_drive_object_stops_the_master_before_any_bus_opens(
     (tmp_path / "eds" / "drive.eds").write_text(text[:cut] + text[end:])
     (tmp_path / "eds" / "ft_sensor.eds").write_text((CONFIGS / "eds" / "ft_sensor.eds").read_text())
     (tmp_path / "rig.yaml").write_text((CONFIGS / "rig.yaml").read_text())
-    rig = load_rig(tmp_path / "rig.yaml")
-    with pytest.raises(ConfigError, match="needs object 0x6060:00"):
-        CanopenMaster(rig)
+    with pytest.raises(ConfigError) as info:
+        load_rig(tmp_path / "rig.yaml")
+    assert str(info.value) == (
+        f"{tmp_path / 'rig.yaml'}: $.nodes.axis_x.eds: drive.eds has no object 0x6060:00 "
+        "(modes_of_operation), but the master sets the mode of operation; use the EDS of a "
+        "device that can be the rig's drive"
+    )
 
 
 async def test_a_node_that_is_not_the_device_its_eds_describes_is_refused_at_boot(

@@ -68,15 +68,35 @@ async def test_a_drive_fault_quick_stops_the_rig_and_reset_recovers(
 
 async def test_an_emcy_is_decoded_and_stops_the_rig(stepped: CanopenMaster, stepping: Any) -> None:
     await _moving(stepped, stepping)
-    sim_of(stepped).emcy("ft_sensor", 0x4210, 0x08, b"\x01\x02")
+    sim_of(stepped).emcy("ft_sensor", 0x5000, 0x81, b"\x01\x02")
     sample = _until_stopped(stepped)
     fault = stepped.fault
     assert isinstance(fault, EmergencyError)
     assert str(fault) == (
-        "node ft_sensor sent EMCY 0x4210 (Temperature), error register 0x08, data 0102000000"
+        "node ft_sensor sent EMCY 0x5000 (Device Hardware), error register 0x81, data 0102000000"
     )
-    assert (fault.code, fault.register, fault.node) == (0x4210, 0x08, "ft_sensor")
+    assert (fault.code, fault.register, fault.node) == (0x5000, 0x81, "ft_sensor")
     assert sample.state == "fault"
+
+
+async def test_a_warning_class_emcy_is_reported_and_does_not_stop_the_rig(
+    stepped: CanopenMaster, stepping: Any
+) -> None:
+    # configs/rig.yaml: emcy_reaction {default: quick_stop, 0x4000-0x4FFF: warn}
+    await _moving(stepped, stepping)
+    sim = sim_of(stepped)
+    sim.emcy("axis_y", 0x4210, data=b"\x2a")
+    sim.emcy("axis_y", 0x4210, data=b"\x2b")
+    for _ in range(20):
+        sample = stepped.step()
+    assert stepped.fault is None and sample.state == "enabled"
+    assert sample.drive_states == (State.OPERATION_ENABLED,) * 6
+    assert sim.joint_velocities()[0] == pytest.approx(0.1, abs=1e-3)  # still moving as commanded
+    (line,) = [w for w in stepped.status().warnings if "0x4210" in w]
+    assert line.startswith("node axis_y sent EMCY 0x4210 (Temperature), error register 0x09")
+    assert "a warning by its emcy_reaction; 2 times" in line
+    # the device's error register shows the class too (CiA 301 bit 0 generic, bit 3 temperature)
+    assert await stepping(stepped, stepped.sdo_read("axis_y", 0x1001)) == 0x09
 
 
 async def test_a_silent_node_is_a_lost_heartbeat(rig: Any) -> None:

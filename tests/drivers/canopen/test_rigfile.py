@@ -100,7 +100,7 @@ def test_the_drives_come_out_in_kinematic_order_whatever_the_file_order() -> Non
         ),
         (
             lambda d: d["nodes"]["axis_x"].update(role="gripper"),
-            '$.nodes.axis_x.role: expected "drive" or "ft_sensor", got "gripper"',
+            '$.nodes.axis_x.role: expected "drive", "ft_sensor" or "aux", got "gripper"',
         ),
         (lambda d: d["nodes"]["axis_ry"]["joint"].update(position_max=1.6), "gimbal singularity"),
         (
@@ -114,9 +114,10 @@ def test_the_drives_come_out_in_kinematic_order_whatever_the_file_order() -> Non
         (lambda d: d.pop("buses"), "$.buses: is required"),
         (
             lambda d: d["nodes"]["axis_x"].update(
-                tpdo=[{"objects": ["statusword"], "cob_id": 0x100}]
+                tpdo=[{"objects": ["statusword", "position_actual_value"], "cob_id": 0x100}]
             ),
-            "$.nodes.axis_x.tpdo[0]: cob_id 0x100 is outside the PDO range 0x181..0x57F",
+            "$.nodes.axis_x.tpdo[0]: cob_id 0x100 is the TIME COB-ID (0x100); a PDO needs an id "
+            "of its own (0x181..0x580 or 0x680..0x6DF)",
         ),
         (
             lambda d: d["buses"]["can0"].update(bitrate=5),

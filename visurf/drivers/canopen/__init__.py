@@ -26,19 +26,25 @@ from ._busload import BusLoad, bus_loads, check_bus_load, frame_bits
 from ._cia402 import Command, State, decode_statusword, device_transition, next_command
 from ._clock import CycleClock
 from ._cycle import CycleHook, DeviceCommand
-from ._eds import PdoLayout, load_eds, pdo_layouts
+from ._eds import Eds, EdsFiles, load_eds, read_eds
 from ._emcy import EmcyRecord, describe_emcy
+from ._mapping import PdoLayout, pdo_layouts
 from ._master import CanopenMaster
 from ._realtime import make_realtime
 from ._rigfile import load_rig, parse_rig
 from ._rigmodel import (
     BusConfig,
+    DeadMaster,
+    EmcyPolicy,
+    Identity,
     JointConfig,
     NodeConfig,
     PdoConfig,
     RigConfig,
     RigSettings,
+    SdoWrite,
     SimConfig,
+    WrenchAxis,
 )
 from ._sample import DeviceSample
 from ._vbus import FastVirtualBus
@@ -60,13 +66,18 @@ __all__ = [
     "Command",
     "CycleClock",
     "CycleHook",
+    "DeadMaster",
     "DeviceCommand",
     "DeviceSample",
+    "Eds",
+    "EdsFiles",
+    "EmcyPolicy",
     "EmcyRecord",
     "FastVirtualBus",
     "ForceScript",
     "Hand",
     "HardwareBackend",
+    "Identity",
     "JointConfig",
     "LatestValue",
     "NodeConfig",
@@ -75,11 +86,13 @@ __all__ = [
     "PdoLayout",
     "RigConfig",
     "RigSettings",
+    "SdoWrite",
     "SimBackend",
     "SimConfig",
     "SimRig",
     "State",
     "TrajectoryHand",
+    "WrenchAxis",
     "backend_class",
     "bus_loads",
     "check_bus_load",
@@ -95,4 +108,5 @@ __all__ = [
     "open_device",
     "parse_rig",
     "pdo_layouts",
+    "read_eds",
 ]

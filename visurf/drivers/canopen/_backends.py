@@ -23,7 +23,7 @@ from visurf.errors import ConfigError
 
 from ._cycle import CycleHook
 from ._master import CanopenMaster
-from ._rigfile import RigConfig
+from ._rigmodel import RigConfig
 
 logger = logging.getLogger(__name__)
 

@@ -6,7 +6,8 @@ RTR 1, IDE 1, r0 1, DLC 4, data, CRC 15, CRC delimiter 1, ACK 2, EOF 7, IFS 3).
 Bit stuffing adds at most ``floor((34 + 8 n - 1) / 4)`` bits; ``bit_stuffing:
 worst_case`` in the rig file counts them, ``none`` (the default) uses nominal
 lengths. Every cycle carries one SYNC (0 bytes), every RPDO and every TPDO;
-heartbeats add ``1 byte`` frames at the producer period.
+heartbeats add ``1 byte`` frames: every node's at the producer period, and the
+master's own (``rig.master_heartbeat_ms``) on every bus.
 """
 
 from __future__ import annotations
@@ -18,8 +19,8 @@ from dataclasses import dataclass
 
 from visurf.errors import BusLoadError
 
-from ._eds import PdoLayout
-from ._rigfile import RigConfig
+from ._mapping import PdoLayout
+from ._rigmodel import RigConfig
 
 logger = logging.getLogger(__name__)
 
@@ -87,6 +88,8 @@ def bus_loads(
                 frames += 1
                 bits += frame_bits(layout.size_bytes, worst_case_stuffing=stuffing)
         background = len(nodes) * heartbeat_bits * 1000.0 / rig.heartbeat_producer_ms
+        if rig.master_heartbeat_ms:
+            background += heartbeat_bits * 1000.0 / rig.master_heartbeat_ms
         per_s = bits * rig.cycle_hz + background
         max_hz = max(0.0, (rig.bus_load_ceiling * bus.bitrate - background) / bits)
         loads.append(
@@ -112,8 +115,10 @@ def check_bus_load(
         The load of every bus (when all are under the ceiling).
 
     Raises:
-        BusLoadError: a bus is over the ceiling; the message gives its load and
-            the highest cycle rate that fits, and names the other remedies.
+        BusLoadError: a bus is over the ceiling (a :class:`~visurf.errors.ConfigError`:
+            one line naming the rig file, the bus's path and the reason); the
+            message gives its load and the highest cycle rate that fits, and
+            names the other remedies.
     """
     loads = bus_loads(rig, layouts)
     for load in loads:
@@ -128,7 +133,7 @@ def check_bus_load(
         )
         if load.load_fraction > rig.bus_load_ceiling:
             raise BusLoadError(
-                f"{rig.source}: bus {load.bus} would be loaded {100 * load.load_fraction:.1f} % "
+                f"{rig.source}: $.buses.{load.bus}: bus {load.bus} would be loaded {100 * load.load_fraction:.1f} % "
                 f"({load.frames_per_cycle} frames = {load.bits_per_cycle} bit per cycle at "
                 f"{rig.cycle_hz:g} Hz on {load.bitrate / 1000:g} kbit/s), above the ceiling of "
                 f"{100 * rig.bus_load_ceiling:.0f} %; lower rig.cycle_hz to at most "

@@ -85,11 +85,15 @@ def decode_statusword(statusword: int) -> State:
     return State.UNKNOWN
 
 
-def device_transition(state: State, controlword: int, previous_controlword: int) -> State:
+def device_transition(
+    state: State, controlword: int, previous_controlword: int, *, quick_stop_option: int = 2
+) -> State:
     """The device side: the state a drive moves to on receiving ``controlword``.
 
-    Quick stop follows option code 2 only up to QUICK_STOP_ACTIVE; leaving it
-    (after the ramp) is the device's own business. FAULT is left only on a rising
+    Quick stop goes up to QUICK_STOP_ACTIVE; leaving it after the ramp is the
+    device's own business (by its quick stop option code). With option codes
+    5..8 the drive stays there, and ENABLE OPERATION takes it back to
+    OPERATION_ENABLED (CiA 402 transition 16). FAULT is left only on a rising
     edge of bit 7.
     """
     rising_reset = bool(
@@ -107,7 +111,8 @@ def device_transition(state: State, controlword: int, previous_controlword: int)
             else (state if state is State.QUICK_STOP_ACTIVE else State.SWITCH_ON_DISABLED)
         )
     if state is State.QUICK_STOP_ACTIVE:
-        return state
+        stays = 5 <= quick_stop_option <= 8
+        return State.OPERATION_ENABLED if stays and controlword & 0x8F == 0x0F else state
     command = controlword & 0x8F
     if command & 0x87 == 0x06:  # shutdown
         return State.READY_TO_SWITCH_ON

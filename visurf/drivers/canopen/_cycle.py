@@ -20,7 +20,6 @@ cycle thread also services the device side right after SYNC (:attr:`CycleEngine.
 
 from __future__ import annotations
 
-import collections
 import dataclasses
 import logging
 import threading
@@ -31,24 +30,18 @@ from collections.abc import Callable, Sequence
 import can
 import canopen
 
-from visurf.errors import (
-    CanBusError,
-    DeviceError,
-    DriveFaultError,
-    EmergencyError,
-    HeartbeatLostError,
-    NodeTimeoutError,
-)
+from visurf.errors import CanBusError, DeviceError
 from visurf.messages import PositionCommand, VelocityCommand
 
 from . import _kinematics as kin
 from . import _od
-from ._boot import NodeLink
 from ._busmonitor import BusMonitor
 from ._cia402 import Command, State, decode_statusword
-from ._emcy import EmcyRecord
+from ._health import NodeWatch
+from ._link import NodeLink
 from ._network import GuardedNetwork
-from ._rigfile import RigConfig
+from ._pdo import DUMMY_INDICES
+from ._rigmodel import RigConfig
 from ._sample import DeviceSample, Joints
 
 logger = logging.getLogger(__name__)
@@ -74,6 +67,9 @@ class CycleEngine:
         hook: ``on_cycle(sample) -> command | None``, run inside the cycle after
             the sample is built; a returned command is what this cycle's RPDOs
             carry. Exceptions from it trip a fault.
+        links: every node's link (drives, sensor and aux nodes); by default the
+            drives and the sensor.
+        request_recovery: asks the master's recovery worker to re-configure a node.
     """
 
     def __init__(
@@ -83,11 +79,14 @@ class CycleEngine:
         sensor: NodeLink,
         networks: Sequence[GuardedNetwork],
         hook: CycleHook | None = None,
+        *,
+        links: Sequence[NodeLink] | None = None,
+        request_recovery: Callable[[NodeLink], None] | None = None,
     ) -> None:
         self.rig = rig
         self.drives = list(drives)
         self.sensor = sensor
-        self.links = [*self.drives, sensor]
+        self.links = list(links) if links is not None else [*self.drives, sensor]
         self.networks = list(networks)
         self.hook = hook
         self.joints = [d.config.joint for d in self.drives]
@@ -96,9 +95,6 @@ class CycleEngine:
         self._frames: dict[tuple[int, int], bytes] = {}
         self._fresh: set[tuple[int, int]] = set()
         self._expected = {(id(link.network), t.cob_id) for link in self.links for t in link.tx}
-        self._emcy: collections.deque[EmcyRecord] = collections.deque()
-        self.last_emcy: dict[str, EmcyRecord] = {}
-        self._misses = {link.name: 0 for link in self.links}
         self.controlwords = [int(Command.DISABLE_VOLTAGE)] * len(self.drives)
         self.command: DeviceCommand | None = None
         self.state = "offline"
@@ -118,7 +114,15 @@ class CycleEngine:
         self._previous_cycle = 0
         self._q: list[float] = [0.0] * 6
         self._states: list[State] = [State.UNKNOWN] * len(self.drives)
-        self._wrench_counts = [0] * 6
+        self._wrench: list[float] = [0.0] * 6
+        #: (index, subindex) -> (wrench axis, SI per count) of the sensor's six objects.
+        self._wrench_axes = {
+            axis.object: (i, axis.si_per_count) for i, axis in enumerate(sensor.config.wrench)
+        }
+        #: The master's own heartbeat frame, and when it last went out.
+        self._heartbeat_id = _od.HEARTBEAT_BASE_ID + rig.master_node_id
+        self._heartbeat_s = rig.master_heartbeat_ms / 1000.0
+        self._heartbeat_due_s = 0.0
         #: While True the cycle thread reads the (single) bus itself instead of
         #: waiting for the Notifier thread: one thread hand-off less per cycle.
         self.direct_receive = False
@@ -133,7 +137,16 @@ class CycleEngine:
                 callback = self._tpdo_callback(link.network, layout.size_bytes)
                 self._tpdo_callbacks[layout.cob_id] = callback
                 link.network.subscribe(layout.cob_id, callback)
-            link.remote.emcy.add_callback(self._emcy_callback(link.name))
+        #: The watch on the nodes: states, EMCY, heartbeats, resets (see ``_health``).
+        self.watch = NodeWatch(
+            self.drives,
+            self.links,
+            consumer_ms=rig.heartbeat_consumer_ms,
+            pdo_miss_limit=rig.pdo_miss_limit,
+            trip=self.trip,
+            cycle_count=lambda: self.cycles_total,
+            request_recovery=request_recovery,
+        )
         #: The watch on the buses: malformed frames, other producers (see ``_busmonitor``).
         self.monitor = BusMonitor(
             {(link.config.bus, link.config.node_id): link.name for link in self.links},
@@ -168,12 +181,6 @@ class CycleEngine:
                     self._all_in.set()
 
         return on_tpdo
-
-    def _emcy_callback(self, name: str) -> Callable[[canopen.emcy.EmcyError], None]:
-        def on_emcy(entry: canopen.emcy.EmcyError) -> None:
-            self._emcy.append(EmcyRecord(name, entry.code, entry.register, bytes(entry.data)))
-
-        return on_emcy
 
     def detach(self) -> None:
         """Unsubscribe the TPDO callbacks and the bus monitor (the networks are closing)."""
@@ -242,8 +249,7 @@ class CycleEngine:
             self.fault = None
             self.state = "operational"
             self.reason = ""
-            self._emcy.clear()
-            self._misses = dict.fromkeys(self._misses, 0)
+        self.watch.clear()
 
     # -- the cycle ----------------------------------------------------------------------
 
@@ -339,6 +345,12 @@ class CycleEngine:
         try:
             for network in self.networks:
                 network.send_message(_od.SYNC_ID, b"")
+            if self._heartbeat_s and start_s >= self._heartbeat_due_s:
+                # from the cycle itself: a master whose cycle hangs falls silent, and
+                # every drive watching it (dead_master) reacts within its consumer time
+                self._heartbeat_due_s = start_s + self._heartbeat_s
+                for network in self.networks:
+                    network.send_message(self._heartbeat_id, b"\x05")
         except (can.CanError, OSError, RuntimeError) as err:
             self.trip(CanBusError(f"cannot send SYNC: {err}"))
         if self.service is not None:
@@ -438,7 +450,7 @@ class CycleEngine:
                 continue
             values = self._decode(link, frames, fresh)
             if _od.STATUSWORD in values:
-                self._states[axis] = decode_statusword(values[_od.STATUSWORD])
+                self._states[axis] = decode_statusword(int(values[_od.STATUSWORD]))
             if _od.POSITION_ACTUAL_VALUE in values:
                 self._q[axis] = (
                     joint.direction
@@ -455,9 +467,9 @@ class CycleEngine:
         q: Joints = (self._q[0], self._q[1], self._q[2], self._q[3], self._q[4], self._q[5])
         qdot = self._velocity(index, q, velocities)
         rotation = kin.rotation_matrix(q[3], q[4], q[5])
-        c = self._wrench_counts
-        force = tuple(v * self.sensor.config.force_n_per_count for v in c[:3])
-        torque = tuple(v * self.sensor.config.torque_nm_per_count for v in c[3:])
+        w = self._wrench
+        force = (w[0], w[1], w[2])
+        torque = (w[3], w[4], w[5])
         if self.sensor.config.sensor_frame == "tool":
             force = kin.rotate(rotation, force)
             torque = kin.rotate(rotation, torque)
@@ -488,11 +500,12 @@ class CycleEngine:
         frames: dict[tuple[int, int], bytes],
         fresh: set[tuple[int, int]],
         wrench: bool = False,
-    ) -> dict[int, int]:
+    ) -> dict[int, float]:
         """Unpack the node's TPDOs; counts consecutive cycles with a TPDO missing."""
-        values: dict[int, int] = {}
+        values: dict[int, float] = {}
         missing = False
         net = id(link.network)
+        axes = self._wrench_axes
         for layout in link.tx:
             key = (net, layout.cob_id)
             frame = frames.get(key)
@@ -501,11 +514,13 @@ class CycleEngine:
             if frame is None or len(frame) < layout.size_bytes:
                 continue
             for obj, value in zip(layout.objects, layout.codec.unpack_from(frame), strict=True):
-                if wrench and obj in _od.WRENCH_OBJECTS:
-                    self._wrench_counts[_od.WRENCH_OBJECTS.index(obj)] = int(value)
-                elif obj[1] == 0:
-                    values[obj[0]] = int(value)
-        self._misses[link.name] = self._misses[link.name] + 1 if missing else 0
+                if wrench and obj in axes:
+                    axis, scale = axes[obj]
+                    self._wrench[axis] = value * scale
+                elif obj[1] == 0 and obj[0] not in DUMMY_INDICES:
+                    values[obj[0]] = value
+        misses = self.watch.misses
+        misses[link.name] = misses[link.name] + 1 if missing else 0
         return values
 
     def _velocity(self, index: int, q: Joints, measured: list[float | None]) -> Joints:
@@ -521,75 +536,17 @@ class CycleEngine:
         return (out[0], out[1], out[2], out[3], out[4], out[5])
 
     def _check_faults(self, now_s: float) -> None:
-        emcy = self._drain_emcy()
-        for axis, link in enumerate(self.drives):
-            state = self._states[axis]
-            if state is State.FAULT or state is State.FAULT_REACTION_ACTIVE:
-                last = self.last_emcy.get(link.name)
-                cause = f"; last EMCY: {last}" if last else ""
-                self.trip(
-                    DriveFaultError(
-                        f"drive {link.where()} is in {state.name}{cause}",
-                        code=last.code if last else None,
-                    )
-                )
-            elif self.state == "enabled" and state is not State.OPERATION_ENABLED:
-                self.trip(
-                    DriveFaultError(
-                        f"drive {link.where()} left OPERATION_ENABLED (now {state.name})"
-                    )
-                )
-        if emcy is not None:
-            self.trip(
-                EmergencyError(str(emcy), code=emcy.code, register=emcy.register, node=emcy.node)
-            )
+        self.watch.check(self._states, self.state == "enabled")
         for fault in self.monitor.drain_faults():
             self.trip(fault)
-        for link in self.links:
-            if self._heartbeat_silent_s(link) > self.rig.heartbeat_consumer_ms / 1000.0:
-                self.trip(
-                    HeartbeatLostError(
-                        f"node {link.where()} sent no heartbeat for "
-                        f"{1e3 * self._heartbeat_silent_s(link):.0f} ms (consumer time "
-                        f"{self.rig.heartbeat_consumer_ms} ms); check its power and cabling"
-                    )
-                )
-            elif link.nmt_state not in (None, _od.NMT_OPERATIONAL):
-                self.trip(
-                    DeviceError(
-                        f"node {link.where()} left OPERATIONAL (NMT state {link.nmt_state})"
-                    )
-                )
-            if self._misses[link.name] >= self.rig.pdo_miss_limit:
-                self.trip(
-                    NodeTimeoutError(
-                        f"node {link.where()} sent no TPDO for {self._misses[link.name]} cycles "
-                        f"(rig.pdo_miss_limit {self.rig.pdo_miss_limit})"
-                    )
-                )
-
-    @staticmethod
-    def _heartbeat_silent_s(link: NodeLink) -> float:
-        return time.monotonic() - link.heartbeat_at
 
     def silent_nodes(self) -> list[str]:
-        """Nodes whose heartbeat is overdue or whose TPDO was missing last cycle."""
-        consumer_s = self.rig.heartbeat_consumer_ms / 1000.0
-        return [
-            link.where()
-            for link in self.links
-            if self._heartbeat_silent_s(link) > consumer_s or self._misses[link.name] > 0
-        ]
+        """Mandatory nodes whose heartbeat is overdue or whose TPDO was missing last cycle."""
+        return self.watch.silent_nodes()
 
-    def _drain_emcy(self) -> EmcyRecord | None:
-        first: EmcyRecord | None = None
-        while self._emcy:
-            record = self._emcy.popleft()
-            if record.code & 0xFF00 == 0:
-                continue  # error reset
-            self.last_emcy[record.node] = record
-            first = first or record
-        return first
+    def warnings(self) -> tuple[str, ...]:
+        """What the bus monitor and the node watch have seen, one line each."""
+        return (*self.watch.warnings(), *self.monitor.warnings())
 
     # -- RPDOs ----------------------------------------------------------------------------
 

@@ -28,15 +28,16 @@ import can
 from visurf.errors import CanBusError, DeviceError, HeartbeatLostError, SafetyStopError
 from visurf.messages import DeviceStatus, PositionCommand, VelocityCommand
 
-from . import _boot
+from . import _boot, _link, _rigcheck
 from ._asyncio_bridge import LatestValue, NodeLocks
-from ._busload import BusLoad, check_bus_load
+from ._busload import BusLoad, bus_loads
 from ._cia402 import State, drive_to
 from ._clock import CycleClock
 from ._cycle import CycleEngine, CycleHook
-from ._eds import PdoLayout, check_od, load_eds, pdo_layouts
+from ._eds import Eds, EdsFiles
 from ._network import GuardedNetwork, close_network, open_network
-from ._rigfile import RigConfig
+from ._recovery import Recovery, recovery_error
+from ._rigmodel import RigConfig
 from ._sample import DeviceSample
 
 logger = logging.getLogger(__name__)
@@ -82,8 +83,10 @@ class CanopenMaster:
             permitted (see ``_realtime`` for why the whole process); None: off.
 
     Raises:
-        ConfigError: an EDS is missing or cannot carry the rig's PDO mapping.
-        BusLoadError: the PDO configuration exceeds the bus-load ceiling.
+        ConfigError: an EDS is missing or cannot carry the rig's configuration
+            (the checks :func:`~visurf.drivers.canopen.load_rig` made, again: a
+            rig changed with ``replace`` is checked too), or the PDO
+            configuration exceeds the bus-load ceiling (a ``BusLoadError``).
     """
 
     def __init__(
@@ -99,17 +102,16 @@ class CanopenMaster:
         self.realtime_priority = realtime_priority
         self._hook = on_cycle
         self.notifier_cycle_s = notifier_cycle_s
-        self._ods = {}
-        self._layouts: dict[str, tuple[tuple[PdoLayout, ...], tuple[PdoLayout, ...]]] = {}
-        for node in rig.nodes:
-            od = load_eds(node.eds_path, node.node_id)
-            check_od(od, node, rig.mode)
-            self._ods[node.name] = od
-            self._layouts[node.name] = (pdo_layouts(od, node, True), pdo_layouts(od, node, False))
-        self.bus_loads: tuple[BusLoad, ...] = check_bus_load(rig, self._layouts)
+        files = EdsFiles()
+        self._edses: dict[str, Eds] = {n.name: files.get(n.eds_path, n.node_id) for n in rig.nodes}
+        self._layouts = _rigcheck.check_against_eds(rig, self._edses)
+        self.bus_loads: tuple[BusLoad, ...] = bus_loads(rig, self._layouts)
         self._locks = NodeLocks()
         self._networks: dict[str, GuardedNetwork] = {}
-        self._links: list[_boot.NodeLink] = []
+        self._links: list[_link.NodeLink] = []
+        self._recovery = Recovery(rig, self._locks, self._recovered)
+        #: Warnings of the boot (absent optional nodes, forced modes), one line each.
+        self.boot_warnings: list[str] = []
         self._engine: CycleEngine | None = None
         self._clock = CycleClock(
             rig.cycle_s,
@@ -149,19 +151,18 @@ class CanopenMaster:
             for node in self.rig.nodes:
                 rx, tx = self._layouts[node.name]
                 self._links.append(
-                    _boot.NodeLink(
-                        node,
-                        self._ods[node.name],
-                        self._networks[node.bus],
-                        rx,
-                        tx,
-                        self.rig.sdo_timeout_s,
-                    )
+                    _link.NodeLink(node, self._edses[node.name], self._networks[node.bus], rx, tx)
                 )
             drives = [link for link in self._links if link.config.role == "drive"]
             sensor = next(link for link in self._links if link.config.role == "ft_sensor")
             self._engine = CycleEngine(
-                self.rig, drives, sensor, list(self._networks.values()), self._hook
+                self.rig,
+                drives,
+                sensor,
+                list(self._networks.values()),
+                self._hook,
+                links=self._links,
+                request_recovery=self._recovery.request,
             )
         except BaseException:
             self.close()
@@ -175,9 +176,16 @@ class CanopenMaster:
             ConfigError: a node is the wrong device or refused the configuration.
         """
         engine = self.engine
-        _boot.boot(self.rig, self._links, self._locks)
+        self.boot_warnings = _boot.boot(self.rig, self._links, self._locks)
+        for i, line in enumerate(self.boot_warnings):
+            engine.watch.note(f"boot:{i}", line)
+        self._recovery.start()
         engine.set_state("operational")
         engine.armed = True
+
+    def _recovered(self, link: _link.NodeLink, warnings: list[str]) -> None:
+        for i, line in enumerate(warnings):
+            self.engine.watch.note(f"recovered:{link.name}:{i}", line)
 
     def step(self, wait_s: float = 1.0) -> DeviceSample:
         """Run one cycle now on this thread (tests and tools; not with the clock running).
@@ -243,6 +251,7 @@ class CanopenMaster:
     def close(self) -> None:
         """Stop the clock, end subscriptions and close every bus (idempotent)."""
         self.stop_clock(restart_notifier=False)
+        self._recovery.stop()
         if self._engine is not None:
             self._engine.detach()
         for link in self._links:
@@ -404,7 +413,7 @@ class CanopenMaster:
             engine.measured_hz,
             self._clock.skipped,
             monitor.malformed_total,
-            monitor.warnings(),
+            engine.warnings(),
         )
 
     # -- CiA 402 ------------------------------------------------------------------------
@@ -441,13 +450,31 @@ class CanopenMaster:
     async def reset_faults(self, *, timeout_s: float | None = None) -> None:
         """Reset faulted drives (controlword bit 7 edge) and clear the device fault.
 
-        The drives end in SWITCH_ON_DISABLED; call :meth:`enable` to move again.
+        Nodes that reset or came back are re-configured first (the recovery
+        worker may be on it already; a node whose re-configuration failed is
+        tried once more), so a rig whose node reset comes back without a
+        restart. The drives end in SWITCH_ON_DISABLED; call :meth:`enable` to
+        move again.
 
         Raises:
+            DeviceError: a node could not be re-configured (the reason is named).
             HeartbeatLostError: a node is still silent, so the fault stays.
             NodeTimeoutError: a drive did not leave FAULT in time.
         """
         engine = self.engine
+        waiting = [link for link in self._links if link.needs_config]
+        for link in waiting:
+            if link.config_error:  # failed before: once more
+                self._recovery.request(link)
+        if waiting:
+            budget_s = sum(
+                link.config.boot_timeout_s + 50 * link.config.sdo_timeout_s for link in waiting
+            )
+            await asyncio.to_thread(self._recovery.wait_idle, budget_s)
+            failed = recovery_error([link for link in waiting if link.mandatory])
+            if failed is not None:
+                raise failed
+            await self._cycles(3)  # the re-configured nodes' TPDOs flow again
         silent = engine.silent_nodes()
         if silent:
             raise HeartbeatLostError(
@@ -471,7 +498,7 @@ class CanopenMaster:
 
     # -- SDO ------------------------------------------------------------------------------
 
-    def _link(self, name: str) -> _boot.NodeLink:
+    def _node_link(self, name: str) -> _link.NodeLink:
         for link in self._links:
             if link.name == name:
                 return link
@@ -483,10 +510,10 @@ class CanopenMaster:
         Raises:
             KeyError: no such node. CanBusError / NodeTimeoutError: see ``_boot.sdo_read``.
         """
-        link = self._link(node)
-        return await asyncio.to_thread(_boot.sdo_read, link, self._locks, index, subindex)
+        link = self._node_link(node)
+        return await asyncio.to_thread(_link.sdo_read, link, self._locks, index, subindex)
 
     async def sdo_write(self, node: str, index: int, subindex: int, value: int) -> None:
         """Write an object of ``node`` over SDO, off the loop (one lock per node)."""
-        link = self._link(node)
-        await asyncio.to_thread(_boot.sdo_write, link, self._locks, index, subindex, value)
+        link = self._node_link(node)
+        await asyncio.to_thread(_link.sdo_write, link, self._locks, index, subindex, value)

@@ -21,7 +21,7 @@ import canopen
 from visurf.errors import CanBusError
 
 from ._frames import MalformedFrame, RateLimitedLog, frame_rule
-from ._rigfile import BusConfig
+from ._rigmodel import BusConfig
 from ._vbus import FastVirtualBus
 
 logger = logging.getLogger(__name__)
@@ -49,6 +49,8 @@ class GuardedNetwork(canopen.Network):
         malformed_log_level: the level malformed frames are logged at
             (rate-limited); the simulator's side sets DEBUG, so that a frame is
             reported once, by the master.
+        remote_handlers: remote (RTR) frames by COB-ID, called with the id: the
+            simulator answers node guarding there; the master registers none.
     """
 
     def __init__(self, bus: can.BusABC, name: str) -> None:
@@ -61,14 +63,15 @@ class GuardedNetwork(canopen.Network):
         self.extended_frames = 0
         self.handler_errors = 0
         self.malformed_log_level = logging.WARNING
+        self.remote_handlers: dict[int, Callable[[int], None]] = {}
         self._log = RateLimitedLog(logger)
 
     def receive(self, msg: can.Message) -> None:
         """Dispatch one python-can message, as the Notifier's listener does (never raises).
 
         Error frames are counted, remote frames (node guarding, RTR PDO
-        requests: this master answers none) and 29-bit frames ignored; every
-        other frame goes to :meth:`notify`.
+        requests) go to :attr:`remote_handlers` (none on the master) and
+        29-bit frames are ignored; every other frame goes to :meth:`notify`.
         """
         if msg.is_error_frame:
             self.error_frames += 1
@@ -82,7 +85,17 @@ class GuardedNetwork(canopen.Network):
                 self.name,
                 msg.arbitration_id,
             )
-        elif not msg.is_remote_frame:
+        elif msg.is_remote_frame:
+            handler = self.remote_handlers.get(msg.arbitration_id)
+            if handler is not None:
+                try:
+                    handler(msg.arbitration_id)
+                except Exception:
+                    self.handler_errors += 1
+                    logger.exception(
+                        "bus %s: the RTR handler of 0x%03X raised", self.name, msg.arbitration_id
+                    )
+        else:
             self.notify(msg.arbitration_id, msg.data, msg.timestamp)
 
     def notify(self, can_id: int, data: bytearray, timestamp: float) -> None:

@@ -9,15 +9,16 @@ from collections.abc import Callable, Sequence
 
 import can
 
+from visurf.errors import ConfigError
 from visurf.messages import Vec3
 
 from .. import _od
-from .._eds import load_eds
+from .._eds import EdsFiles
 from .._frames import MalformedFrame, Service
 from .._kinematics import rotation_matrix
 from .._network import GuardedNetwork, close_network, open_network
 from .._realtime import make_process_realtime
-from .._rigfile import RigConfig
+from .._rigmodel import NodeConfig, RigConfig
 from ._drive import SimDrive
 from ._hand import ForceScript, Hand
 from ._node import SimNode
@@ -56,13 +57,25 @@ class SimRig:
     (``rig.cycle_s``) and send their TPDOs. Fault injection methods may be called
     from any thread; they act at the next frame or SYNC.
 
+    Every device also watches the heartbeats its 0x1016 names (the master's,
+    once the master configured it) on a timer thread of the rig, as a device's
+    firmware does on its own clock: a master that stops cycling is noticed
+    within the consumer time even though no SYNC (and so no simulated time)
+    comes.
+
     Args:
         rig: the validated rig.
         hand: the scripted hand; no force when None. Settable later via :attr:`hand`.
         notifier_cycle_s: receive timeout of the sim side's Notifier threads, s.
         realtime_priority: raise the sim's Notifier threads to SCHED_FIFO when
             permitted (as a device's firmware would run); None: off.
+        clock: the time the devices' heartbeat consumers measure against, s
+            (tests inject one and call :meth:`check_heartbeats`); by default
+            the monotonic clock, checked every :attr:`HEARTBEAT_CHECK_S`.
     """
+
+    #: How often the devices' heartbeat consumers are checked (with the default clock), s.
+    HEARTBEAT_CHECK_S = 0.005
 
     def __init__(
         self,
@@ -71,6 +84,7 @@ class SimRig:
         hand: Hand | None = None,
         notifier_cycle_s: float = 0.05,
         realtime_priority: int | None = None,
+        clock: Callable[[], float] | None = None,
     ) -> None:
         self.rig = rig
         self.realtime_priority = realtime_priority
@@ -83,15 +97,28 @@ class SimRig:
         self._sync_counts: dict[str, int] = {}
         self._lock = threading.Lock()
         self.lockstep = False
+        self.clock = clock
+        self._stop_watch = threading.Event()
+        self._watch: threading.Thread | None = None
+        files = EdsFiles()
         for config in rig.nodes:
-            od = load_eds(config.eds_path, config.node_id)
+            eds = files.get(config.eds_path, config.node_id)
+            options = {"overrides": _overrides(rig, config), "clock": clock}
             if config.role == "drive":
-                drive = SimDrive(config, od, rig.sim, rig.cycle_s)
+                drive = SimDrive(config, eds, rig.sim, rig.cycle_s, **options)
                 self.drives.append(drive)
                 self.nodes[config.name] = drive
-            else:
-                self.sensor = SimSensor(config, od, rig.sim)
+            elif config.role == "ft_sensor":
+                self.sensor = SimSensor(config, eds, rig.sim, **options)
                 self.nodes[config.name] = self.sensor
+            else:
+                self.nodes[config.name] = SimNode(
+                    config.name,
+                    config.node_id,
+                    eds,
+                    [],
+                    **options,  # type: ignore[arg-type]
+                )
         self._bus_of = {config.name: config.bus for config in rig.nodes}
         self._by_address = {(c.bus, c.node_id): self.nodes[c.name] for c in rig.nodes}
 
@@ -115,13 +142,35 @@ class SimRig:
                 network.malformed_log_level = logging.DEBUG  # the master reports them
             for name, node in self.nodes.items():
                 node.attach(self.networks[self._bus_of[name]])
+            if self.clock is None:
+                self._stop_watch.clear()
+                self._watch = threading.Thread(
+                    target=self._watch_heartbeats, name="visurf-sim-heartbeat", daemon=True
+                )
+                self._watch.start()
         except BaseException:
             self.stop()
             raise
 
+    def _watch_heartbeats(self) -> None:
+        while not self._stop_watch.wait(self.HEARTBEAT_CHECK_S):
+            self.check_heartbeats()
+
+    def check_heartbeats(self) -> None:
+        """Let every device compare its watched heartbeats with its consumer times now."""
+        for node in list(self.nodes.values()):
+            try:
+                node.check_heartbeats()
+            except Exception:  # one device's bug must not stop the others' watch
+                logger.exception("%s: heartbeat check failed", node.name)
+
     def stop(self) -> None:
         """Stop heartbeats and close the buses (idempotent)."""
         self.lockstep = False
+        self._stop_watch.set()
+        watch, self._watch = self._watch, None
+        if watch is not None:
+            watch.join(1.0)
         for node in self.nodes.values():
             node.detach()
         for network in self.networks.values():
@@ -230,8 +279,14 @@ class SimRig:
         """Node ``name`` falls silent: no heartbeat, no PDO, no SDO answer."""
         self.node(name).go_silent()
 
-    def emcy(self, name: str, code: int, register: int = 0x01, data: bytes = b"") -> None:
-        """Node ``name`` sends an EMCY frame now (its state is unchanged)."""
+    def reset_node(self, name: str) -> None:
+        """Node ``name`` resets itself (a brown-out, a watchdog): boot-up, default
+        configuration, PRE-OPERATIONAL, a drive in SWITCH ON DISABLED."""
+        self.node(name).reset()
+
+    def emcy(self, name: str, code: int, register: int | None = None, data: bytes = b"") -> None:
+        """Node ``name`` sends an EMCY frame now (its state is unchanged; the error
+        register byte is its own plus the code's class, unless ``register`` is given)."""
         self.node(name).send_emcy(code, register, data)
 
     def drive_fault(self, name: str, code: int = 0x2310) -> None:
@@ -273,6 +328,25 @@ class SimRig:
             if sensor is not None and sensor.operational:
                 sensor.step(force, torque, rotation_matrix(q[3], q[4], q[5]))
             for node in on_bus:
-                node.send_tpdos()
+                node.send_tpdos(t_s)
 
         return on_sync
+
+
+def _overrides(rig: RigConfig, config: NodeConfig) -> dict[tuple[int, int], int]:
+    """The ``sim.objects`` values of one node, by ``(index, subindex)``.
+
+    Raises:
+        ConfigError: a key is not ``0xIIII`` or ``0xIIII:SS``.
+    """
+    out = {}
+    for key, value in rig.sim.objects.get(config.name, {}).items():
+        index_text, _, sub_text = str(key).partition(":")
+        try:
+            out[(int(index_text, 16), int(sub_text or "0", 16))] = int(value)
+        except ValueError:
+            raise ConfigError(
+                f"{rig.source}: $.sim.objects.{config.name}: key {key!r} is not '0xIIII' or "
+                "'0xIIII:SS'"
+            ) from None
+    return out

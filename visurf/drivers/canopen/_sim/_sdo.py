@@ -16,6 +16,7 @@ unknown command specifier, block download    abort 0x05040001
 a segment with no transfer open              abort 0x05040001
 object missing / not writable / bad length   canopen's abort (0x0602..., 0x0601..., 0x0607...)
 anything else that fails inside the server   abort 0x08000000 (general error), logged
+any request while the node is NMT STOPPED    nothing (CiA 301: no SDO in STOPPED)
 ===========================================  ==============================
 
 Only expedited and segmented transfers are served (a block upload request is
@@ -61,7 +62,12 @@ class SimSdoServer(SdoServer):
         self._log = RateLimitedLog(logger)
 
     def on_request(self, can_id: int, data: bytearray, timestamp: float) -> None:
-        """Answer one request frame (from the network's dispatch; never raises)."""
+        """Answer one request frame (from the network's dispatch; never raises).
+
+        A node in NMT STOPPED answers nothing (CiA 301: only NMT and error control then).
+        """
+        if self._node.nmt.state == "STOPPED":
+            return
         if len(data) != SDO_FRAME_BYTES:
             self.abort_malformed(bytes(data))
             return
