@@ -135,3 +135,52 @@ async def test_a_node_that_is_not_the_device_its_eds_describes_is_refused_at_boo
             await master.start()
     assert "node axis_x (id 1 on bus can0) reports device type 0x00020192" in str(info.value)
     assert "says 0x00040192; wrong node id or wrong EDS" in str(info.value)
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "message"),
+    [
+        (
+            "[6040]\nParameterName=Controlword\nObjectType=0x7\nDataType=0x0006",
+            "[6040]\nParameterName=Controlword\nObjectType=0x7\nDataType=word",
+            "[6040] DataType: 'word' is not a number; expected a data type index such as 0x0006",
+        ),
+        (
+            "DataType=0x0006\nAccessType=rww",
+            "DataType=0x0006\nAccessType=rx",
+            "[6040] AccessType: 'rx' is not one of ro, wo, rw, rwr, rww, const",
+        ),
+        (
+            "[6041]\nParameterName=Statusword\nObjectType=0x7\nDataType=0x0006\nAccessType=ro\n"
+            "DefaultValue=0",
+            "[6041]\nParameterName=Statusword\nObjectType=0x7\nDataType=0x0006\nAccessType=ro\n"
+            "DefaultValue=zero",
+            "[6041] DefaultValue: 'zero' is not a number (an integer object)",
+        ),
+        (
+            "[1600]\nParameterName=RPDO1 mapping parameter",
+            "[1600x]\nParameterName=RPDO1 mapping parameter",
+            "[1600sub0] (section): has no parent object [1600]",
+        ),
+        (
+            "VendorNumber=0x00000F5F",
+            "VendorNumber=acme",
+            "[DeviceInfo] VendorNumber: 'acme' is not a number",
+        ),
+    ],
+)
+def test_a_broken_eds_is_named_by_file_section_key_and_reason(
+    tmp_path: Path, old: str, new: str, message: str
+) -> None:
+    text = Path(DRIVE_EDS).read_text()
+    assert old in text
+    (tmp_path / "eds").mkdir()
+    (tmp_path / "eds" / "drive.eds").write_text(text.replace(old, new, 1))
+    (tmp_path / "eds" / "ft_sensor.eds").write_text((CONFIGS / "eds" / "ft_sensor.eds").read_text())
+    with pytest.raises(ConfigError) as info:
+        load_eds(str(tmp_path / "eds" / "drive.eds"), 1)
+    assert str(info.value) == f"drive.eds: {message}"
+    (tmp_path / "rig.yaml").write_text((CONFIGS / "rig.yaml").read_text())
+    with pytest.raises(ConfigError) as info:
+        load_rig(tmp_path / "rig.yaml")
+    assert str(info.value) == f"{tmp_path / 'rig.yaml'}: $.nodes.axis_x.eds: drive.eds: {message}"

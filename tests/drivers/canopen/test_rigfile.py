@@ -67,6 +67,142 @@ def test_the_drives_come_out_in_kinematic_order_whatever_the_file_order() -> Non
     ]
 
 
+def _tpdo(node: str, objects: list[str], **table: Any) -> Any:
+    return lambda d: d["nodes"][node].update(tpdo=[{"objects": objects, **table}])
+
+
+STATUS_POSITION = ["statusword", "position_actual_value"]
+
+#: What issue 16 (hostile input) lists as rig-file content: refused when the file is
+#: loaded, before any node starts, as one line naming file, path and reason.
+LOAD_REFUSALS = [
+    (
+        _tpdo("axis_x", [*STATUS_POSITION, "velocity_actual_value"]),
+        "$.nodes.axis_x.tpdo[0]: drive.eds: the mapped objects need 10 bytes (80 bits) but a "
+        "classic CAN frame carries 8; move objects to another PDO",
+    ),
+    (
+        _tpdo("axis_x", [*STATUS_POSITION, "0x2222:00"]),
+        "$.nodes.axis_x.tpdo[0]: drive.eds: object 0x2222:00 is not in the EDS; remove it from "
+        "the PDO or use another EDS",
+    ),
+    (
+        lambda d: d["nodes"]["axis_x"].update(
+            rpdo=[["controlword", "target_velocity", "statusword"]]
+        ),
+        "$.nodes.axis_x.rpdo[0]: drive.eds: object 0x6041:00 (statusword) is read-only (ro); an "
+        "RPDO carries what the master writes",
+    ),
+    (
+        lambda d: d["nodes"]["axis_x"].update(eds="eds/nope.eds"),
+        "$.nodes.axis_x.eds: EDS file {configs}/eds/nope.eds does not exist; fix the node's "
+        "'eds' key",
+    ),
+    (
+        _tpdo("axis_y", STATUS_POSITION, cob_id=0x181),
+        "$.nodes.axis_y.tpdo[0]: cob_id 0x181 is already used by axis_x TPDO1 on bus can0; every "
+        "PDO on a bus needs its own COB-ID",
+    ),
+    (
+        lambda d: d["nodes"]["axis_z"].update(
+            rpdo=[{"objects": ["controlword", "target_velocity"], "cob_id": 0x181}]
+        ),
+        "$.nodes.axis_z.rpdo[0]: cob_id 0x181 is already used by axis_x TPDO1 on bus can0",
+    ),
+    (
+        _tpdo("axis_x", STATUS_POSITION, cob_id=0x080),
+        "$.nodes.axis_x.tpdo[0]: cob_id 0x080 is the SYNC COB-ID (0x080); a PDO needs an id of "
+        "its own (0x181..0x580 or 0x680..0x6DF)",
+    ),
+    (
+        _tpdo("axis_x", STATUS_POSITION, cob_id=0x085),
+        "$.nodes.axis_x.tpdo[0]: cob_id 0x085 is node 5's EMCY COB-ID (0x080 + node id)",
+    ),
+    (
+        _tpdo("axis_x", STATUS_POSITION, cob_id=0x703),
+        "$.nodes.axis_x.tpdo[0]: cob_id 0x703 is node 3's heartbeat COB-ID (0x700 + node id)",
+    ),
+    (
+        lambda d: d["rig"].update(cycle_hz=600),
+        "$.buses.can0: bus can0 would be loaded 83.1 %",
+    ),
+    # the sdo list: object, access, type, range, and what the master sets itself
+    (
+        lambda d: d["nodes"]["axis_x"].update(sdo=[{"index": 0x2222, "value": 1}]),
+        "$.nodes.axis_x.sdo[0]: drive.eds: object 0x2222:00 is not in the EDS",
+    ),
+    (
+        lambda d: d["nodes"]["axis_x"].update(sdo=[{"index": 0x6041, "value": 1}]),
+        "$.nodes.axis_x.sdo[0]: drive.eds: object 0x6041:00 (Statusword) is read-only (ro)",
+    ),
+    (
+        lambda d: d["nodes"]["axis_x"].update(sdo=[{"index": 0x6085, "value": 2.5}]),
+        "$.nodes.axis_x.sdo[0]: drive.eds: object 0x6085:00 (Quick stop deceleration) is a "
+        "UNSIGNED32 (an integer); got 2.5",
+    ),
+    (
+        lambda d: d["nodes"]["axis_x"].update(sdo=[{"index": 0x605E, "value": 40000}]),
+        "$.nodes.axis_x.sdo[0]: drive.eds: object 0x605E:00 (Fault reaction option code) takes "
+        "INTEGER16 values in [-32768, 32767]; got 40000",
+    ),
+    (
+        lambda d: d["nodes"]["axis_x"].update(sdo=[{"index": 0x6060, "value": 8}]),
+        "$.nodes.axis_x.sdo[0]: 0x6060 is set by the master from rig.mode; set it there",
+    ),
+    (
+        lambda d: d["nodes"]["axis_x"].update(sdo=[{"index": 0x1601, "subindex": 1, "value": 0}]),
+        "$.nodes.axis_x.sdo[0]: 0x1601 is set by the master from the node's rpdo / tpdo lists",
+    ),
+    # the other new keys
+    (
+        lambda d: d["rig"].update(master_node_id=7),
+        "$.nodes.ft_sensor.node_id: 7 is the master's own id (rig.master_node_id)",
+    ),
+    (
+        lambda d: d["nodes"]["axis_x"].update(dead_master={"consumer_ms": 100}),
+        "$.nodes.axis_x.dead_master.consumer_ms: must exceed rig.master_heartbeat_ms (100), got 100",
+    ),
+    (
+        lambda d: d["nodes"]["ft_sensor"].update(
+            dead_master={"consumer_ms": 300, "abort_connection": "quick_stop"}
+        ),
+        "$.nodes.ft_sensor.dead_master.abort_connection: 0x6007 (abort connection option code) "
+        "is a CiA 402 drive object",
+    ),
+    (
+        lambda d: d["nodes"]["axis_x"].update(mandatory=False),
+        "$.nodes.axis_x.mandatory: a drive cannot be optional",
+    ),
+    (
+        lambda d: d["nodes"]["axis_x"].update(emcy_reaction={"0x5000-0x4000": "warn"}),
+        "$.nodes.axis_x.emcy_reaction: range '0x5000-0x4000' must run upward",
+    ),
+    (
+        lambda d: d["nodes"]["axis_x"].update(emcy_reaction={"0x4000": "ignore"}),
+        '$.nodes.axis_x.emcy_reaction.0x4000: expected "quick_stop" or "warn", got "ignore"',
+    ),
+    (
+        lambda d: d["nodes"]["axis_x"].update(rpdo=[4]),
+        "$.nodes.axis_x.rpdo[0]: give the objects RPDO4 maps, or set use_existing_mapping: true",
+    ),
+    (
+        lambda d: d["nodes"]["axis_x"].update(quick_stop_option=9),
+        "$.nodes.axis_x.quick_stop_option: expected an integer in [-32768, 8], got 9",
+    ),
+]
+
+
+@pytest.mark.parametrize(("edit", "message"), LOAD_REFUSALS)
+def test_rig_file_content_is_refused_at_load_in_one_line(edit: Any, message: str) -> None:
+    data = _data()
+    edit(data)
+    with pytest.raises(ConfigError) as info:
+        _parse(data)
+    text = str(info.value)
+    assert text.startswith("test.yaml: " + message.format(configs=CONFIGS)), text
+    assert "\n" not in text
+
+
 @pytest.mark.parametrize(
     ("edit", "message"),
     [
@@ -89,7 +225,10 @@ def test_the_drives_come_out_in_kinematic_order_whatever_the_file_order() -> Non
             lambda d: d["rig"].update(cylce_hz=500),
             "$.rig.cylce_hz: unknown key (allowed here: backend, cycle_hz,",
         ),
-        (lambda d: d["rig"].update(mode="csp"), "mode csp needs target_position mapped"),
+        (
+            lambda d: d["rig"].update(mode="csp"),
+            "mode csp needs 0x607A:00 (target_position) mapped",
+        ),
         (
             lambda d: d["nodes"]["ft_sensor"].update(rpdo=[["controlword"]]),
             "a sensor has no write path",

@@ -196,6 +196,8 @@ def _int(text: str, fallback: int) -> int:
 
 def _number(text: str) -> bool:
     value = text.replace(" ", "").upper()
+    if not value:
+        return False
     value = re.sub(r"\+?\$NODEID\+?", "", value) or "0"
     try:
         int(value, 0)

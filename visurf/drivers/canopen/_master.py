@@ -474,8 +474,12 @@ class CanopenMaster:
             failed = recovery_error([link for link in waiting if link.mandatory])
             if failed is not None:
                 raise failed
-            await self._cycles(3)  # the re-configured nodes' TPDOs flow again
+        # a node re-configured (now or just before) sends its TPDOs from the next SYNC
+        deadline = time.monotonic() + (self.rig.state_timeout_s if timeout_s is None else timeout_s)
         silent = engine.silent_nodes()
+        while silent and time.monotonic() < deadline:
+            await self._cycles(1)
+            silent = engine.silent_nodes()
         if silent:
             raise HeartbeatLostError(
                 f"node {', '.join(silent)} is still silent; the fault stays until it is back"

@@ -154,7 +154,7 @@ def _check_role_pdos(source: str, node: NodeConfig, mode: str) -> None:
     for needed, mapped, key in ((needed_rx, mapped_rx, "rpdo"), (needed_tx, mapped_tx, "tpdo")):
         missing = sorted(needed - mapped)
         if missing:
-            labels = ", ".join(_od.object_label(*obj) for obj in missing)
+            labels = ", ".join(_od.describe_object(*obj) for obj in missing)
             what = f"mode {mode}" if node.role == "drive" else "its wrench"
             _fail(
                 source,

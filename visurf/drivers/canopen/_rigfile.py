@@ -154,7 +154,7 @@ class _NodeFile(_Table, frozen=True, kw_only=True, tag_field="role"):
     identity: _IdentityFile = _IdentityFile()
     dead_master: _DeadMasterFile | None = None
     sdo: tuple[_SdoFile, ...] = ()
-    emcy_reaction: dict[str, Literal["quick_stop", "warn"]] = msgspec.field(default_factory=dict)
+    emcy_reaction: dict[str, str] = msgspec.field(default_factory=dict)
 
 
 class _DriveFile(_NodeFile, frozen=True, kw_only=True, tag="drive"):
@@ -409,6 +409,12 @@ def _emcy_policy(source: str, where: str, table: Mapping[str, str]) -> EmcyPolic
     default = "quick_stop"
     rules = []
     for key, reaction in table.items():
+        if reaction not in EMCY_REACTIONS:
+            _fail(
+                source,
+                f"{where}.emcy_reaction.{key}",
+                f'expected "quick_stop" or "warn", got {_schema.show(reaction)}',
+            )
         if key == "default":
             default = reaction
             continue

@@ -20,7 +20,7 @@ class SimBackend:
         hand: the scripted hand (see :mod:`._hand`).
         notifier_cycle_s: receive timeout of the rig's Notifier threads, s.
         realtime_priority: SCHED_FIFO priority of the rig's threads, or None.
-        clock: the devices' heartbeat-consumer clock (see :class:`SimRig`); tests only.
+        heartbeat_clock: the devices' heartbeat-consumer clock (see :class:`SimRig`); tests only.
     """
 
     name = "sim"
@@ -32,14 +32,14 @@ class SimBackend:
         hand: Hand | None = None,
         notifier_cycle_s: float = 0.05,
         realtime_priority: int | None = None,
-        clock: Callable[[], float] | None = None,
+        heartbeat_clock: Callable[[], float] | None = None,
     ) -> None:
         self.sim = SimRig(
             rig,
             hand=hand,
             notifier_cycle_s=notifier_cycle_s,
             realtime_priority=realtime_priority,
-            clock=clock,
+            heartbeat_clock=heartbeat_clock,
         )
 
     def start(self) -> None:

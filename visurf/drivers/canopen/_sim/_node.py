@@ -216,6 +216,23 @@ class SimNode:
                 self.network.unsubscribe(self.local.sdo.rx_cobid, self.local.sdo.on_request)
                 self.network.unsubscribe(_od.NMT_BROADCAST_ID, self.local.nmt.on_command)
 
+    def come_back(self) -> None:
+        """Fault injection: a node that fell silent is heard again (a cable plugged back),
+        in the NMT state and with the configuration it had (from any thread)."""
+        with self.lock:
+            if not self.silent or self.network is None:
+                return
+            self.silent = False
+            self.network.subscribe(self.local.sdo.rx_cobid, self.local.sdo.on_request)
+            self.network.subscribe(_od.NMT_BROADCAST_ID, self.local.nmt.on_command)
+            if self.operational:
+                for pdo in self.rpdos:
+                    self.network.subscribe(pdo.cob_id, self._on_rpdo_frame)
+            self.local.nmt.update_heartbeat()
+            time_ms = self._read_int(_od.PRODUCER_HEARTBEAT_TIME, 0)
+            if time_ms:
+                self.local.nmt.start_heartbeat(time_ms)
+
     def reset(self) -> None:
         """Fault injection: the node resets itself (as NMT reset node would; any thread)."""
         self._on_nmt(_od.NMT_BROADCAST_ID, bytearray([_NMT_RESET_NODE, self.node_id]), 0.0)

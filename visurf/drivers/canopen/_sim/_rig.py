@@ -69,7 +69,7 @@ class SimRig:
         notifier_cycle_s: receive timeout of the sim side's Notifier threads, s.
         realtime_priority: raise the sim's Notifier threads to SCHED_FIFO when
             permitted (as a device's firmware would run); None: off.
-        clock: the time the devices' heartbeat consumers measure against, s
+        heartbeat_clock: the time the devices' heartbeat consumers measure against, s
             (tests inject one and call :meth:`check_heartbeats`); by default
             the monotonic clock, checked every :attr:`HEARTBEAT_CHECK_S`.
     """
@@ -84,7 +84,7 @@ class SimRig:
         hand: Hand | None = None,
         notifier_cycle_s: float = 0.05,
         realtime_priority: int | None = None,
-        clock: Callable[[], float] | None = None,
+        heartbeat_clock: Callable[[], float] | None = None,
     ) -> None:
         self.rig = rig
         self.realtime_priority = realtime_priority
@@ -97,13 +97,13 @@ class SimRig:
         self._sync_counts: dict[str, int] = {}
         self._lock = threading.Lock()
         self.lockstep = False
-        self.clock = clock
+        self.heartbeat_clock = heartbeat_clock
         self._stop_watch = threading.Event()
         self._watch: threading.Thread | None = None
         files = EdsFiles()
         for config in rig.nodes:
             eds = files.get(config.eds_path, config.node_id)
-            options = {"overrides": _overrides(rig, config), "clock": clock}
+            options = {"overrides": _overrides(rig, config), "clock": heartbeat_clock}
             if config.role == "drive":
                 drive = SimDrive(config, eds, rig.sim, rig.cycle_s, **options)
                 self.drives.append(drive)
@@ -142,7 +142,7 @@ class SimRig:
                 network.malformed_log_level = logging.DEBUG  # the master reports them
             for name, node in self.nodes.items():
                 node.attach(self.networks[self._bus_of[name]])
-            if self.clock is None:
+            if self.heartbeat_clock is None:
                 self._stop_watch.clear()
                 self._watch = threading.Thread(
                     target=self._watch_heartbeats, name="visurf-sim-heartbeat", daemon=True
@@ -279,6 +279,16 @@ class SimRig:
         """Node ``name`` falls silent: no heartbeat, no PDO, no SDO answer."""
         self.node(name).go_silent()
 
+    def mute_sdo(self, name: str, muted: bool = True) -> None:
+        """Node ``name``'s SDO server stops answering (or answers again); all else goes on."""
+        sdo = self.node(name).local.sdo
+        if isinstance(sdo, SimSdoServer):
+            sdo.muted = muted
+
+    def reconnect(self, name: str) -> None:
+        """Node ``name``, silent, is heard again as it was (a cable plugged back)."""
+        self.node(name).come_back()
+
     def reset_node(self, name: str) -> None:
         """Node ``name`` resets itself (a brown-out, a watchdog): boot-up, default
         configuration, PRE-OPERATIONAL, a drive in SWITCH ON DISABLED."""
@@ -318,14 +328,20 @@ class SimRig:
                 count = self._sync_counts[bus] + 1
                 self._sync_counts[bus] = count
             t_s = count * self.rig.cycle_s
+            if len(self.drives) != 6:  # a partial rig (tests): devices without the handle
+                for node in on_bus:
+                    node.send_tpdos(t_s)
+                return
             q = self.joint_positions()
             qdot = self.joint_velocities()
             force, torque = self.hand.wrench(t_s, q, qdot)
             efforts = joint_efforts(q, force, torque)
+            # a device's control loop runs in every NMT state (only its PDOs stop
+            # outside OPERATIONAL): a drive dropped to PRE-OPERATIONAL keeps moving
             for drive in drives:
-                if drive.operational and not drive.silent:
+                if not drive.silent:
                     drive.step(efforts[index[id(drive)]])
-            if sensor is not None and sensor.operational:
+            if sensor is not None and not sensor.silent:
                 sensor.step(force, torque, rotation_matrix(q[3], q[4], q[5]))
             for node in on_bus:
                 node.send_tpdos(t_s)

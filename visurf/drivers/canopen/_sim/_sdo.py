@@ -60,13 +60,15 @@ class SimSdoServer(SdoServer):
         self._index, self._subindex = 0, 0  # what an abort names before the first request
         self._transfer: str | None = None  # "upload" / "download" while segmented
         self._log = RateLimitedLog(logger)
+        #: Fault injection: answer nothing (a hung SDO server; heartbeat and PDOs go on).
+        self.muted = False
 
     def on_request(self, can_id: int, data: bytearray, timestamp: float) -> None:
         """Answer one request frame (from the network's dispatch; never raises).
 
         A node in NMT STOPPED answers nothing (CiA 301: only NMT and error control then).
         """
-        if self._node.nmt.state == "STOPPED":
+        if self.muted or self._node.nmt.state == "STOPPED":
             return
         if len(data) != SDO_FRAME_BYTES:
             self.abort_malformed(bytes(data))
