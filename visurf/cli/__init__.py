@@ -27,6 +27,7 @@ SUBCOMMANDS: tuple[str, ...] = (
     "_info",
     "_render",
     "_export",
+    "_can",
 )
 
 EXIT_OK = 0

@@ -10,6 +10,8 @@ Public surface:
 - :class:`LatestValue`: the latest-value-wins sample subscription.
 - CiA 402: :class:`State`, :class:`Command`, :func:`decode_statusword`.
 - Bus load: :func:`bus_loads`, :func:`check_bus_load`, :func:`frame_bits`.
+- The ``visurf can`` commands' work: :class:`BusTool` (scan, SDO, a node's PDOs),
+  :func:`dump` (candump log), :func:`eds_report` (what a drive's EDS lacks).
 - :func:`make_realtime`: SCHED_FIFO for the calling thread, where permitted.
 - The simulated rig (backend ``sim``): :class:`SimRig`, :class:`SimBackend` and
   the scripted hands :class:`ForceScript` and :class:`TrajectoryHand`, imported
@@ -47,6 +49,20 @@ from ._rigmodel import (
     WrenchAxis,
 )
 from ._sample import DeviceSample
+from ._tools import (
+    VALUE_TYPES,
+    BusTool,
+    NodeFound,
+    PdoOnDevice,
+    describe_pdo,
+    describe_sdo_error,
+    dump,
+    eds_report,
+    parse_object,
+    parse_value,
+    show_value,
+    value_variable,
+)
 from ._vbus import FastVirtualBus
 
 #: The simulator's public names, imported on first use (the hardware path never loads it).
@@ -60,8 +76,10 @@ __getattr__ = lazy_attributes(
 
 
 __all__ = [
+    "VALUE_TYPES",
     "BusConfig",
     "BusLoad",
+    "BusTool",
     "CanopenMaster",
     "Command",
     "CycleClock",
@@ -81,9 +99,11 @@ __all__ = [
     "JointConfig",
     "LatestValue",
     "NodeConfig",
+    "NodeFound",
     "NodeLocks",
     "PdoConfig",
     "PdoLayout",
+    "PdoOnDevice",
     "RigConfig",
     "RigSettings",
     "SdoWrite",
@@ -99,14 +119,22 @@ __all__ = [
     "decode_statusword",
     "default_backends",
     "describe_emcy",
+    "describe_pdo",
+    "describe_sdo_error",
     "device_transition",
+    "dump",
+    "eds_report",
     "frame_bits",
     "load_eds",
     "load_rig",
     "make_realtime",
     "next_command",
     "open_device",
+    "parse_object",
     "parse_rig",
+    "parse_value",
     "pdo_layouts",
     "read_eds",
+    "show_value",
+    "value_variable",
 ]

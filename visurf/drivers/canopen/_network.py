@@ -151,6 +151,25 @@ class _GuardedListener(can.Listener):
         """Nothing to release."""
 
 
+def open_can_bus(bus: BusConfig) -> can.BusABC:
+    """Open ``bus`` with python-can (``virtual`` as :class:`FastVirtualBus`).
+
+    Raises:
+        CanBusError: python-can could not open the interface (the cause is chained).
+    """
+    try:
+        if bus.interface == "virtual":
+            # python-can's virtual bus, with a cheaper per-receiver copy (see _vbus)
+            return FastVirtualBus(channel=bus.channel)
+        return can.Bus(interface=bus.interface, channel=bus.channel, bitrate=bus.bitrate)
+    except (can.CanError, OSError, ValueError, ImportError, NotImplementedError) as err:
+        raise CanBusError(
+            f"cannot open bus {bus.name} (interface {bus.interface!r}, channel {bus.channel!r}): "
+            f"{err}; check the interface name and that the channel exists "
+            "(for SocketCAN: `ip link show`)"
+        ) from err
+
+
 def open_network(bus: BusConfig, *, notifier_cycle_s: float) -> GuardedNetwork:
     """Open ``bus`` with python-can and start a canopen Notifier on it.
 
@@ -162,19 +181,7 @@ def open_network(bus: BusConfig, *, notifier_cycle_s: float) -> GuardedNetwork:
     Raises:
         CanBusError: python-can could not open the interface (the cause is chained).
     """
-    try:
-        if bus.interface == "virtual":
-            # python-can's virtual bus, with a cheaper per-receiver copy (see _vbus)
-            can_bus: can.BusABC = FastVirtualBus(channel=bus.channel)
-        else:
-            can_bus = can.Bus(interface=bus.interface, channel=bus.channel, bitrate=bus.bitrate)
-    except (can.CanError, OSError, ValueError, ImportError, NotImplementedError) as err:
-        raise CanBusError(
-            f"cannot open bus {bus.name} (interface {bus.interface!r}, channel {bus.channel!r}): "
-            f"{err}; check the interface name and that the channel exists "
-            "(for SocketCAN: `ip link show`)"
-        ) from err
-    network = GuardedNetwork(can_bus, bus.name)
+    network = GuardedNetwork(open_can_bus(bus), bus.name)
     # An instance attribute: the class default (1 s) would make every disconnect slow.
     network.NOTIFIER_CYCLE = notifier_cycle_s
     network.NOTIFIER_SHUTDOWN_TIMEOUT = max(1.0, 5 * notifier_cycle_s)

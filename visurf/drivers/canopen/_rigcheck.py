@@ -232,13 +232,14 @@ def check_against_eds(rig: RigConfig, edses: Mapping[str, Eds]) -> Layouts:
     return layouts
 
 
-def _requirements(node: NodeConfig, mode: str) -> tuple[tuple[int, int, str], ...]:
-    """``(index, subindex, why)`` of every object the node's EDS must define."""
+def required_objects(role: str, mode: str) -> tuple[tuple[int, int, str], ...]:
+    """``(index, subindex, why)`` of every object the EDS of a node in ``role`` must
+    define (also what ``visurf can eds check`` lists)."""
     common = (
         (_od.DEVICE_TYPE, 0, "every node reports its device type"),
         (_od.PRODUCER_HEARTBEAT_TIME, 0, "the master watches every node's heartbeat"),
     )
-    if node.role != "drive":
+    if role != "drive":
         return common
     target = _od.TARGET_VELOCITY if mode == "csv" else _od.TARGET_POSITION
     return (
@@ -252,14 +253,9 @@ def _requirements(node: NodeConfig, mode: str) -> tuple[tuple[int, int, str], ..
     )
 
 
-def required_objects(node: NodeConfig, mode: str) -> tuple[tuple[int, int, str], ...]:
-    """The objects the master needs in the EDS of ``node``, with why (for ``eds check``)."""
-    return _requirements(node, mode)
-
-
 def missing_object(eds: Eds, node: NodeConfig, mode: str) -> str:
     """Why the EDS cannot serve ``node`` (its first missing object), or ""."""
-    for index, sub, why in _requirements(node, mode):
+    for index, sub, why in required_objects(node.role, mode):
         if eds.variable(index, sub) is None:
             label = _od.object_label(index, sub)
             device_type = eds.default(_od.DEVICE_TYPE, 0)
