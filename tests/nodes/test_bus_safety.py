@@ -249,6 +249,21 @@ async def test_an_nmt_start_from_another_master_is_reported_not_stopped() -> Non
         ), status.warnings
 
 
+async def test_a_warning_class_emcy_is_published_on_the_status_and_the_push_goes_on() -> None:
+    # configs/rig.yaml's emcy_reaction: 0x4000-0x4FFF (temperature) is a warning
+    async with closed_loop(PUSH) as rig:
+        await rig.until(INJECT_AT_S)
+        assert rig.node.master is not None
+        before = rig.node.master.clock.cycles_run
+        rig.send(EMCY + _id(rig, "axis_z"), bytes([0x10, 0x42, 0x09, 0, 0, 0, 0, 0]))
+        await _keeps_running(rig, before)  # no stop, the drives still enabled
+        status = rig.node.status  # as published on /device/status
+        assert status is not None
+        line = next(w for w in status.warnings if "EMCY 0x4210" in w)
+        assert line.startswith("node axis_z sent EMCY 0x4210 (Temperature)"), line
+        assert "a warning by its emcy_reaction" in line, line
+
+
 # -- failures inside the cycle ----------------------------------------------------------------
 
 
