@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from typing import Any
 
+import can
 import pytest
 from canopen_rigs import parse, rig_data, sim_of, with_io_node
 
@@ -55,6 +56,23 @@ async def test_a_node_that_resets_is_named_and_recovered_by_reset_faults(
     assert await stepping(stepped, stepped.sdo_read("axis_y", 0x1017)) == 100
     assert await stepping(stepped, stepped.sdo_read("axis_y", 0x6085)) == 10_000_000
     assert device.consumers == {127: 3.0}  # dead_master again (3 s in these tests)
+    await _moving(stepped, stepping, -0.05)
+
+
+async def test_a_heartbeat_with_no_nmt_state_does_not_break_the_recovery(
+    stepped: CanopenMaster, stepping: Any
+) -> None:
+    # 0x77 is no NMT state: canopen keeps it, and its own NMT command logging
+    # then raised KeyError in the recovery (found by tests/nodes/test_bus_fuzz.py)
+    await _moving(stepped, stepping, 0.05)
+    sim_of(stepped).emcy("axis_x", 0x2310)  # the rig stops: a node may be re-configured now
+    _until_fault(stepped)
+    with can.Bus(interface="virtual", channel=stepped.rig.buses[0].channel) as injector:
+        injector.send(can.Message(arbitration_id=0x702, data=b"\x77", is_extended_id=False))
+    for _ in range(20):
+        stepped.step(wait_s=0.05)
+    await stepping(stepped, stepped.reset_faults())
+    assert stepped.fault is None and sim_of(stepped).nodes["axis_y"].operational
     await _moving(stepped, stepping, -0.05)
 
 

@@ -133,6 +133,16 @@ def boot(rig: RigConfig, links: Sequence[NodeLink], locks: NodeLocks) -> list[st
     return warnings
 
 
+def _send_nmt(link: NodeLink, command: int) -> None:
+    """NMT ``command`` for this node only (not a broadcast).
+
+    Sent as the frame itself: canopen's ``NmtMaster.send_command`` logs the node's
+    last heartbeat state by name and raises KeyError when a heartbeat carried a
+    byte that is no NMT state (a babbling node, a fuzzer).
+    """
+    link.network.send_message(_od.NMT_BROADCAST_ID, bytes([command, link.config.node_id]))
+
+
 def recover(rig: RigConfig, link: NodeLink, locks: NodeLocks) -> list[str]:
     """Configure one node again and start it (blocking; the rig must be stopped).
 
@@ -146,9 +156,9 @@ def recover(rig: RigConfig, link: NodeLink, locks: NodeLocks) -> list[str]:
         NodeTimeoutError, ConfigError: as for :func:`boot`, for this node.
     """
     handled = link.bootups
-    link.remote.nmt.send_command(_NMT_ENTER_PRE_OPERATIONAL)  # this node only, not a broadcast
+    _send_nmt(link, _NMT_ENTER_PRE_OPERATIONAL)
     warnings = configure_node(link, locks, rig)
-    link.remote.nmt.send_command(_NMT_START)
+    _send_nmt(link, _NMT_START)
     _wait_each(
         [link],
         {id(link): functools.partial(_operational, link)},
