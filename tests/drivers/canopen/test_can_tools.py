@@ -141,3 +141,11 @@ def test_eds_check_says_what_a_drive_lacks(capsys: pytest.CaptureFixture[str]) -
 def test_a_bus_must_be_named(capsys: pytest.CaptureFixture[str]) -> None:
     code, _, err = _can(capsys, "scan")
     assert code == 2 and "which bus? give --rig FILE, or --interface and --channel" in err
+
+
+def test_a_rig_file_with_two_buses_needs_bus_or_a_node(capsys: pytest.CaptureFixture[str]) -> None:
+    split = str(CONFIGS / "rig_split.yaml")
+    code, _, err = _can(capsys, "scan", "--rig", split)
+    assert code == 2 and "has buses can0, can1: choose one with --bus" in err
+    code, _, err = _can(capsys, "scan", "--rig", split, "--bus", "can2")
+    assert code == 2 and "has no bus 'can2' (buses: can0, can1)" in err
