@@ -4,6 +4,10 @@ Recordings are plain MCAP files (profile ``""``, message encoding ``json``,
 schema encoding ``jsonschema``) so Foxglove and the ``mcap`` CLI open them.
 Each topic is one channel; the schema is named after the message class,
 which is how a reader knows what to rebuild. Reading parses data only.
+Channels of another encoding (the Foxglove scene the recorder may write
+beside, ``protobuf``) are counted and listed, never decoded. The system's
+parameters, whenever they change, are MCAP metadata records named
+:data:`PARAMETERS_METADATA` (``t_s`` and each parameter's JSON value).
 
 Crash safety: the writer closes a chunk at least every ``flush_interval_s``
 (and whenever it grows past ``chunk_size``), so a crash loses at most the
@@ -14,7 +18,9 @@ reads a file cut short up to its last complete chunk and says so.
 
 from __future__ import annotations
 
+import json
 import logging
+import math
 import os
 import struct
 from collections.abc import Iterator
@@ -23,7 +29,7 @@ from pathlib import Path
 from typing import Any, BinaryIO, TypeVar
 
 from mcap.exceptions import McapError
-from mcap.records import Channel, Chunk, Footer, Header, Message, Schema
+from mcap.records import Channel, Chunk, Footer, Header, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap.writer import CompressionType, Writer
 
@@ -38,6 +44,8 @@ M = TypeVar("M")
 MESSAGE_ENCODING = "json"
 SCHEMA_ENCODING = "jsonschema"
 PROFILE = ""
+#: Name of the metadata records that hold the parameters' values.
+PARAMETERS_METADATA = "visurf.parameters"
 _NS = 1_000_000_000
 
 
@@ -85,6 +93,8 @@ class RecordingWriter:
         self._channels: dict[str, int] = {}
         self._chunk_start_ns: int | None = None
         self._unknown_topics: set[str] = set()
+        self._foreign_schemas: dict[tuple[str, str], int] = {}
+        self._foreign_channels: dict[str, tuple[int, str]] = {}
 
     def _channel(self, topic: str, cls: type) -> int:
         cid = self._channels.get(topic)
@@ -92,14 +102,63 @@ class RecordingWriter:
             return cid
         sid = self._schemas.get(cls)
         if sid is None:
-            import json
-
             schema = json.dumps(self.codec.schema(cls)).encode()
             sid = self._writer.register_schema(cls.__name__, SCHEMA_ENCODING, schema)
             self._schemas[cls] = sid
         cid = self._writer.register_channel(topic, MESSAGE_ENCODING, sid)
         self._channels[topic] = cid
         return cid
+
+    def write_encoded(
+        self,
+        topic: str,
+        schema_name: str,
+        schema_encoding: str,
+        schema_data: bytes,
+        message_encoding: str,
+        data: bytes,
+        log_time_ns: int,
+    ) -> None:
+        """Append an already-encoded message of another schema family (e.g. Foxglove's protobuf).
+
+        Raises:
+            RecordingError: if the recording is closed, or ``topic`` is a channel
+                of another schema or encoding already.
+        """
+        if self._fh is None:
+            raise RecordingError(f"recording {self.path} is closed")
+        key = (schema_name, schema_encoding)
+        sid = self._foreign_schemas.get(key)
+        if sid is None:
+            sid = self._writer.register_schema(schema_name, schema_encoding, schema_data)
+            self._foreign_schemas[key] = sid
+        cid = self._channels.get(topic)
+        if cid is None:
+            cid = self._writer.register_channel(topic, message_encoding, sid)
+            self._channels[topic] = cid
+            self._foreign_channels[topic] = (sid, message_encoding)
+        elif self._foreign_channels.get(topic) != (sid, message_encoding):
+            raise RecordingError(
+                f"recording {self.path}: topic {topic!r} already carries another schema"
+            )
+        t_ns = max(0, int(log_time_ns))
+        self._writer.add_message(
+            cid, log_time=t_ns, data=data, publish_time=t_ns, sequence=self.messages_written
+        )
+        self.messages_written += 1
+
+    def write_parameters(self, t_s: float, values: dict[str, Any]) -> None:
+        """Record the parameters' values as of ``t_s`` (a metadata record; values as JSON).
+
+        Raises:
+            RecordingError: if the recording is closed.
+        """
+        if self._fh is None:
+            raise RecordingError(f"recording {self.path} is closed")
+        data = {"t_s": repr(float(t_s))}
+        data.update({name: json.dumps(value) for name, value in values.items()})
+        self._writer.add_metadata(PARAMETERS_METADATA, data)
+        self._chunk_start_ns = None
 
     def write(self, topic: Topic[M], message: M, log_time_s: float) -> None:
         """Append ``message`` published on ``topic`` at ``log_time_s``.
@@ -190,6 +249,19 @@ class RecordedMessage:
         return Topic(self.topic, type(self.message))
 
 
+@dataclass(frozen=True, slots=True)
+class ParameterValues:
+    """The parameters' values from some time on.
+
+    Attributes:
+        t_s: since when, seconds on the recording system's clock.
+        values: each parameter's value, by name.
+    """
+
+    t_s: float
+    values: dict[str, Any]
+
+
 @dataclass(slots=True)
 class TopicSummary:
     """Per-topic figures of a recording."""
@@ -199,6 +271,14 @@ class TopicSummary:
     count: int = 0
     first_s: float = 0.0
     last_s: float = 0.0
+    encoding: str = MESSAGE_ENCODING
+
+    def add(self, t_s: float) -> None:
+        """Count one more message at ``t_s``."""
+        if self.count == 0:
+            self.first_s = t_s
+        self.count += 1
+        self.last_s = t_s
 
     @property
     def rate_hz(self) -> float:
@@ -225,6 +305,8 @@ class RecordingReader:
     Iterate it to get :class:`RecordedMessage` items. A file cut short (no
     footer, a torn chunk) yields everything up to its last complete chunk;
     afterwards ``truncated`` is True and ``note`` says what was lost.
+    Messages of channels in another encoding than ViSurf's JSON (Foxglove's
+    protobuf scene) are not yielded: ``other_topics`` counts them.
 
     Args:
         path: the MCAP file.
@@ -241,6 +323,8 @@ class RecordingReader:
         self.truncated = False
         self.note = ""
         self.complete_chunks = 0
+        self.other_topics: dict[str, TopicSummary] = {}
+        self.parameters: list[ParameterValues] = []
         if not self.path.is_file():
             raise RecordingError(f"no recording at {self.path}")
 
@@ -278,6 +362,8 @@ class RecordingReader:
                     return
                 if isinstance(record, Header):
                     header_seen = True
+                elif isinstance(record, Metadata) and record.name == PARAMETERS_METADATA:
+                    self._parameters(record)
                 if isinstance(record, Chunk):
                     self.complete_chunks += 1
                 for rec in inner:
@@ -286,6 +372,8 @@ class RecordingReader:
                     elif isinstance(rec, Channel):
                         channels[rec.id] = rec
                     elif isinstance(rec, Message):
+                        if self._other(rec, schemas, channels):
+                            continue
                         yield self._decode(rec, schemas, channels)
                         count += 1
                 if isinstance(record, Footer):
@@ -301,17 +389,41 @@ class RecordingReader:
         )
         logger.warning("%s", self.note)
 
+    def _parameters(self, record: Metadata) -> None:
+        data = dict(record.metadata)
+        try:
+            t_s = float(data.pop("t_s"))
+            values = {name: json.loads(text) for name, text in data.items()}
+        except (KeyError, ValueError) as err:
+            logger.warning("%s: a malformed parameters record was skipped: %s", self.path, err)
+            return
+        if math.isfinite(t_s):
+            self.parameters.append(ParameterValues(t_s, values))
+
+    def _other(
+        self, rec: Message, schemas: dict[int, Schema], channels: dict[int, Channel]
+    ) -> bool:
+        """Count ``rec`` if its channel is of another encoding; whether it was."""
+        channel = channels.get(rec.channel_id)
+        if channel is None or channel.message_encoding == MESSAGE_ENCODING:
+            return False
+        summary = self.other_topics.get(channel.topic)
+        if summary is None:
+            schema = schemas.get(channel.schema_id)
+            summary = self.other_topics[channel.topic] = TopicSummary(
+                channel.topic,
+                schema.name if schema is not None else "?",
+                encoding=channel.message_encoding,
+            )
+        summary.add(rec.log_time / _NS)
+        return True
+
     def _decode(
         self, rec: Message, schemas: dict[int, Schema], channels: dict[int, Channel]
     ) -> RecordedMessage:
         channel = channels.get(rec.channel_id)
         if channel is None:
             raise RecordingError(f"{self.path}: message on unknown channel {rec.channel_id}")
-        if channel.message_encoding != MESSAGE_ENCODING:
-            raise RecordingError(
-                f"{self.path}: topic {channel.topic!r} uses encoding "
-                f"{channel.message_encoding!r}; ViSurf reads only {MESSAGE_ENCODING!r}"
-            )
         schema = schemas.get(channel.schema_id)
         if schema is None:
             raise RecordingError(f"{self.path}: topic {channel.topic!r} has no schema")
@@ -338,14 +450,16 @@ def recording_info(
     for item in reader:
         s = by_topic.get(item.topic)
         if s is None:
-            s = by_topic[item.topic] = TopicSummary(
-                item.topic, type(item.message).__name__, 0, item.log_time_s, item.log_time_s
-            )
-        s.count += 1
-        s.last_s = item.log_time_s
+            s = by_topic[item.topic] = TopicSummary(item.topic, type(item.message).__name__)
+        s.add(item.log_time_s)
         info.messages += 1
         first = item.log_time_s if first is None else min(first, item.log_time_s)
         last = item.log_time_s if last is None else max(last, item.log_time_s)
+    for other in reader.other_topics.values():
+        by_topic[other.topic] = other
+        info.messages += other.count
+        first = other.first_s if first is None else min(first, other.first_s)
+        last = other.last_s if last is None else max(last, other.last_s)
     info.topics = [by_topic[k] for k in sorted(by_topic)]
     info.duration_s = (last - first) if first is not None and last is not None else 0.0
     info.truncated = reader.truncated
@@ -362,7 +476,9 @@ def format_recording_info(info: RecordingInfo) -> str:
     ]
     if info.truncated:
         lines.append(f"WARNING:   {info.note}")
-    lines.append(f"{'topic':<36} {'type':<16} {'count':>8} {'rate_hz':>10}")
+    lines.append(f"{'topic':<36} {'type':<26} {'count':>8} {'rate_hz':>10}  encoding")
     for t in info.topics:
-        lines.append(f"{t.topic:<36} {t.type_name:<16} {t.count:>8} {t.rate_hz:>10.4g}")
+        lines.append(
+            f"{t.topic:<36} {t.type_name:<26} {t.count:>8} {t.rate_hz:>10.4g}  {t.encoding}"
+        )
     return "\n".join(lines)

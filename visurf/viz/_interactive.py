@@ -30,10 +30,10 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 from vispy import app
 
+from visurf.drawing import ViewModel, rotation_matrix, tool_data
 from visurf.messages import Pose, Quat, SelectTool, Vec3
 from visurf.typing import ToolSpecLike
 from visurf.viz._backend import use_backend
-from visurf.viz._model import ViewModel, tool_data
 from visurf.viz._scene import FormView
 
 logger = logging.getLogger(__name__)
@@ -49,6 +49,32 @@ TURN_STEP_RAD = math.radians(5.0)
 #: Most messages waiting for the GUI thread; older ones are dropped first
 #: (state streams: the latest value wins).
 INBOX_LIMIT = 4096
+
+#: How often the glfw event loop polls, hertz (vispy's own glfw loop never sleeps).
+POLL_HZ = 250.0
+
+
+def run_event_loop(canvas: Any, *, poll_hz: float = POLL_HZ) -> None:
+    """Run the GUI toolkit's event loop until ``canvas`` closes (its close button, Escape).
+
+    vispy's loop for glfw polls events without ever sleeping: a core at 100 %
+    that also takes the GIL from the job running beside the window. For glfw
+    this loop polls ``poll_hz`` times a second instead; other toolkits run
+    their own loop (``app.run()``).
+    """
+    application = app.use_app()
+    if "glfw" not in str(application.backend_name).lower():
+        app.run()
+        return
+    closed: list[bool] = []
+    canvas.events.close.connect(lambda _event: closed.append(True))
+    period_s = 1.0 / poll_hz
+    try:
+        while not closed:
+            application.process_events()
+            time.sleep(period_s)
+    finally:
+        application.quit()
 
 
 class DeviceStandIn:
@@ -121,8 +147,6 @@ class DeviceStandIn:
 
     def axis(self) -> Vec3:
         """The direction the tool pushes in (its local -z), world frame, unit."""
-        from visurf.viz._glyphs import rotation_matrix
-
         d = rotation_matrix(self.orientation_xyzw) @ np.array([0.0, 0.0, -1.0])
         return float(d[0]), float(d[1]), float(d[2])
 
@@ -387,6 +411,6 @@ def run_window(
     session.start()
     logger.info("viz window open: %s", HELP)
     try:
-        app.run()
+        run_event_loop(view.canvas)
     finally:
         session.close()
