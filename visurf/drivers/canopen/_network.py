@@ -21,7 +21,7 @@ import canopen
 from visurf.errors import CanBusError
 
 from ._frames import MalformedFrame, RateLimitedLog, frame_rule
-from ._rigfile import BusConfig
+from ._rigmodel import BusConfig
 from ._vbus import FastVirtualBus
 
 logger = logging.getLogger(__name__)
@@ -49,6 +49,8 @@ class GuardedNetwork(canopen.Network):
         malformed_log_level: the level malformed frames are logged at
             (rate-limited); the simulator's side sets DEBUG, so that a frame is
             reported once, by the master.
+        remote_handlers: remote (RTR) frames by COB-ID, called with the id: the
+            simulator answers node guarding there; the master registers none.
     """
 
     def __init__(self, bus: can.BusABC, name: str) -> None:
@@ -61,14 +63,15 @@ class GuardedNetwork(canopen.Network):
         self.extended_frames = 0
         self.handler_errors = 0
         self.malformed_log_level = logging.WARNING
+        self.remote_handlers: dict[int, Callable[[int], None]] = {}
         self._log = RateLimitedLog(logger)
 
     def receive(self, msg: can.Message) -> None:
         """Dispatch one python-can message, as the Notifier's listener does (never raises).
 
         Error frames are counted, remote frames (node guarding, RTR PDO
-        requests: this master answers none) and 29-bit frames ignored; every
-        other frame goes to :meth:`notify`.
+        requests) go to :attr:`remote_handlers` (none on the master) and
+        29-bit frames are ignored; every other frame goes to :meth:`notify`.
         """
         if msg.is_error_frame:
             self.error_frames += 1
@@ -82,7 +85,17 @@ class GuardedNetwork(canopen.Network):
                 self.name,
                 msg.arbitration_id,
             )
-        elif not msg.is_remote_frame:
+        elif msg.is_remote_frame:
+            handler = self.remote_handlers.get(msg.arbitration_id)
+            if handler is not None:
+                try:
+                    handler(msg.arbitration_id)
+                except Exception:
+                    self.handler_errors += 1
+                    logger.exception(
+                        "bus %s: the RTR handler of 0x%03X raised", self.name, msg.arbitration_id
+                    )
+        else:
             self.notify(msg.arbitration_id, msg.data, msg.timestamp)
 
     def notify(self, can_id: int, data: bytearray, timestamp: float) -> None:
@@ -138,6 +151,25 @@ class _GuardedListener(can.Listener):
         """Nothing to release."""
 
 
+def open_can_bus(bus: BusConfig) -> can.BusABC:
+    """Open ``bus`` with python-can (``virtual`` as :class:`FastVirtualBus`).
+
+    Raises:
+        CanBusError: python-can could not open the interface (the cause is chained).
+    """
+    try:
+        if bus.interface == "virtual":
+            # python-can's virtual bus, with a cheaper per-receiver copy (see _vbus)
+            return FastVirtualBus(channel=bus.channel)
+        return can.Bus(interface=bus.interface, channel=bus.channel, bitrate=bus.bitrate)
+    except (can.CanError, OSError, ValueError, ImportError, NotImplementedError) as err:
+        raise CanBusError(
+            f"cannot open bus {bus.name} (interface {bus.interface!r}, channel {bus.channel!r}): "
+            f"{err}; check the interface name and that the channel exists "
+            "(for SocketCAN: `ip link show`)"
+        ) from err
+
+
 def open_network(bus: BusConfig, *, notifier_cycle_s: float) -> GuardedNetwork:
     """Open ``bus`` with python-can and start a canopen Notifier on it.
 
@@ -149,19 +181,7 @@ def open_network(bus: BusConfig, *, notifier_cycle_s: float) -> GuardedNetwork:
     Raises:
         CanBusError: python-can could not open the interface (the cause is chained).
     """
-    try:
-        if bus.interface == "virtual":
-            # python-can's virtual bus, with a cheaper per-receiver copy (see _vbus)
-            can_bus: can.BusABC = FastVirtualBus(channel=bus.channel)
-        else:
-            can_bus = can.Bus(interface=bus.interface, channel=bus.channel, bitrate=bus.bitrate)
-    except (can.CanError, OSError, ValueError, ImportError, NotImplementedError) as err:
-        raise CanBusError(
-            f"cannot open bus {bus.name} (interface {bus.interface!r}, channel {bus.channel!r}): "
-            f"{err}; check the interface name and that the channel exists "
-            "(for SocketCAN: `ip link show`)"
-        ) from err
-    network = GuardedNetwork(can_bus, bus.name)
+    network = GuardedNetwork(open_can_bus(bus), bus.name)
     # An instance attribute: the class default (1 s) would make every disconnect slow.
     network.NOTIFIER_CYCLE = notifier_cycle_s
     network.NOTIFIER_SHUTDOWN_TIMEOUT = max(1.0, 5 * notifier_cycle_s)
