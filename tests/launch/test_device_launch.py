@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import shutil
 from pathlib import Path
 from typing import Any
 
@@ -175,6 +176,7 @@ def test_in_simulated_time_the_device_path_runs_deterministically(tmp_path: Path
 def test_simulated_time_needs_the_simulated_rig(tmp_path: Path) -> None:
     rig = tmp_path / "real.yaml"
     rig.write_text((CONFIGS / "rig.yaml").read_text().replace("backend: sim", "backend: canopen"))
+    shutil.copytree(CONFIGS / "eds", tmp_path / "eds")  # the rig's EDS files, beside it
     device = {"rig": str(rig), "settle_s": 0.1}
     spec = parse_launch(_launch(device, system={"clock": "sim"}), "t.toml")
     with pytest.raises(

@@ -28,6 +28,7 @@ SUBCOMMANDS: tuple[str, ...] = (
     "_render",
     "_export",
     "_plot",
+    "_can",
     "_experiment",
 )
 

@@ -9,15 +9,16 @@ from collections.abc import Callable, Sequence
 
 import can
 
+from visurf.errors import ConfigError
 from visurf.messages import Vec3
 
 from .. import _od
-from .._eds import load_eds
+from .._eds import EdsFiles
 from .._frames import MalformedFrame, Service
 from .._kinematics import rotation_matrix
 from .._network import GuardedNetwork, close_network, open_network
 from .._realtime import make_process_realtime
-from .._rigfile import RigConfig
+from .._rigmodel import NodeConfig, RigConfig
 from ._drive import SimDrive
 from ._hand import ForceScript, Hand
 from ._node import SimNode
@@ -56,13 +57,25 @@ class SimRig:
     (``rig.cycle_s``) and send their TPDOs. Fault injection methods may be called
     from any thread; they act at the next frame or SYNC.
 
+    Every device also watches the heartbeats its 0x1016 names (the master's,
+    once the master configured it) on a timer thread of the rig, as a device's
+    firmware does on its own clock: a master that stops cycling is noticed
+    within the consumer time even though no SYNC (and so no simulated time)
+    comes.
+
     Args:
         rig: the validated rig.
         hand: the scripted hand; no force when None. Settable later via :attr:`hand`.
         notifier_cycle_s: receive timeout of the sim side's Notifier threads, s.
         realtime_priority: raise the sim's Notifier threads to SCHED_FIFO when
             permitted (as a device's firmware would run); None: off.
+        heartbeat_clock: the time the devices' heartbeat consumers measure against, s
+            (tests inject one and call :meth:`check_heartbeats`); by default
+            the monotonic clock, checked every :attr:`HEARTBEAT_CHECK_S`.
     """
+
+    #: How often the devices' heartbeat consumers are checked (with the default clock), s.
+    HEARTBEAT_CHECK_S = 0.005
 
     def __init__(
         self,
@@ -71,6 +84,7 @@ class SimRig:
         hand: Hand | None = None,
         notifier_cycle_s: float = 0.05,
         realtime_priority: int | None = None,
+        heartbeat_clock: Callable[[], float] | None = None,
     ) -> None:
         self.rig = rig
         self.realtime_priority = realtime_priority
@@ -83,15 +97,30 @@ class SimRig:
         self._sync_counts: dict[str, int] = {}
         self._lock = threading.Lock()
         self.lockstep = False
+        #: Heartbeats, and the devices' consumers, on SYNC time (see :meth:`start_lockstep`).
+        self.beats_on_sync = False
+        self.heartbeat_clock = heartbeat_clock
+        self._stop_watch = threading.Event()
+        self._watch: threading.Thread | None = None
+        files = EdsFiles()
         for config in rig.nodes:
-            od = load_eds(config.eds_path, config.node_id)
+            eds = files.get(config.eds_path, config.node_id)
+            options = {"overrides": _overrides(rig, config), "clock": heartbeat_clock}
             if config.role == "drive":
-                drive = SimDrive(config, od, rig.sim, rig.cycle_s)
+                drive = SimDrive(config, eds, rig.sim, rig.cycle_s, **options)
                 self.drives.append(drive)
                 self.nodes[config.name] = drive
-            else:
-                self.sensor = SimSensor(config, od, rig.sim)
+            elif config.role == "ft_sensor":
+                self.sensor = SimSensor(config, eds, rig.sim, **options)
                 self.nodes[config.name] = self.sensor
+            else:
+                self.nodes[config.name] = SimNode(
+                    config.name,
+                    config.node_id,
+                    eds,
+                    [],
+                    **options,  # type: ignore[arg-type]
+                )
         self._bus_of = {config.name: config.bus for config in rig.nodes}
         self._by_address = {(c.bus, c.node_id): self.nodes[c.name] for c in rig.nodes}
 
@@ -115,13 +144,41 @@ class SimRig:
                 network.malformed_log_level = logging.DEBUG  # the master reports them
             for name, node in self.nodes.items():
                 node.attach(self.networks[self._bus_of[name]])
+            if self.heartbeat_clock is None:
+                self._start_heartbeat_watch()
         except BaseException:
             self.stop()
             raise
 
+    def _start_heartbeat_watch(self) -> None:
+        self._stop_watch.clear()
+        self._watch = threading.Thread(
+            target=self._watch_heartbeats, name="visurf-sim-heartbeat", daemon=True
+        )
+        self._watch.start()
+
+    def _stop_heartbeat_watch(self) -> None:
+        self._stop_watch.set()
+        watch, self._watch = self._watch, None
+        if watch is not None:
+            watch.join(1.0)
+
+    def _watch_heartbeats(self) -> None:
+        while not self._stop_watch.wait(self.HEARTBEAT_CHECK_S):
+            self.check_heartbeats()
+
+    def check_heartbeats(self) -> None:
+        """Let every device compare its watched heartbeats with its consumer times now."""
+        for node in list(self.nodes.values()):
+            try:
+                node.check_heartbeats()
+            except Exception:  # one device's bug must not stop the others' watch
+                logger.exception("%s: heartbeat check failed", node.name)
+
     def stop(self) -> None:
         """Stop heartbeats and close the buses (idempotent)."""
-        self.lockstep = False
+        self.lockstep = self.beats_on_sync = False
+        self._stop_heartbeat_watch()
         for node in self.nodes.values():
             node.detach()
         for network in self.networks.values():
@@ -142,8 +199,10 @@ class SimRig:
         Args:
             beats_on_sync: the nodes' heartbeats go out on SYNCs (every producer
                 time's worth of cycles, before the TPDOs) instead of on canopen's
-                wall-clock timer: in simulated time no wall clock is left on the
-                bus, and a stall of the machine cannot starve a heartbeat.
+                wall-clock timer, and the devices' heartbeat consumers count
+                SYNC time, checked on each SYNC (no watch thread): in simulated
+                time no wall clock is left on the bus, and a stall of the
+                machine cannot starve a heartbeat.
 
         Returns:
             :meth:`service`, to be called once per cycle after SYNC.
@@ -153,19 +212,34 @@ class SimRig:
                 network.notifier.stop(network.NOTIFIER_SHUTDOWN_TIMEOUT)
                 network.notifier = None
         if beats_on_sync:
+            self._stop_heartbeat_watch()
+            self.beats_on_sync = True
             for node in self.nodes.values():
                 node.clock_heartbeats_by_sync(True)
+                with node.lock:  # the devices' consumers count SYNC time from now on
+                    node.clock = self._sync_clock
+                    node.heard = {}
         self.lockstep = True
         return self.service
+
+    def _sync_clock(self) -> float:
+        """Simulated time as the devices see it: the last SYNC's count times the cycle, s."""
+        return max(self._sync_counts.values(), default=0) * self.rig.cycle_s
 
     def stop_lockstep(self) -> None:
         """Give the rig's buses back to Notifier threads (idempotent)."""
         if not self.lockstep:
             return
         self.lockstep = False
-        for node in self.nodes.values():
-            if node.beats_on_sync:
+        if self.beats_on_sync:
+            self.beats_on_sync = False
+            for node in self.nodes.values():
                 node.clock_heartbeats_by_sync(False)
+                with node.lock:
+                    node.clock = self.heartbeat_clock
+                    node.heard = {}
+            if self.heartbeat_clock is None:
+                self._start_heartbeat_watch()
         for network in self.networks.values():
             if network.bus is not None and network.notifier is None:
                 network.notifier = can.Notifier(
@@ -242,8 +316,24 @@ class SimRig:
         """Node ``name`` falls silent: no heartbeat, no PDO, no SDO answer."""
         self.node(name).go_silent()
 
-    def emcy(self, name: str, code: int, register: int = 0x01, data: bytes = b"") -> None:
-        """Node ``name`` sends an EMCY frame now (its state is unchanged)."""
+    def mute_sdo(self, name: str, muted: bool = True) -> None:
+        """Node ``name``'s SDO server stops answering (or answers again); all else goes on."""
+        sdo = self.node(name).local.sdo
+        if isinstance(sdo, SimSdoServer):
+            sdo.muted = muted
+
+    def reconnect(self, name: str) -> None:
+        """Node ``name``, silent, is heard again as it was (a cable plugged back)."""
+        self.node(name).come_back()
+
+    def reset_node(self, name: str) -> None:
+        """Node ``name`` resets itself (a brown-out, a watchdog): boot-up, default
+        configuration, PRE-OPERATIONAL, a drive in SWITCH ON DISABLED."""
+        self.node(name).reset()
+
+    def emcy(self, name: str, code: int, register: int | None = None, data: bytes = b"") -> None:
+        """Node ``name`` sends an EMCY frame now (its state is unchanged; the error
+        register byte is its own plus the code's class, unless ``register`` is given)."""
         self.node(name).send_emcy(code, register, data)
 
     def drive_fault(self, name: str, code: int = 0x2310) -> None:
@@ -275,17 +365,44 @@ class SimRig:
                 count = self._sync_counts[bus] + 1
                 self._sync_counts[bus] = count
             t_s = count * self.rig.cycle_s
+            if len(self.drives) != 6:  # a partial rig (tests): devices without the handle
+                for node in on_bus:
+                    node.send_tpdos(t_s)
+                return
             q = self.joint_positions()
             qdot = self.joint_velocities()
             force, torque = self.hand.wrench(t_s, q, qdot)
             efforts = joint_efforts(q, force, torque)
+            # a device's control loop runs in every NMT state (only its PDOs stop
+            # outside OPERATIONAL): a drive dropped to PRE-OPERATIONAL keeps moving
             for drive in drives:
-                if drive.operational and not drive.silent:
+                if not drive.silent:
                     drive.step(efforts[index[id(drive)]])
-            if sensor is not None and sensor.operational:
+            if sensor is not None and not sensor.silent:
                 sensor.step(force, torque, rotation_matrix(q[3], q[4], q[5]))
             for node in on_bus:
                 node.beat_on_sync(count, self.rig.cycle_s)
-                node.send_tpdos()
+                if self.beats_on_sync:  # the devices' consumers, on SYNC time
+                    node.check_heartbeats()
+                node.send_tpdos(t_s)
 
         return on_sync
+
+
+def _overrides(rig: RigConfig, config: NodeConfig) -> dict[tuple[int, int], int]:
+    """The ``sim.objects`` values of one node, by ``(index, subindex)``.
+
+    Raises:
+        ConfigError: a key is not ``0xIIII`` or ``0xIIII:SS``.
+    """
+    out = {}
+    for key, value in rig.sim.objects.get(config.name, {}).items():
+        index_text, _, sub_text = str(key).partition(":")
+        try:
+            out[(int(index_text, 16), int(sub_text or "0", 16))] = int(value)
+        except ValueError:
+            raise ConfigError(
+                f"{rig.source}: $.sim.objects.{config.name}: key {key!r} is not '0xIIII' or "
+                "'0xIIII:SS'"
+            ) from None
+    return out
