@@ -48,3 +48,23 @@ async def test_a_silent_node_is_found_after_the_consumer_time_in_simulated_time(
         assert isinstance(master.fault, HeartbeatLostError), master.fault
     # the last beat came within one producer period (50 cycles) before the silence
     assert 175 - 50 <= cycles <= 176, cycles
+
+
+async def test_a_stall_of_the_machine_is_no_dead_master_in_simulated_time(
+    rig: RigConfig,
+) -> None:
+    # the drives watch the master's heartbeat (350 ms): on SYNC time, so a wall-clock
+    # pause of the whole run between two cycles passes no simulated time at all
+    rig = rig.replace(heartbeat_consumer_ms=350).with_dead_master_ms(350)
+    async with open_device(rig, clock=False, notifier_cycle_s=0.02) as master:
+        master.start_stepping(simulated=True)
+        try:
+            cycle_s = master.rig.cycle_s
+            for k in range(300):
+                master.step(1.0, start_s=k * cycle_s)
+                if k == 100:
+                    time.sleep(0.6)  # the stimulus: the machine stalls (a GC, a loaded core)
+            assert master.fault is None, master.fault
+            assert all(n.communication_errors == 0 for n in _sim(master).nodes.values())
+        finally:
+            master.stop_clock()
