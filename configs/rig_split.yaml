@@ -124,7 +124,8 @@ haptics:
   contact:                      # defaults; a contact carries its tool's stiffness and
     stiffness_n_per_m: 2000.0   # its form's hardness (/<tool>/stiffness_n_per_m,
     hardness_n: 8.0             # /forms/<id>/hardness_n) when they are set
-    max_age_s: 0.05             # an older contact counts as no contact
+    max_age_s: 0.1              # an older contact proxy is stale: its force fades out
+    fade_s: 0.1                 # over this long, linearly (and back in when fresh again)
   safety:
     force_max_n: 20.0           # clamp of the rendered contact force
     ramp_s: 0.2                 # rendered forces ramp in over this after enabling

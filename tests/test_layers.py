@@ -29,8 +29,8 @@ REPO = Path(__file__).resolve().parents[1]
 #: Layer of every package, lowest first. A package may import only packages
 #: of a strictly lower layer (siblings in one layer do not import each other):
 #: errors/messages/names/typing and the root helpers < forms < tools, exports
-#: < actors, drivers.canopen < drivers.haptics < nodes < recording < launch
-#: < viz < cli. The drivers sit beside the actor runtime: they never import it.
+#: < actors, drivers.canopen < drivers.haptics < nodes < recording < transport
+#: < launch < viz < cli. The drivers sit beside the actor runtime: they never import it.
 LAYERS: dict[str, int] = {
     "visurf": 0,  # the root: errors, messages, names, typing, _atomic, _plugins, _schema
     "visurf.forms": 1,
@@ -42,10 +42,11 @@ LAYERS: dict[str, int] = {
     "visurf.drivers.haptics": 4,
     "visurf.nodes": 5,
     "visurf.recording": 6,
-    "visurf.launch": 7,
-    "visurf.viz": 8,
-    "visurf.cli": 9,
-    "visurf.__main__": 10,
+    "visurf.transport": 7,
+    "visurf.launch": 8,
+    "visurf.viz": 9,
+    "visurf.cli": 10,
+    "visurf.__main__": 11,
 }
 
 

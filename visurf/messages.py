@@ -154,6 +154,44 @@ class Contact(Message, frozen=True):
     deformed: bool = False
 
 
+class ContactProxy(Message, frozen=True):
+    """A tool's contact as a local plane the device renders against every cycle.
+
+    The intermediate representation of Mark et al. 1996 ("Adding force
+    feedback to graphics systems"): the tool node sends it at the modeller's
+    rate; the device computes penetration and force every cycle from its
+    current pose, ``depth = (point_m - x) . normal``, while the pose stays
+    within ``radius_m`` of ``anchor_m``. A proxy older than the haptics'
+    ``contact.max_age_s`` (or one whose tool node is gone) fades out over
+    ``contact.fade_s``.
+
+    Attributes:
+        stamp_s: stamp of the device pose it was computed from, seconds (the
+            device's clock: the device measures its age).
+        tool: the tool node that sent it.
+        form_id: the form touched ("" when ``valid`` is False).
+        valid: whether there is a plane to render (False: the tool is free).
+        point_m: a point of the plane, metres: where the tool's reference
+            point would just touch the form.
+        normal: unit normal of the plane, out of the form toward the tool.
+        anchor_m: the tool position the plane was computed at, metres.
+        radius_m: the plane holds within this distance of ``anchor_m``, metres.
+        stiffness_n_per_m: the tool's contact stiffness, N/m (0: the rig file's).
+        hardness_n: the form's hardness, N (0: the rig file's).
+    """
+
+    stamp_s: float
+    tool: str
+    form_id: str = ""
+    valid: bool = False
+    point_m: Vec3 = ZERO3
+    normal: Vec3 = (0.0, 0.0, 1.0)
+    anchor_m: Vec3 = ZERO3
+    radius_m: float = 0.0
+    stiffness_n_per_m: float = 0.0
+    hardness_n: float = 0.0
+
+
 class DeformRequest(Message, frozen=True):
     """A tool tells a form how to deform (paper section 3, merit 3).
 
@@ -323,3 +361,41 @@ class DeformUnchanged(Message, frozen=True):
     form_id: str
     seq: int
     version: int
+
+
+class NodeStatus(Message, frozen=True):
+    """A node of another process appeared or went away (its liveliness token).
+
+    Published on the local bus by the transport bridge, so nodes learn that a
+    peer is gone (the device fades a gone tool's proxy; a modeller says that
+    the device is gone and keeps its forms).
+
+    Attributes:
+        stamp_s: when the bridge saw it, seconds (this process's clock).
+        process: the process the node runs in.
+        node: the node's name.
+        alive: True when it appeared, False when it went away.
+    """
+
+    stamp_s: float
+    process: str
+    node: str
+    alive: bool
+
+
+class ProcessState(Message, frozen=True):
+    """A process of a launch says how far it is.
+
+    Attributes:
+        stamp_s: time, seconds (the sender's clock).
+        process: the process's name in the launch file.
+        state: ``"ready"`` (warm: every kernel compiled, waiting for the
+            others), ``"running"``, ``"done"`` (its sources played to the
+            end) or ``"stopping"``.
+        reason: why, when it is stopping on a problem ("" otherwise).
+    """
+
+    stamp_s: float
+    process: str
+    state: str
+    reason: str = ""

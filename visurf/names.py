@@ -17,6 +17,9 @@ name                                     type                                  w
 ``/device/force``                        :class:`~visurf.messages.ForceCommand` device
 ``/device/status``                       :class:`~visurf.messages.DeviceStatus` device
 ``/tool/contact``                        :class:`~visurf.messages.Contact`     tool actors
+``/tool/proxy``                          :class:`~visurf.messages.ContactProxy` tool actors
+``/system/nodes``                        :class:`~visurf.messages.NodeStatus`  transport bridge
+``/system/processes``                    :class:`~visurf.messages.ProcessState` every process
 ``/forms/<id>/state``                    :class:`~visurf.messages.FormState`   form actor
 ``/forms/<id>/rejected``                 :class:`~visurf.messages.DeformRejected` form actor
 ``/forms/<id>/unchanged``                :class:`~visurf.messages.DeformUnchanged` form actor
@@ -38,13 +41,16 @@ from typing import Any, Final, Generic, TypeVar
 
 from visurf.messages import (
     Contact,
+    ContactProxy,
     DeformRejected,
     DeformRequest,
     DeformUnchanged,
     DeviceStatus,
     ForceCommand,
     FormState,
+    NodeStatus,
     Pose,
+    ProcessState,
     Twist,
     Wrench,
 )
@@ -186,8 +192,14 @@ WRENCH: Final = Topic("/device/wrench", Wrench)
 FORCE: Final = Topic("/device/force", ForceCommand)
 STATUS: Final = Topic("/device/status", DeviceStatus)
 CONTACT: Final = Topic("/tool/contact", Contact)
+PROXY: Final = Topic("/tool/proxy", ContactProxy)
 
-_FIXED: Final = (POSE, TWIST, WRENCH, FORCE, STATUS, CONTACT)
+# --- the processes of a launch ------------------------------------------------------------
+
+NODES: Final = Topic("/system/nodes", NodeStatus)
+PROCESSES: Final = Topic("/system/processes", ProcessState)
+
+_FIXED: Final = (POSE, TWIST, WRENCH, FORCE, STATUS, CONTACT, PROXY, NODES, PROCESSES)
 
 
 # --- the forms ------------------------------------------------------------------------------
@@ -279,7 +291,10 @@ def topic(name: str) -> Topic[Any]:
 __all__ = [
     "CONTACT",
     "FORCE",
+    "NODES",
     "POSE",
+    "PROCESSES",
+    "PROXY",
     "STATUS",
     "TWIST",
     "WRENCH",

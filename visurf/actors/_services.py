@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Callable
+from collections.abc import Awaitable, Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, TypeVar, overload
 
@@ -29,6 +29,9 @@ if TYPE_CHECKING:
 logger = logging.getLogger(__name__)
 
 T = TypeVar("T")
+
+#: Calls a service served in another process: ``(service, request, timeout_s) -> response``.
+RemoteCaller = Callable[[Service[Any], Any, float], Awaitable[Any]]
 
 
 @dataclass(frozen=True, slots=True)
@@ -43,6 +46,12 @@ class Services:
 
     def __init__(self) -> None:
         self._services: dict[str, _Service] = {}
+        self._remote: RemoteCaller | None = None
+
+    def set_remote(self, caller: RemoteCaller | None) -> None:
+        """Route calls of services not served here to ``caller`` (a transport to other
+        processes), or stop doing so (None)."""
+        self._remote = caller
 
     def advertise(self, service: Service[Any], actor: Actor) -> None:
         """Serve ``service`` by asking ``actor`` with its requests.
@@ -87,11 +96,22 @@ class Services:
     async def call(self, service: Service[T], request: T, timeout_s: float = 1.0) -> Any:
         """Call ``service`` and return its response.
 
+        A service served in another process is called through the remote caller
+        (:meth:`set_remote`), with the same timeout.
+
         Raises:
-            ActorError: if no such service is served.
+            ActorError: if no such service is served (here or, with a remote
+                caller, anywhere).
             TypeError: if ``request`` is not of the service's request class.
             AskTimeoutError, ActorStoppedError: as :meth:`Actor.ask`.
         """
+        if service.name not in self._services and self._remote is not None:
+            if not isinstance(request, service.request_type):
+                raise TypeError(
+                    f"service {service.name!r} takes {service.request_type.__name__}, "
+                    f"got {type(request).__name__}"
+                )
+            return await self._remote(service, request, timeout_s)
         svc = self._lookup(service.name)
         if not isinstance(request, svc.request_type):
             raise TypeError(

@@ -170,6 +170,7 @@ class TopicBus:
         self._clock = clock
         self._channels: dict[str, Channel] = {}
         self._taps: list[Callable[[Topic[Any], Any], None]] = []
+        self._subscribe_hooks: list[Callable[[Topic[Any]], None]] = []
 
     def declare(self, topic: Topic[Any]) -> Channel:
         """Create ``topic``'s channel (or return it if it exists with that type).
@@ -245,9 +246,30 @@ class TopicBus:
         channel = self.declare(topic)
         sub: Subscription[M] = Subscription(topic.name, qos or QoS(), notify)
         channel.subscriptions.append(sub)
+        for hook in self._subscribe_hooks:
+            hook(channel.topic)
         if sub.qos.last_on_subscribe and channel.last is not None:
             sub._push(channel.last)
         return sub
+
+    def add_subscribe_hook(self, hook: Callable[[Topic[Any]], None]) -> Callable[[], None]:
+        """Call ``hook(topic)`` whenever something subscribes to a topic (a transport
+        bridge brings the topic in from other processes then); at once for every
+        topic that has subscribers already.
+
+        Returns:
+            a function that removes the hook.
+        """
+        self._subscribe_hooks.append(hook)
+        for channel in self.topics():
+            if channel.subscriptions:
+                hook(channel.topic)
+
+        def remove() -> None:
+            if hook in self._subscribe_hooks:
+                self._subscribe_hooks.remove(hook)
+
+        return remove
 
     def unsubscribe(self, sub: Subscription[Any]) -> None:
         """Remove a subscription (no error if already removed)."""

@@ -17,11 +17,16 @@ topic                         message                                    what
 ``/device/status``            :class:`~visurf.messages.DeviceStatus`     state, reason, rate
 ============================  =========================================  ==============
 
-and subscribes ``/tool/contact`` (:class:`~visurf.messages.Contact`): each
-contact goes to the loop with the tool's stiffness (``/<tool>/stiffness_n_per_m``)
-and the form's hardness (``/forms/<id>/hardness_n``) read from the system's
-parameters, so the force the user feels and the point where the form yields
-agree, and a hardness changed at run time is felt at once.
+and subscribes ``/tool/proxy`` (:class:`~visurf.messages.ContactProxy`): each
+proxy, a local plane with the tool's stiffness and the form's hardness in
+force when the tool node computed it (so the force the user feels and the
+point where the form yields agree, and a hardness changed at run time is felt
+at once), goes to the loop, which renders it every cycle against the current
+pose. ``/system/nodes`` (:class:`~visurf.messages.NodeStatus`, from the
+transport bridge) says when a tool node of another process is gone: its
+proxy's force fades out at once, without waiting for the proxy to go stale.
+The device needs nothing from the modeller to stay safe: a modeller that
+freezes or dies only stops the proxies, and their force fades to zero.
 
 Stamps are the cycle's SYNC time on the monotonic clock, which is the
 :class:`~visurf.actors.WallClock`'s time: a device runs in real time only.
@@ -66,7 +71,7 @@ from visurf.actors import Actor, OverflowPolicy, QoS
 from visurf.drivers.canopen import CanopenMaster, DeviceSample, RigConfig, open_device
 from visurf.drivers.haptics import HapticLoop, HapticsParams
 from visurf.errors import ActorError, DeviceError, SafetyStopError
-from visurf.messages import Contact, DeviceStatus, ForceCommand, SelectTool
+from visurf.messages import DeviceStatus, ForceCommand, NodeStatus, SelectTool
 from visurf.nodes._scripted import SelectEvent
 
 logger = logging.getLogger(__name__)
@@ -161,8 +166,6 @@ class DeviceNode(Actor):
         self._stack: contextlib.AsyncExitStack | None = None
         self._stopping = False
         self._next_event = 0
-        self._stiffness: dict[str, names.Param[float]] = {}
-        self._hardness: dict[str, names.Param[float]] = {}
 
     # -- lifecycle --------------------------------------------------------------------
 
@@ -173,7 +176,8 @@ class DeviceNode(Actor):
             ConfigError, CanBusError, NodeTimeoutError: the rig did not come up.
             SafetyStopError, DriveFaultError: the drives could not be enabled.
         """
-        self.subscribe(names.CONTACT, self._on_contact, QoS.latest())
+        self.subscribe(names.PROXY, self.loop.set_proxy, QoS.latest())
+        self.subscribe(names.NODES, self._on_node, QoS(64))
         if self.master is not None:
             return  # a restart: the device is still open and publishing
         stack = contextlib.AsyncExitStack()
@@ -240,26 +244,9 @@ class DeviceNode(Actor):
 
     # -- event-loop side ------------------------------------------------------------------
 
-    def _param(self, name: names.Param[float]) -> float | None:
-        try:
-            return float(self.system.params.get(name))
-        except (KeyError, TypeError, ValueError):
-            return None
-
-    def _on_contact(self, contact: Contact) -> None:
-        # the parameters' names are made once per tool and form, not per contact
-        stiffness = self._stiffness.get(contact.tool)
-        if stiffness is None:
-            stiffness = self._stiffness[contact.tool] = names.stiffness(contact.tool)
-        hardness_n = None
-        if contact.form_id:
-            hardness = self._hardness.get(contact.form_id)
-            if hardness is None:
-                hardness = self._hardness[contact.form_id] = names.hardness(contact.form_id)
-            hardness_n = self._param(hardness)
-        self.loop.set_contact(
-            contact, stiffness_n_per_m=self._param(stiffness), hardness_n=hardness_n
-        )
+    def _on_node(self, status: NodeStatus) -> None:
+        if not status.alive:
+            self.loop.drop_proxy(status.node)
 
     async def _pump(self, stream: Any) -> None:
         async for sample in stream:

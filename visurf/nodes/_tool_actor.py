@@ -8,7 +8,12 @@ force feedback: the deepest contact, with
 
     resisting_force_n = min(stiffness_n_per_m * penetration_m, hardness_n) * normal
 
-(``/<tool>/stiffness_n_per_m`` and ``/forms/<id>/hardness_n`` are parameters).
+(``/<tool>/stiffness_n_per_m`` and ``/forms/<id>/hardness_n`` are parameters),
+and a :class:`~visurf.messages.ContactProxy` on ``/tool/proxy`` for the device:
+the contact as a local plane (the point where the tool would just touch, the
+normal, the stiffness and hardness in force, a validity radius), which the
+device renders against its own pose every cycle, at whatever rate this node
+keeps up (Mark et al. 1996).
 When the push exceeds the form's hardness (``stiffness * penetration >
 hardness``) the form yields: the tool sends the form actor a
 :class:`~visurf.messages.DeformRequest` carrying its spec and the locus, and
@@ -32,6 +37,7 @@ from visurf.actors import Actor, OverflowPolicy, QoS
 from visurf.errors import ActorError, DeformationError, MailboxFullError
 from visurf.messages import (
     Contact,
+    ContactProxy,
     DeformRejected,
     DeformRequest,
     DeformUnchanged,
@@ -47,6 +53,8 @@ logger = logging.getLogger(__name__)
 
 DEFAULT_STIFFNESS_N_PER_M = 1000.0
 WARM_UP_DEPTH_M = 0.002
+#: How far from where a proxy was computed the device may render it, m.
+PROXY_RADIUS_M = 0.01
 
 
 @dataclass(frozen=True, slots=True)
@@ -82,6 +90,8 @@ class ToolActor(Actor):
         stiffness_n_per_m: default of the stiffness parameter.
         pose_topic: where device poses come from.
         contact_topic: where contacts go.
+        proxy_topic: where contact proxies go.
+        proxy_radius_m: the validity radius of the proxies, m.
 
     Raises:
         ValueError: if the spec is not accepted by the registry or no form is given.
@@ -97,6 +107,8 @@ class ToolActor(Actor):
         pose_topic: names.Topic[Pose] = names.POSE,
         contact_topic: names.Topic[Contact] = names.CONTACT,
         mailbox_capacity: int = 64,
+        proxy_topic: names.Topic[ContactProxy] = names.PROXY,
+        proxy_radius_m: float = PROXY_RADIUS_M,
     ) -> None:
         super().__init__(name, mailbox_capacity=mailbox_capacity, overflow=OverflowPolicy.BLOCK)
         if not form_ids:
@@ -108,6 +120,8 @@ class ToolActor(Actor):
         self.stiffness_n_per_m = stiffness_n_per_m
         self.pose_topic = pose_topic
         self.contact_topic = contact_topic
+        self.proxy_topic = proxy_topic
+        self.proxy_radius_m = proxy_radius_m
         self._stiffness = names.stiffness(name)
         self._hardness_params = {fid: names.hardness(fid) for fid in self.form_ids}
         self.snapshots: dict[str, FormState] = {}
@@ -158,6 +172,7 @@ class ToolActor(Actor):
                 best = (fid, info)
         if best is None:
             contact = Contact(pose.stamp_s, self.name)
+            proxy = ContactProxy(pose.stamp_s, self.name)
         else:
             fid, info = best
             k = float(self.system.params.get(self._stiffness))
@@ -179,7 +194,26 @@ class ToolActor(Actor):
                 resisting_force_n=tuple(mag * c for c in normal),  # type: ignore[arg-type]
                 deformed=deformed,
             )
+            depth = float(info.penetration_m)
+            x = pose.position_m
+            proxy = ContactProxy(
+                stamp_s=pose.stamp_s,
+                tool=self.name,
+                form_id=fid,
+                valid=True,
+                point_m=(
+                    x[0] + depth * normal[0],
+                    x[1] + depth * normal[1],
+                    x[2] + depth * normal[2],
+                ),
+                normal=normal,  # type: ignore[arg-type]
+                anchor_m=x,
+                radius_m=self.proxy_radius_m,
+                stiffness_n_per_m=k,
+                hardness_n=hardness,
+            )
         self.last_contact = contact
+        self.publish(self.proxy_topic, proxy)
         self.publish(self.contact_topic, contact)
 
     async def _send_deform(self, fid: str, pose: Pose) -> bool:

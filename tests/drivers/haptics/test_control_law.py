@@ -123,16 +123,50 @@ def test_surface_deforms_above_the_hardness_while_the_force_stays_at_the_hardnes
     )
 
 
-def test_stale_contact_counts_as_no_contact():
+def _hold(ctrl: AdmittanceController, contact: ContactSample, t0: float, seconds: float, **kw):
+    """Step the handle held still at 4 mm depth for ``seconds`` from ``t0``; the forces."""
+    forces = []
+    for k in range(round(seconds / CYCLE_S)):
+        jitter = 1e-4 * (k % 3)  # a live sensor is never bit-identical
+        inp = HapticInput(
+            t0 + k * CYCLE_S, (0.0, 0.0, -0.002), (0.0, 0.0, jitter), contact=contact, **kw
+        )
+        forces.append(ctrl.step(inp).contact_force_n[2])
+    return forces
+
+
+def test_a_stale_proxy_fades_to_zero_over_fade_s_without_a_jump_and_comes_back():
     params, ctrl = make(ramp_s=0.0)
-    old = ContactSample(0.0, 0.004, UP, (0.0, 0.0, -0.004))
-    inp = HapticInput(
-        params.contact.max_age_s + 0.001, (0.0, 0.0, -0.004), (0.0, 0.0, 0.0), contact=old
-    )
-    out = ctrl.step(inp)
-    assert out.contact_force_n == (0.0, 0.0, 0.0)
-    fresh = replace(inp, stamp_s=params.contact.max_age_s - 0.001)
-    assert ctrl.step(fresh).contact_force_n[2] > 0
+    cp = params.contact
+    plane = ContactSample(0.0, 0.002, UP, (0.0, 0.0, -0.002), stiffness_n_per_m=1000.0)
+    fresh = _hold(ctrl, plane, 0.0, cp.max_age_s)  # fresh all the while
+    assert fresh[-1] == pytest.approx(2.0)  # 1000 N/m x 2 mm, under the 8 N hardness
+    stale = _hold(ctrl, plane, cp.max_age_s, cp.fade_s + 0.05)  # no new proxy comes
+    steps = [abs(b - a) for a, b in zip([fresh[-1], *stale], stale, strict=False)]
+    # d F per cycle <= F * cycle / fade_s: a linear fade, no jump
+    assert max(steps) <= 2.0 * CYCLE_S / cp.fade_s + 1e-9
+    zero_at = next(i for i, f in enumerate(stale) if f == 0.0) * CYCLE_S
+    assert zero_at <= cp.fade_s + CYCLE_S  # gone within the stated time
+    assert all(f == 0.0 for f in stale[round(zero_at / CYCLE_S) :])
+    # fresh proxies again: the force comes back the same way, no jump either
+    t = cp.max_age_s + cp.fade_s + 0.05
+    back = _hold(ctrl, replace(plane, stamp_s=t), t, 0.002)
+    back += _hold(ctrl, replace(plane, stamp_s=t + 0.002), t + 0.002, cp.fade_s)
+    assert back[0] <= 2.0 * CYCLE_S / cp.fade_s + 1e-9
+    assert back[-1] == pytest.approx(2.0, rel=0.05)
+
+
+def test_a_gone_tool_node_or_a_handle_beyond_the_radius_fades_the_proxy_too():
+    _, ctrl = make(ramp_s=0.0)
+    plane = ContactSample(0.0, 0.002, UP, (0.0, 0.0, -0.002), stiffness_n_per_m=1000.0)
+    live = _hold(ctrl, plane, 0.0, 0.01)
+    gone = _hold(ctrl, replace(plane, stamp_s=0.01), 0.01, 0.02, proxy_live=False)
+    assert live[-1] == pytest.approx(2.0)
+    assert 0.0 < gone[-1] < gone[0] < live[-1]  # fading although the proxy is fresh
+    _, ctrl = make(ramp_s=0.0)
+    far = replace(plane, tool_position_m=(0.05, 0.0, -0.002), radius_m=0.01)
+    beyond = _hold(ctrl, far, 0.0, 0.02)
+    assert 0.0 < beyond[-1] < beyond[0] <= 2.0
 
 
 def test_force_ramps_in_at_start_and_is_clamped():

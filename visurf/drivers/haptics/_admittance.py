@@ -8,10 +8,15 @@ never blocks. Per cycle::
     admittance     M dv/dt + D v = F_hand + F_c      (semi-implicit Euler)
     limits         |v| <= v_max, no motion further out of the workspace box
 
-``depth`` is the tool actor's last penetration, carried forward to the
-current handle position along the contact normal (a local plane model), so
-the wall stays stiff between the slower contact updates. A contact older than
-``max_age_s`` counts as no contact. Pushing harder than the hardness makes
+``depth`` comes from the tool node's last contact proxy (Mark et al. 1996): a
+local plane, the penetration it measured carried forward to the current
+handle position along the plane's normal, so the wall stays stiff between the
+modeller's slower updates, whatever its rate. The plane holds within its
+validity radius of the position it was computed at. A proxy older than
+``max_age_s``, a handle that left its radius, or a tool node that is gone
+(``HapticInput.proxy_live`` False) fades the force: a gain falls linearly from
+where it was to zero over ``fade_s`` (the force follows the last plane times
+the gain, never a jump), and rises again the same way once fresh proxies come. Pushing harder than the hardness makes
 the form deform as pushed (the tool actor does that), while the user keeps
 feeling the hardness: once the spring force reaches the hardness the surface
 is *yielding*, and the law remembers a plastic surface ``hardness / k`` in
@@ -58,6 +63,7 @@ class ContactSample:
         tool_position_m: the tool position the depth was measured at.
         stiffness_n_per_m: the tool's contact stiffness; None: the rig file's.
         hardness_n: the touched form's hardness; None: the rig file's.
+        radius_m: the plane holds within this distance of ``tool_position_m``.
     """
 
     stamp_s: float
@@ -66,6 +72,7 @@ class ContactSample:
     tool_position_m: Vec3
     stiffness_n_per_m: float | None = None
     hardness_n: float | None = None
+    radius_m: float = math.inf
 
 
 @dataclass(frozen=True, slots=True)
@@ -79,6 +86,8 @@ class HapticInput:
         hand_torque_nm: measured hand torque in the world frame.
         contact: latest contact, or None.
         overrun: whether the previous cycle overran its period.
+        proxy_live: False once the tool node that sent the proxies is gone: the
+            force fades out as for a stale proxy.
     """
 
     stamp_s: float
@@ -87,6 +96,7 @@ class HapticInput:
     hand_torque_nm: Vec3 = ZERO3
     contact: ContactSample | None = None
     overrun: bool = False
+    proxy_live: bool = True
 
 
 @dataclass(frozen=True, slots=True)
@@ -99,6 +109,8 @@ class HapticOutput:
         angular_rad_per_s: commanded angular velocity.
         contact_force_n: the force the surface renders on the handle.
         depth_m: the carried-forward penetration used this cycle.
+        proxy_gain: the fade gain on the contact force (1: fresh proxies,
+            falling to 0 over ``fade_s`` once they are stale or gone).
         quick_stop: the drives must quick-stop now.
         reason: why (empty when nominal).
     """
@@ -110,10 +122,15 @@ class HapticOutput:
     depth_m: float
     quick_stop: bool = False
     reason: str = ""
+    proxy_gain: float = 1.0
 
 
 def _finite(values: tuple[float, ...]) -> bool:
     return all(math.isfinite(v) for v in values)
+
+
+def _distance(a: Vec3, b: Vec3) -> float:
+    return math.sqrt((a[0] - b[0]) ** 2 + (a[1] - b[1]) ** 2 + (a[2] - b[2]) ** 2)
 
 
 def _clip_norm(v: Vec3, limit: float) -> Vec3:
@@ -153,6 +170,8 @@ class AdmittanceController:
         self._yield_contact: ContactSample | None = None
         self._yield_normal: Vec3 = ZERO3
         self._start_s = start_s
+        self._gain = 1.0
+        self._gain_s: float | None = None
         self._overruns = 0
         self._last_wrench: tuple[float, ...] | None = None
         self._same_wrench = 0
@@ -210,23 +229,40 @@ class AdmittanceController:
             return f"control loop overrun: {self._overruns} cycles in a row missed the {self.cycle_s * 1e3:.1f} ms period"
         return ""
 
+    def _fade(self, inp: HapticInput, fresh: bool) -> float:
+        """The proxy gain this cycle: toward 1 when ``fresh``, else toward 0, at 1 / fade_s."""
+        fade_s = self.params.contact.fade_s
+        last, self._gain_s = self._gain_s, inp.stamp_s
+        if fade_s <= 0.0:
+            self._gain = 1.0 if fresh else 0.0
+            return self._gain
+        dt = 0.0 if last is None else max(0.0, inp.stamp_s - last)
+        step = dt / fade_s
+        self._gain = min(1.0, self._gain + step) if fresh else max(0.0, self._gain - step)
+        return self._gain
+
     def contact_force(self, inp: HapticInput) -> tuple[Vec3, float]:
         """The rendered contact force and the carried-forward depth for this cycle.
 
-        Updates the yield memory (see the module docstring).
+        Updates the yield memory and the fade gain (see the module docstring).
         """
         c = inp.contact
         cp = self.params.contact
-        if c is None or inp.stamp_s - c.stamp_s > cp.max_age_s:
-            # A deformation leaves the tool just touching, so the tool actor may
+        x = inp.position_m
+        stale = c is not None and (
+            inp.stamp_s - c.stamp_s > cp.max_age_s or _distance(x, c.tool_position_m) > c.radius_m
+        )
+        gain = self._fade(inp, inp.proxy_live and not stale)
+        if c is None or ((stale or not inp.proxy_live) and gain <= 0.0):
+            # A deformation leaves the tool just touching, so the tool node may
             # report no contact for a moment; the yield memory outlives that.
             kept = self._yield_contact if self._yield_point is not None else None
             if c is None and kept is not None and inp.stamp_s - kept.stamp_s <= cp.max_age_s:
                 c = replace(kept, penetration_m=0.0)
-            if c is None or inp.stamp_s - c.stamp_s > cp.max_age_s:
+            else:
                 self._yield_point = self._yield_contact = None
                 return ZERO3, 0.0
-        n, x = c.normal, inp.position_m
+        n = c.normal
         k = cp.stiffness_n_per_m if c.stiffness_n_per_m is None else c.stiffness_n_per_m
         hardness = cp.hardness_n if c.hardness_n is None else c.hardness_n
         moved = sum((x[i] - c.tool_position_m[i]) * n[i] for i in range(3))
@@ -252,7 +288,7 @@ class AdmittanceController:
                 x[2] + yield_depth * n[2],
             )
             self._yield_contact, self._yield_normal = c, n
-        magnitude = min(k * depth, hardness, self.params.safety.force_max_n)
+        magnitude = min(k * depth, hardness, self.params.safety.force_max_n) * gain
         ramp_s = self.params.safety.ramp_s
         if ramp_s > 0 and self._start_s is not None:
             magnitude *= min(1.0, max(0.0, (inp.stamp_s - self._start_s) / ramp_s))
@@ -290,7 +326,14 @@ class AdmittanceController:
         x = inp.position_m
         lin3 = self._inside(x, lin3)
         self._lin, self._ang = lin3, ang3
-        return HapticOutput(inp.stamp_s, self._inside(x, self._track(x, lin3)), ang3, fc, depth)
+        return HapticOutput(
+            inp.stamp_s,
+            self._inside(x, self._track(x, lin3)),
+            ang3,
+            fc,
+            depth,
+            proxy_gain=self._gain,
+        )
 
     def _inside(self, x: Vec3, v: Vec3) -> Vec3:
         """``v`` without the components that would leave the workspace box at ``x``."""

@@ -5,13 +5,14 @@
 cycle clock thread right after the cycle's TPDOs are decoded and before its
 RPDOs go out, so the velocity it returns moves the drives in the same cycle.
 
-Threads: the event loop hands contacts in with :meth:`HapticLoop.set_contact`
-(one reference assignment: atomic in CPython, no lock on the hot path); the
-clock thread reads them. A contact is stamped with the pose it was computed
-from; the loop keeps the last poses in a short ring buffer keyed by their
-stamp, so the control law knows the tool position the penetration was
-measured at (it carries the depth forward from there) and the contact's age
-in cycles. A contact whose pose has left the ring buffer is too old to use.
+Threads: the event loop hands the tool node's contact proxies in with
+:meth:`HapticLoop.set_proxy` (one reference assignment: atomic in CPython, no
+lock on the hot path); the clock thread reads them. A proxy is a local plane
+(:class:`~visurf.messages.ContactProxy`) stamped with the pose it was computed
+from; the loop keeps the last poses' stamps in a short ring buffer, so the
+control law knows the proxy's age in cycle time. A proxy whose pose has left
+the ring buffer is too old to use; so is one from a tool node that is gone
+(:meth:`HapticLoop.drop_proxy`): its force fades out.
 
 Time in the control law is ``cycle index * cycle_s``: the clock's cycle index
 advances with skipped cycles, so this is wall time in cycles, and a test that
@@ -27,9 +28,10 @@ the same cycle too; the loop then latches them in the controller.
 from __future__ import annotations
 
 import logging
+import math
+from array import array
 from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass
 
 from visurf.drivers.canopen import DeviceSample
 from visurf.drivers.haptics._admittance import (
@@ -39,19 +41,12 @@ from visurf.drivers.haptics._admittance import (
     HapticOutput,
 )
 from visurf.drivers.haptics._params import HapticsParams
-from visurf.messages import Contact, VelocityCommand
+from visurf.messages import ContactProxy, VelocityCommand
 
 logger = logging.getLogger(__name__)
 
 #: Poses kept for looking up a contact's tool position (0.5 s at 500 Hz).
 RING_CYCLES = 256
-
-
-@dataclass(frozen=True, slots=True)
-class _PendingContact:
-    contact: Contact
-    stiffness_n_per_m: float | None
-    hardness_n: float | None
 
 
 class PoseRing:
@@ -117,33 +112,38 @@ class HapticLoop:
         self._trip = trip
         self.check_timing = check_timing
         self._ring = PoseRing(ring_cycles)
-        self._pending: _PendingContact | None = None
-        self._used: _PendingContact | None = None
+        self._pending: ContactProxy | None = None
+        self._used: ContactProxy | None = None
         self._contact: ContactSample | None = None
+        self._gone: str | None = None
+        #: When set (bench), every enabled cycle's proxy age is appended, s.
+        self.proxy_ages_s: array[float] | None = None
         self._enabled = False
         self._last_cycle: int | None = None
         self.last_output: HapticOutput | None = None
         self.fault_cycle: int | None = None
         self.fault_reason = ""
         self.cycles = 0
+        self._age_t_s = 0.0
 
     # -- event-loop side ------------------------------------------------------------
 
-    def set_contact(
-        self,
-        contact: Contact,
-        *,
-        stiffness_n_per_m: float | None = None,
-        hardness_n: float | None = None,
-    ) -> None:
-        """Hand in the tool actor's latest contact (any thread; latest value wins).
+    def set_proxy(self, proxy: ContactProxy) -> None:
+        """Hand in the tool node's latest contact proxy (any thread; latest value wins).
 
         Args:
-            contact: the contact, stamped with the pose it was computed from.
-            stiffness_n_per_m: the tool's contact stiffness (None: the rig file's).
-            hardness_n: the touched form's hardness (None: the rig file's).
+            proxy: the local plane, stamped with the pose it was computed from;
+                a stiffness or hardness of 0 means the rig file's.
         """
-        self._pending = _PendingContact(contact, stiffness_n_per_m, hardness_n)
+        self._pending = proxy
+        if self._gone == proxy.tool:
+            self._gone = None
+
+    def drop_proxy(self, tool: str) -> None:
+        """The tool node ``tool`` is gone: the force of its proxy fades out (any thread)."""
+        pending = self._pending
+        if pending is not None and pending.tool == tool:
+            self._gone = tool
 
     def fault(self, reason: str) -> None:
         """Latch an external fault; the next cycle quick-stops with ``reason``."""
@@ -156,20 +156,25 @@ class HapticLoop:
         if pending is self._used:
             return self._contact
         self._used = pending
-        self._contact = None
-        if pending is not None and pending.contact.in_contact:
-            c = pending.contact
-            found = self._ring.get(c.stamp_s)
-            if found is not None:
-                t_s, position = found
+        if pending is not None:
+            found = self._ring.get(pending.stamp_s)
+            if found is None:
+                return self._contact  # from before the ring: keep the last plane (it ages)
+            if pending.valid:
+                t_s, _position = found
+                n, p, a = pending.normal, pending.point_m, pending.anchor_m
                 self._contact = ContactSample(
                     t_s,
-                    c.penetration_m,
-                    c.normal,
-                    position,
-                    pending.stiffness_n_per_m,
-                    pending.hardness_n,
+                    max(0.0, (p[0] - a[0]) * n[0] + (p[1] - a[1]) * n[1] + (p[2] - a[2]) * n[2]),
+                    n,
+                    a,
+                    pending.stiffness_n_per_m or None,
+                    pending.hardness_n or None,
+                    pending.radius_m if pending.radius_m > 0 else math.inf,
                 )
+            else:
+                self._contact = None
+            self._age_t_s = found[0]
         return self._contact
 
     def record_fault(self, cycle: int, reason: str) -> None:
@@ -202,14 +207,18 @@ class HapticLoop:
             self._enabled = True
         # the clock skips the cycles a long one ran into: the cycle index jumps
         overrun = self.check_timing and previous is not None and sample.cycle - previous > 1
+        contact = self._contact_sample()
+        if self.proxy_ages_s is not None and self._pending is not None:
+            self.proxy_ages_s.append(t_s - self._age_t_s)
         out = self.controller.step(
             HapticInput(
                 t_s,
                 sample.position_m,
                 sample.force_n,
                 sample.torque_nm,
-                self._contact_sample(),
+                contact,
                 overrun,
+                proxy_live=self._gone is None,
             )
         )
         self.last_output = out

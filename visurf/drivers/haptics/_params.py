@@ -76,12 +76,17 @@ class ContactParams(FiniteTable, frozen=True, kw_only=True):
         stiffness_n_per_m: spring rate of the surface against penetration.
         hardness_n: the largest force the surface resists with; pushing harder
             makes it deform as pushed while the user feels this force.
-        max_age_s: a contact older than this counts as no contact (never a stale push).
+        max_age_s: a contact proxy older than this is stale: its force fades out.
+        fade_s: a stale proxy's force (or a gone tool node's) falls linearly to
+            zero over this time, and fresh proxies bring it back over the same
+            time: never a jump. So a modeller that stops answering leaves no
+            force after ``max_age_s + fade_s``.
     """
 
     stiffness_n_per_m: Positive = 2000.0
     hardness_n: Positive = 8.0
-    max_age_s: Positive = 0.05
+    max_age_s: Positive = 0.1
+    fade_s: NonNegative = 0.1
 
 
 class SafetyParams(FiniteTable, frozen=True, kw_only=True):
@@ -135,7 +140,7 @@ def haptics_params_from_mapping(
 
         haptics:
           admittance: {mass_kg: 1.0, damping_n_s_per_m: 40.0, ...}
-          contact:    {stiffness_n_per_m: 2000.0, hardness_n: 8.0, max_age_s: 0.05}
+          contact:    {stiffness_n_per_m: 2000.0, hardness_n: 8.0, max_age_s: 0.1, fade_s: 0.1}
           safety:     {force_max_n: 20.0, ramp_s: 0.2, velocity_max_m_per_s: 0.3, ...}
 
     Args:
