@@ -21,6 +21,8 @@ rig:
   heartbeat_consumer_ms: 350
   pdo_miss_limit: 50        # consecutive cycles without a node's TPDO -> fault
   foreign_sync: warn        # SYNC frames another producer sent: warn, or quick_stop
+  realtime_priority: auto   # SCHED_FIFO for the device's process: auto (when it runs alone;
+                            # one line when not permitted), on (refuse without it), off
 
 buses:
   can0:

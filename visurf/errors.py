@@ -17,7 +17,9 @@ expects those keeps working::
     ├── ActorError
     │   ├── AskTimeoutError           (TimeoutError) an ask got no reply in time
     │   ├── ActorStoppedError                        message to a stopped actor
-    │   └── MailboxFullError                         bounded mailbox rejected a message
+    │   ├── MailboxFullError                         bounded mailbox rejected a message
+    │   └── ProcessError                             a process of a launch failed or died
+    │                                                (``kind``: the error it reported)
     ├── RecordingError                (ValueError)  unreadable or truncated recording
     ├── WireError                     (ValueError)  a message from a peer refused: unknown
     │                                               type, other schema version, bad fields
@@ -87,6 +89,18 @@ class ActorStoppedError(ActorError):
 
 class MailboxFullError(ActorError):
     """A bounded mailbox refused a message under the ``reject`` overflow policy."""
+
+
+class ProcessError(ActorError):
+    """A process of a launch failed (its error, by type name and message) or died.
+
+    Attributes:
+        kind: the type name of the error the process reported ("" if it died).
+    """
+
+    def __init__(self, message: str, kind: str = "") -> None:
+        super().__init__(message)
+        self.kind = kind
 
 
 class RecordingError(VisurfError, ValueError):

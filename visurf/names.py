@@ -18,6 +18,7 @@ name                                     type                                  w
 ``/device/status``                       :class:`~visurf.messages.DeviceStatus` device
 ``/tool/contact``                        :class:`~visurf.messages.Contact`     tool actors
 ``/tool/proxy``                          :class:`~visurf.messages.ContactProxy` tool actors
+``/<tool>/select``                       :class:`~visurf.messages.SelectTool`  device (timed switches)
 ``/system/nodes``                        :class:`~visurf.messages.NodeStatus`  transport bridge
 ``/system/processes``                    :class:`~visurf.messages.ProcessState` every process
 ``/forms/<id>/state``                    :class:`~visurf.messages.FormState`   form actor
@@ -51,6 +52,7 @@ from visurf.messages import (
     NodeStatus,
     Pose,
     ProcessState,
+    SelectTool,
     Twist,
     Wrench,
 )
@@ -255,6 +257,11 @@ def stiffness(tool_node: str) -> Param[float]:
     )
 
 
+def tool_select(tool_node: str) -> Topic[SelectTool]:
+    """``/<tool>/select``: switch the active tool of a tool node (from any process)."""
+    return Topic(f"/{_plain(tool_node, 'a tool node name')}/select", SelectTool)
+
+
 #: Per-form topics, for :func:`topic`: the name's pattern and the topic it names.
 _FORM_TOPICS: Final[tuple[tuple[re.Pattern[str], Callable[[str], Topic[Any]]], ...]] = tuple(
     (re.compile(rf"^/forms/([^/]+)/{suffix}$"), make)
@@ -265,6 +272,9 @@ _FORM_TOPICS: Final[tuple[tuple[re.Pattern[str], Callable[[str], Topic[Any]]], .
         ("deform_requests", form_deform_requests),
     )
 )
+
+
+_SELECT: Final = re.compile(r"^/([^/]+)/select$")
 
 
 def topic(name: str) -> Topic[Any]:
@@ -280,9 +290,13 @@ def topic(name: str) -> Topic[Any]:
         match = pattern.match(name)
         if match:
             return make(match.group(1))
+    match = _SELECT.match(name)
+    if match:
+        return tool_select(match.group(1))
     known = [t.name for t in _FIXED] + [
         "/forms/<id>/" + s for s in ("state", "rejected", "unchanged", "deform_requests")
     ]
+    known.append("/<tool>/select")
     close = difflib.get_close_matches(name, known, n=2, cutoff=0.5)
     hint = f"; did you mean {' or '.join(close)}?" if close else f"; known: {', '.join(known)}"
     raise ValueError(f"no topic named {name!r}{hint}")
@@ -310,5 +324,6 @@ __all__ = [
     "form_unchanged",
     "hardness",
     "stiffness",
+    "tool_select",
     "topic",
 ]

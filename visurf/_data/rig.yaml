@@ -1,18 +1,18 @@
-# The demo's rig (`visurf demo`): configs/rig.yaml, the same six CiA 402 drives
-# in CSV mode and 6-axis force/torque sensor on one classic CAN bus at
-# 1 Mbit/s, with the cycle at 250 Hz instead of 500 Hz. The demo runs the
-# simulated rig, the haptic loop and every deformation in one Python process
-# on what may be a busy 2-core machine; at 250 Hz the loop keeps its period
-# there (at 500 Hz a burst of deformations can starve it into an overrun
-# quick stop). A real rig runs at configs/rig.yaml's 500 Hz.
+# The copy inside the package of configs/rig.yaml (what an installed `visurf demo` runs).
 #
-# Bus load at 250 Hz (nominal frame lengths, see visurf/drivers/canopen/_busload.py):
+# ViSurf haptic rig: six CiA 402 drives in cyclic synchronous velocity mode (CSV)
+# and one 6-axis force/torque sensor on one classic CAN bus at 1 Mbit/s.
+# Layout modelled on ros2_canopen's bus.yml: master settings, buses, per-role
+# defaults merged into every node of that role, then the nodes.
+#
+# Bus load at 500 Hz (nominal frame lengths, see visurf/drivers/canopen/_busload.py):
 #   SYNC 47 + 6 RPDO x 95 + 6 TPDO x 95 + 2 sensor TPDO x 95 = 1377 bit/cycle
-#   = 344,250 bit/s, + 7 heartbeats x 55 bit x 10 Hz = 348,100 bit/s
-#   = 34.8 % of 1 Mbit/s (ceiling 70 %).
+#   = 688,500 bit/s, + 7 heartbeats x 55 bit x 10 Hz = 692,350 bit/s
+#   = 69.2 % of 1 Mbit/s (ceiling 70 %). 1 kHz would be 138 %:
+#   split the axes over two buses (configs/rig_split.yaml) to go faster.
 rig:
   backend: sim              # sim: in-process simulated rig on the bus; canopen: real hardware
-  cycle_hz: 250             # SYNC and control cycle (configs/rig.yaml: 500)
+  cycle_hz: 500             # SYNC and control cycle
   mode: csv                 # csv (target_velocity) or csp (target_position)
   bus_load_ceiling: 0.70    # refuse a PDO configuration above this fraction of the bit rate
   bit_stuffing: none        # none (nominal frame length) or worst_case
@@ -23,6 +23,8 @@ rig:
   heartbeat_consumer_ms: 350
   pdo_miss_limit: 50        # consecutive cycles without a node's TPDO -> fault
   foreign_sync: warn        # SYNC frames another producer sent: warn, or quick_stop
+  realtime_priority: auto   # SCHED_FIFO for the device's process: auto (when it runs alone;
+                            # one line when not permitted), on (refuse without it), off
 
 buses:
   can0:

@@ -27,6 +27,8 @@ SUBCOMMANDS: tuple[str, ...] = (
     "_info",
     "_render",
     "_export",
+    "_node",
+    "_topic",
 )
 
 EXIT_OK = 0

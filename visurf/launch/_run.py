@@ -69,6 +69,29 @@ def make_form(spec: FormSpec, source: str = "<launch>") -> Any:
 
 
 @dataclass(slots=True)
+class ProcessOutcome:
+    """How one process of a multi-process launch ended.
+
+    Attributes:
+        name: the process's name in the launch file.
+        pid: its last process id.
+        exit_code: its exit status (negative: the signal that ended it), None if running.
+        restarts: how often supervision restarted it.
+        figures: what it measured (CPU, cycles, deformations...), by name.
+        notes: what it said about its peers (a device that went away, ...).
+        log: the last lines it logged.
+    """
+
+    name: str
+    pid: int = 0
+    exit_code: int | None = None
+    restarts: int = 0
+    figures: dict[str, Any] = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)
+    log: list[str] = field(default_factory=list)
+
+
+@dataclass(slots=True)
 class LaunchResult:
     """The outcome of a run.
 
@@ -80,6 +103,7 @@ class LaunchResult:
         recording: the recording written, if any.
         device: the ``[device]`` node's last status (state ``"fault"`` and the
             reason when a fault stopped it), or None without a device.
+        processes: per process of a multi-process launch, how it ended.
     """
 
     forms: dict[str, FormState] = field(default_factory=dict)
@@ -91,6 +115,7 @@ class LaunchResult:
     duration_s: float | None = None
     end: str = "done"
     recorder: str | None = None
+    processes: dict[str, ProcessOutcome] = field(default_factory=dict)
 
     def problem(self) -> str | None:
         """Why the run did not end as it should, in one line; None when it did.
@@ -124,8 +149,23 @@ class LaunchResult:
 async def _spawn_nodes(
     system: ActorSystem, spec: LaunchSpec, registry: ToolRegistry
 ) -> list[FormActor]:
+    form_actors = await spawn_warm(system, spec, spec, registry)
+    if not system.stopping:
+        spawn_sources(system, spec)
+    return form_actors
+
+
+async def spawn_warm(
+    system: ActorSystem, spec: LaunchSpec, mine: LaunchSpec, registry: ToolRegistry
+) -> list[FormActor]:
+    """Spawn the form and tool nodes of ``mine`` (one process's part of ``spec``) and
+    warm them up: every kernel they will run compiled, before any pose source starts.
+
+    Returns:
+        The form nodes.
+    """
     form_actors = []
-    for f in spec.forms:
+    for f in mine.forms:
         form = make_form(f, spec.source)
         actor = FormActor(
             f.id,
@@ -136,11 +176,11 @@ async def _spawn_nodes(
             history_limit_mb=f.history_limit_mb,
             compaction_tol_m=f.compaction_tol_m,
             # a device's cycle thread shares this process: deform in a worker
-            offload=spec.device is not None,
+            offload=mine.device is not None,
         )
         form_actors.append(actor)
         system.spawn(actor)
-    for t in spec.tools:
+    for t in mine.tools:
         try:
             tool_actor = ToolActor(
                 t.name,
@@ -155,7 +195,7 @@ async def _spawn_nodes(
         system.spawn(tool_actor)
     # prime every tool a script will use before the device moves (numba compiles on first use)
     await system.wait_idle()
-    for t in spec.tools:
+    for t in mine.tools:
         if system.stopping:  # stopped (Ctrl-C) while starting: start nothing more
             return form_actors
         extra = _switched_to(spec, t.name)
@@ -166,7 +206,7 @@ async def _spawn_nodes(
                 raise
             return form_actors
     # and every form node where it deforms (its worker process beside a device)
-    for f in spec.forms:
+    for f in mine.forms:
         if system.stopping:
             return form_actors
         specs = tuple(
@@ -183,9 +223,12 @@ async def _spawn_nodes(
             if not system.stopping:
                 raise
             return form_actors
-    if system.stopping:
-        return form_actors
-    for s in spec.scripted:
+    return form_actors
+
+
+def spawn_sources(system: ActorSystem, mine: LaunchSpec) -> None:
+    """Spawn the pose sources of ``mine``: its scripted nodes and its device."""
+    for s in mine.scripted:
         system.spawn(
             ScriptedPoseSource(
                 s.name,
@@ -194,9 +237,9 @@ async def _spawn_nodes(
                 events=s.events,
             )
         )
-    if spec.device is not None:
-        system.spawn(make_device_node(spec.device, spec.source))
-    return form_actors
+    if mine.device is not None:
+        alone = not (mine.forms or mine.tools or mine.scripted)
+        system.spawn(make_device_node(mine.device, mine.source, alone=alone))
 
 
 def _switched_to(spec: LaunchSpec, tool_node: str) -> tuple[Any, ...]:
@@ -207,8 +250,17 @@ def _switched_to(spec: LaunchSpec, tool_node: str) -> tuple[Any, ...]:
     return tuple(e.tool for e in events if e.tool_actor == tool_node)
 
 
-def make_device_node(spec: DeviceSpec, source: str = "<launch>") -> DeviceNode:
+#: The SCHED_FIFO priority of a device's process (every thread), when granted.
+DEVICE_REALTIME_PRIORITY = 50
+
+
+def make_device_node(
+    spec: DeviceSpec, source: str = "<launch>", *, alone: bool = False
+) -> DeviceNode:
     """Build the ``[device]`` node: rig file, its ``haptics`` section plus overrides, hand.
+
+    ``alone``: the node has its process to itself (no form or tool node beside
+    it); the rig file's ``realtime_priority: auto`` then asks for SCHED_FIFO.
 
     Raises:
         ConfigError: for an unreadable or invalid rig file, hand or override.
@@ -223,6 +275,13 @@ def make_device_node(spec: DeviceSpec, source: str = "<launch>") -> DeviceNode:
             hand, end_s = hand_from_spec(spec.hand)
         except ValueError as err:
             raise ConfigError(f"{source}: $.device.hand: {err}") from err
+    wanted = rig.realtime_priority == "on" or (rig.realtime_priority == "auto" and alone)
+    if rig.realtime_priority == "auto" and not alone:
+        logger.info(
+            "%s: realtime_priority auto: normal scheduling, the device shares its process "
+            "with the modeller's nodes",
+            spec.name,
+        )
     try:
         return DeviceNode(
             spec.name,
@@ -231,6 +290,8 @@ def make_device_node(spec: DeviceSpec, source: str = "<launch>") -> DeviceNode:
             hand=hand,
             run_s=None if end_s is None else end_s + spec.settle_s,
             events=spec.events,
+            realtime_priority=DEVICE_REALTIME_PRIORITY if wanted else None,
+            realtime_required=rig.realtime_priority == "on",
         )
     except ValueError as err:
         raise ConfigError(f"{source}: $.device: {err}") from err
@@ -253,12 +314,23 @@ async def run_launch(
         registry: tool registry (default ``visurf.tools.default_registry()``),
             one for every node, so each tool is built once.
         handle_sigint: make Ctrl-C stop the system cleanly instead of cancelling it.
-        on_started: called with the running system once every node is spawned.
+        on_started: called with the running system once every node is spawned
+            (with several processes: the supervisor's own system, which sees
+            every topic of every process).
+
+    A launch whose nodes name more than one process runs each in a child
+    process, supervised (see :mod:`visurf.launch._supervise`).
 
     Raises:
         ConfigError: if a node cannot be built from the file.
         ActorError: if supervision stopped the system after a failure.
     """
+    if len(spec.process_names()) > 1:
+        from visurf.launch._supervise import run_processes
+
+        return await run_processes(
+            spec, record_path=record_path, handle_sigint=handle_sigint, on_started=on_started
+        )
     if clock is None:
         clock = SimClock() if spec.clock == "sim" else WallClock()
     if spec.device is not None and isinstance(clock, SimClock):

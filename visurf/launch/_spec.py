@@ -81,16 +81,22 @@ class SystemSpec(_Table, frozen=True, kw_only=True):
     end: Literal["done", "duration"] = "done"
 
 
+#: The process of a node whose launch file names none.
+MAIN_PROCESS = "main"
+
+
 class FormSpec(_Table, frozen=True, kw_only=True):
     """A form node: ``shape`` (a factory call) or ``file`` (a saved form).
 
     Attributes:
+        process: the process it runs in (see :class:`ProcessSpec`).
         compaction_tol_m: knot removal after each deformation may move the
             form this far, metres (None: 1e-9 of the form's size; 0: no compaction).
         history_limit_mb: most megabytes its undo history may hold (None: no bound).
     """
 
     id: Name
+    process: Name = MAIN_PROCESS
     shape: dict[str, Any] | None = None
     file: str | None = None
     hardness_n: NonNegative = 2.0
@@ -108,9 +114,10 @@ class FormSpec(_Table, frozen=True, kw_only=True):
 
 
 class ToolNodeSpec(_Table, frozen=True, kw_only=True):
-    """A tool actor node: its name, its tool, the forms it may touch."""
+    """A tool actor node: its name, its tool, the forms it may touch (in its process)."""
 
     name: Name
+    process: Name = MAIN_PROCESS
     tool: ToolSpecLike
     forms: Annotated[tuple[str, ...], Meta(min_length=1)]
     stiffness_n_per_m: NonNegative = 1000.0
@@ -121,6 +128,7 @@ class ScriptedSpec(_Table, frozen=True, kw_only=True):
     """A scripted pose source node: a trajectory of waypoints and timed tool switches."""
 
     name: Name
+    process: Name = MAIN_PROCESS
     rate_hz: Positive = 500.0
     waypoints: tuple[Waypoint, ...] = ()
     events: tuple[SelectEvent, ...] = ()
@@ -137,14 +145,34 @@ class DeviceSpec(_Table, frozen=True, kw_only=True):
             against its schema when the file is read).
         settle_s: how long the node keeps running after the hand's script ends.
         events: timed tool switches, on the rig's time.
+        process: the process it runs in; a process of its own (``"device"``)
+            keeps the modeller's work off its cycle.
     """
 
     rig: Annotated[str, Meta(min_length=1)]
     name: Name = "device"
+    process: Name = MAIN_PROCESS
     hand: HandSpec | None = None
     haptics: dict[str, Any] = msgspec.field(default_factory=dict)
     settle_s: NonNegative = 0.5
     events: tuple[SelectEvent, ...] = ()
+
+
+class ProcessSpec(_Table, frozen=True, kw_only=True):
+    """``[processes.<name>]``: where one process of the launch listens and connects.
+
+    Without it a process listens on a unix socket in the launch's runtime
+    folder and connects to the others' there: loopback only. Name endpoints
+    to reach another machine (the rig's computer listens on
+    ``tcp/0.0.0.0:7447``, the modeller elsewhere connects to ``tcp/rig:7447``).
+
+    Attributes:
+        listen: Zenoh locators to listen on, besides the unix socket.
+        connect: Zenoh locators to connect to, besides the other processes' sockets.
+    """
+
+    listen: tuple[Annotated[str, Meta(min_length=1)], ...] = ()
+    connect: tuple[Annotated[str, Meta(min_length=1)], ...] = ()
 
 
 class RecordSpec(_Table, frozen=True, kw_only=True):
@@ -165,6 +193,9 @@ class LaunchSpec(_Table, frozen=True, kw_only=True):
         device: the haptic device node, or None.
         params: parameters preset by name (numbers, strings, booleans).
         record: recording, or None.
+        processes: endpoints of the processes, by name (see :class:`ProcessSpec`);
+            each node names its process (``process = "modeller"``, default
+            ``"main"``): more than one process runs as a child each, supervised.
     """
 
     forms: Annotated[tuple[FormSpec, ...], Meta(min_length=1)]
@@ -174,6 +205,7 @@ class LaunchSpec(_Table, frozen=True, kw_only=True):
     device: DeviceSpec | None = None
     params: dict[str, Any] = msgspec.field(default_factory=dict)
     record: RecordSpec | None = None
+    processes: dict[Name, ProcessSpec] = msgspec.field(default_factory=dict)
     _source: str = ""
 
     @property
@@ -210,6 +242,30 @@ class LaunchSpec(_Table, frozen=True, kw_only=True):
     def end(self) -> str:
         """How the run ends as it should: ``"done"`` or ``"duration"``."""
         return self.system.end
+
+    def process_names(self) -> tuple[str, ...]:
+        """Every process that runs a node, sorted."""
+        used = {f.process for f in self.forms} | {t.process for t in self.tools}
+        used |= {s.process for s in self.scripted}
+        if self.device is not None:
+            used.add(self.device.process)
+        return tuple(sorted(used))
+
+    def only(self, process: str) -> LaunchSpec:
+        """This launch with the nodes of ``process`` only (what that process runs)."""
+        device = self.device if self.device and self.device.process == process else None
+        return msgspec.structs.replace(
+            self,
+            forms=tuple(f for f in self.forms if f.process == process),
+            tools=tuple(t for t in self.tools if t.process == process),
+            scripted=tuple(s for s in self.scripted if s.process == process),
+            device=device,
+        )
+
+    def has_sources(self, process: str) -> bool:
+        """Whether ``process`` runs a pose source (the device or a script): it ends the run."""
+        device = self.device is not None and self.device.process == process
+        return device or any(s.process == process for s in self.scripted)
 
 
 class _Hooks:
@@ -279,6 +335,7 @@ def _check(spec: LaunchSpec, registry: ToolRegistry) -> None:
     if len(set(form_ids)) != len(form_ids):
         _fail(src, "$.forms", f"form ids must be unique, got {form_ids}")
     tool_names = {t.name for t in spec.tools}
+    form_process = {f.id: f.process for f in spec.forms}
     for i, t in enumerate(spec.tools):
         for f in t.forms:
             if f not in form_ids:
@@ -286,6 +343,13 @@ def _check(spec: LaunchSpec, registry: ToolRegistry) -> None:
                     src,
                     f"$.tools[{i}].forms",
                     f"unknown form {f!r}; declared forms: {_declared(set(form_ids))}",
+                )
+            if form_process[f] != t.process:
+                _fail(
+                    src,
+                    f"$.tools[{i}].process",
+                    f"a tool node runs in the process of the forms it touches: form {f!r} is "
+                    f"in {form_process[f]!r}, this tool in {t.process!r}",
                 )
         try:
             registry.make(t.tool)  # the tool's own checks of its values, before anything runs
@@ -320,6 +384,13 @@ def _check(spec: LaunchSpec, registry: ToolRegistry) -> None:
     all_names += [device.name] if device is not None else []
     if len(set(all_names)) != len(all_names):
         _fail(src, "$.tools/scripted", f"node names must be unique, got {all_names}")
+    for name in spec.processes:
+        if name not in spec.process_names():
+            _fail(
+                src,
+                f"$.processes[{name!r}]",
+                f"no node runs in process {name!r}; processes: {', '.join(spec.process_names())}",
+            )
     for key, value in spec.params.items():
         where = f"$.params[{key!r}]"
         if not key.startswith("/"):

@@ -62,15 +62,22 @@ import asyncio
 import contextlib
 import gc
 import logging
+import os
 import sys
 from collections.abc import Sequence
 from typing import Any, Literal
 
 from visurf import names
 from visurf.actors import Actor, OverflowPolicy, QoS
-from visurf.drivers.canopen import CanopenMaster, DeviceSample, RigConfig, open_device
+from visurf.drivers.canopen import (
+    CanopenMaster,
+    DeviceSample,
+    RigConfig,
+    make_process_normal,
+    open_device,
+)
 from visurf.drivers.haptics import HapticLoop, HapticsParams
-from visurf.errors import ActorError, DeviceError, SafetyStopError
+from visurf.errors import DeviceError, SafetyStopError
 from visurf.messages import DeviceStatus, ForceCommand, NodeStatus, SelectTool
 from visurf.nodes._scripted import SelectEvent
 
@@ -120,6 +127,14 @@ class DeviceNode(Actor):
             at start-up a full collection of the ~130k objects of the rig, the
             actors and numpy/numba took 50-100 ms here, 25-50 cycles at 500 Hz
             during which the event loop held the GIL.
+        realtime_priority: SCHED_FIFO priority (1..99) of the node's process
+            while the rig runs (every thread: see the driver's ``_realtime``),
+            None for normal scheduling.
+        realtime_required: refuse to run when the priority is not granted.
+
+    Attributes:
+        realtime_granted: what the scheduler granted: ``"SCHED_FIFO <priority>"``,
+            ``"off"`` or ``"refused"``.
 
     Raises:
         ValueError: a hand for a backend that is not ``sim``.
@@ -138,6 +153,8 @@ class DeviceNode(Actor):
         enable: bool = True,
         switch_interval_s: float | Literal["auto"] | None = "auto",
         freeze_gc: bool = True,
+        realtime_priority: int | None = None,
+        realtime_required: bool = False,
     ) -> None:
         super().__init__(name, mailbox_capacity=16, overflow=OverflowPolicy.REJECT)
         if hand is not None and rig.backend != "sim":
@@ -157,6 +174,9 @@ class DeviceNode(Actor):
             )
         self.switch_interval_s: float | None = switch_interval_s
         self.freeze_gc = freeze_gc
+        self.realtime_priority = realtime_priority
+        self.realtime_required = realtime_required
+        self.realtime_granted = "off"
         self.master: CanopenMaster | None = None
         self.loop = HapticLoop(self.params, rig.cycle_s, self._trip)
         self.error: SafetyStopError | None = None
@@ -193,15 +213,19 @@ class DeviceNode(Actor):
                     self.rig,
                     on_cycle=self.loop.on_cycle,
                     notifier_cycle_s=self.notifier_cycle_s,
+                    realtime_priority=self.realtime_priority,
                     **options,
                 )
             )
+            if self.realtime_priority is not None:
+                stack.callback(make_process_normal)
             # before enabling: the loop may need to quick-stop from its first enabled cycle
             self.master = master
             stream = master.subscribe()
             stack.callback(master.unsubscribe, stream)
             if self.enable_drives:
                 await master.enable()
+            self._check_realtime()
             if self.freeze_gc:
                 gc.freeze()
                 stack.callback(gc.unfreeze)
@@ -213,6 +237,20 @@ class DeviceNode(Actor):
         logger.info("%s: rig %s up at %.0f Hz", self.name, self.rig.source, self.rig.cycle_hz)
         self.system.add_task(self._pump(stream), name=f"{self.name}:samples", daemon=True)
         self.system.add_task(self._watchdog(), name=f"{self.name}:watchdog", daemon=True)
+
+    def _check_realtime(self) -> None:
+        """Note what the scheduler granted (cycles have run: the clock asked for it)."""
+        if self.realtime_priority is None:
+            return
+        getter = getattr(os, "sched_getscheduler", None)
+        granted = getter is not None and getter(0) == os.SCHED_FIFO
+        self.realtime_granted = f"SCHED_FIFO {self.realtime_priority}" if granted else "refused"
+        if not granted and self.realtime_required:
+            raise SafetyStopError(
+                f"{self.name}: realtime_priority is on but SCHED_FIFO was refused; run as "
+                "root, grant CAP_SYS_NICE or an rtprio limit, or set realtime_priority: auto"
+            )
+        logger.info("%s: scheduling %s", self.name, self.realtime_granted)
 
     async def on_stop(self) -> None:
         """Quick-stop the drives if moving and close the rig. Raises nothing it can avoid."""
@@ -323,13 +361,12 @@ class DeviceNode(Actor):
         self.publish(names.STATUS, status)
 
     async def _fire_events(self, t_s: float) -> None:
+        """Timed tool switches go out on the tool nodes' ``/<tool>/select`` topics, so a
+        tool node in another process (the modeller) gets them as one in this one does."""
         while self._next_event < len(self.events) and self.events[self._next_event].t_s <= t_s:
             ev = self.events[self._next_event]
             self._next_event += 1
-            try:
-                await self.system.actor(ev.tool_actor).tell(SelectTool(t_s, ev.tool))
-            except (KeyError, ActorError) as err:
-                logger.warning("%s: cannot switch tool of %s: %s", self.name, ev.tool_actor, err)
+            self.publish(names.tool_select(ev.tool_actor), SelectTool(t_s, ev.tool))
 
     async def receive(self, message: Any) -> Any:
         """The node takes no mailbox messages.

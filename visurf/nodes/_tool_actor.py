@@ -117,12 +117,27 @@ class ToolActor(Actor):
         self.system.params.declare(self._stiffness, self.stiffness_n_per_m)
         self.awaiting.clear()  # after a restart, do not wait for answers that may be lost
         self.subscribe(self.pose_topic, self._on_pose, QoS.latest())
+        self.subscribe(names.tool_select(self.name), self._on_select, QoS(16))
         for fid in self.form_ids:
             self.subscribe(
                 names.form_state(fid), self._on_state, QoS.latest(last_on_subscribe=True)
             )
             self.subscribe(names.form_rejected(fid), self._on_rejected, QoS(64))
             self.subscribe(names.form_unchanged(fid), self._on_unchanged, QoS(64))
+
+    def _on_select(self, message: SelectTool) -> None:
+        """A timed switch from another node (the device's events), maybe of another process."""
+        try:
+            self._select(message)
+        except ValueError as err:
+            logger.error("%s: tool switch refused: %s", self.name, err)
+
+    def _select(self, message: SelectTool) -> ToolSpec:
+        spec = self.registry.spec(message.tool)
+        self.tool = self.registry.make(spec)
+        self.spec = spec
+        logger.info("%s: tool is now %s", self.name, spec.kind)
+        return spec
 
     def _on_state(self, state: FormState) -> None:
         self.snapshots[state.form_id] = state
@@ -242,11 +257,7 @@ class ToolActor(Actor):
             ValueError: if the registry refuses the spec (the old tool stays).
         """
         if isinstance(message, SelectTool):
-            spec = self.registry.spec(message.tool)
-            self.tool = self.registry.make(spec)
-            self.spec = spec
-            logger.info("%s: tool is now %s", self.name, spec.kind)
-            return spec
+            return self._select(message)
         if isinstance(message, WarmUp):
             return self._warm_up(message.tools)
         raise TypeError(f"tool actor {self.name!r} does not handle {type(message).__name__}")

@@ -12,7 +12,7 @@ The in-process path does not change: a topic published and consumed in one
 process never touches Zenoh.
 """
 
-from visurf.transport._bridge import Bridge
+from visurf.transport._bridge import Bridge, process_info, query
 from visurf.transport._qos import WireQoS, wire_qos
 from visurf.transport._session import (
     Endpoints,
@@ -33,6 +33,8 @@ __all__ = [
     "live_sockets",
     "new_runtime_dir",
     "open_session",
+    "process_info",
+    "query",
     "runtime_base",
     "shared_runtime_dir",
     "socket_endpoint",

@@ -424,38 +424,7 @@ class Bridge:
     async def _query(
         self, selector: str, payload: bytes | None, timeout_s: float
     ) -> list[tuple[bool, bytes]]:
-        """Every reply to a Zenoh query, as ``(ok, bytes)``, once the query is complete."""
-        loop = asyncio.get_running_loop()
-        done: asyncio.Future[None] = loop.create_future()
-        replies: list[tuple[bool, bytes]] = []
-
-        def on_reply(reply: Any) -> None:  # Zenoh thread
-            ok = reply.ok
-            if ok is not None:
-                item = (True, ok.payload.to_bytes())
-            else:
-                item = (False, reply.err.payload.to_bytes())
-            loop.call_soon_threadsafe(replies.append, item)
-
-        def finish() -> None:
-            if not done.done():
-                done.set_result(None)
-
-        def on_done() -> None:  # Zenoh thread: the query is complete
-            loop.call_soon_threadsafe(finish)
-
-        import zenoh
-
-        self.session.get(
-            selector,
-            zenoh.handlers.Callback(on_reply, on_done),
-            payload=payload,
-            timeout=timeout_s,
-        )
-        with contextlib.suppress(TimeoutError):
-            await asyncio.wait_for(done, timeout_s + 1.0)
-        await asyncio.sleep(0)  # the replies scheduled before the end
-        return replies
+        return await query(self.session, selector, payload, timeout_s)
 
     def _on_service_query(self, key: str, query: Any) -> None:
         payload = query.payload
@@ -541,7 +510,49 @@ class Bridge:
         finally:
             query.drop()
 
-    async def process_info(self, timeout_s: float = 1.0) -> list[dict[str, Any]]:
-        """Every process's introspection (``visurf node list``), this one's included."""
-        replies = await self._query(f"{INFO_PREFIX}/*", None, timeout_s)
-        return [msgspec.json.decode(data) for ok, data in replies if ok]
+
+async def query(
+    session: Any, selector: str, payload: bytes | None, timeout_s: float
+) -> list[tuple[bool, bytes]]:
+    """Every reply to a Zenoh query, as ``(ok, bytes)``, once the query is complete.
+
+    Zenoh calls back on its own threads: the replies are handed to the event
+    loop, which waits at most ``timeout_s`` (plus a second for the end of it).
+    """
+    import zenoh
+
+    loop = asyncio.get_running_loop()
+    done: asyncio.Future[None] = loop.create_future()
+    replies: list[tuple[bool, bytes]] = []
+
+    def finish() -> None:
+        if not done.done():
+            done.set_result(None)
+
+    def on_reply(reply: Any) -> None:  # Zenoh thread
+        ok = reply.ok
+        item = (
+            (True, ok.payload.to_bytes())
+            if ok is not None
+            else (False, reply.err.payload.to_bytes())
+        )
+        loop.call_soon_threadsafe(replies.append, item)
+
+    def on_done() -> None:  # Zenoh thread: the query is complete
+        loop.call_soon_threadsafe(finish)
+
+    session.get(
+        selector, zenoh.handlers.Callback(on_reply, on_done), payload=payload, timeout=timeout_s
+    )
+    with contextlib.suppress(TimeoutError):
+        await asyncio.wait_for(done, timeout_s + 1.0)
+    await asyncio.sleep(0)  # the replies scheduled before the end
+    return replies
+
+
+async def process_info(session: Any, timeout_s: float = 1.0) -> list[dict[str, Any]]:
+    """Every process's introspection on the wire (``visurf node list``, ``topic list``)."""
+    replies = await query(session, f"{INFO_PREFIX}/*", None, timeout_s)
+    return sorted(
+        (msgspec.json.decode(data) for ok, data in replies if ok), key=lambda i: i["process"]
+    )

@@ -72,3 +72,15 @@ def process_thread_ids() -> list[int]:
 def make_process_realtime(priority: int) -> bool:
     """Raise every thread of the process to SCHED_FIFO ``priority`` (see module doc)."""
     return make_realtime(process_thread_ids(), priority)
+
+
+def make_process_normal() -> None:
+    """Put every thread of the process back under normal scheduling (SCHED_OTHER)."""
+    setter = getattr(os, "sched_setscheduler", None)
+    if setter is None:
+        return
+    for tid in process_thread_ids():
+        try:
+            setter(tid, os.SCHED_OTHER, os.sched_param(0))
+        except OSError as err:
+            logger.debug("cannot set thread %d back to normal scheduling: %s", tid, err)

@@ -168,6 +168,7 @@ class RigSettings(_Table, frozen=True, kw_only=True):
     heartbeat_consumer_ms: Annotated[int, _within(1, 65535)] = 350
     pdo_miss_limit: Annotated[int, _within(1, 1_000_000)] = 50
     foreign_sync: Literal["warn", "quick_stop"] = "warn"
+    realtime_priority: Literal["auto", "on", "off"] = "auto"
 
 
 class RigConfig(RigSettings, frozen=True, kw_only=True):
@@ -188,6 +189,11 @@ class RigConfig(RigSettings, frozen=True, kw_only=True):
         pdo_miss_limit: consecutive cycles without a node's TPDO before it is a fault.
         foreign_sync: what SYNC frames this master did not send do: ``"warn"``
             (reported on the device status and logged) or ``"quick_stop"``.
+        realtime_priority: SCHED_FIFO for the device's threads: ``"on"`` (refuse
+            to run without it), ``"off"``, or ``"auto"`` (when the device runs in
+            a process of its own, try it and say in one line when it is not
+            permitted; beside form nodes, off: their CPU-bound work would run at
+            real-time priority too).
         buses: the buses.
         nodes: every node; drives in kinematic order, then the sensor.
         sim: simulated-rig parameters.
