@@ -167,6 +167,7 @@ class DemoResult:
         notes: lines worth telling the user (a skipped optional export, ...).
         run_s: wall time of the live part, seconds.
         total_s: wall time of the whole job, seconds.
+        processes: per process of a multi-process launch, its figures.
     """
 
     out: Path
@@ -178,6 +179,7 @@ class DemoResult:
     notes: list[str] = field(default_factory=list)
     run_s: float = 0.0
     total_s: float = 0.0
+    processes: dict[str, dict[str, Any]] = field(default_factory=dict)
 
 
 def _script_length_s(spec: LaunchSpec) -> float | None:
@@ -301,6 +303,9 @@ def run_demo(
         raise ActorError(f"the demo failed: {problem}; the recording so far is {recording}")
     for failure in launch.failures:
         result.notes.append(f"{failure.actor} failed in {failure.where}: {failure.error}")
+    for name, outcome in launch.processes.items():
+        result.processes[name] = outcome.figures
+        result.notes.extend(f"{name}: {note}" for note in outcome.notes)
     result.files.append(recording)
     registry = default_registry()
     for fid, state in sorted(launch.forms.items()):
@@ -384,6 +389,8 @@ def format_summary(spec: LaunchSpec, result: DemoResult) -> str:
         lines.append(
             f"  device     {state} ({s.skipped_cycles} cycles skipped; {pps} poses/s to the tools)"
         )
+    for i, (name, figures) in enumerate(sorted(result.processes.items())):
+        lines.append(f"  {'processes' if i == 0 else '':<10} {name}: {process_figures(figures)}")
     for fid, net in sorted(result.nets.items()):
         lines.append(f"  form       {fid}: {net}")
     for fid, ok in sorted(result.replay_matches.items()):
@@ -396,6 +403,26 @@ def format_summary(spec: LaunchSpec, result: DemoResult) -> str:
         lines.append("    " + "  ".join(names[i : i + 4]))
     lines.extend(f"  note: {n}" for n in result.notes)
     return "\n".join(lines)
+
+
+def process_figures(figures: dict[str, Any]) -> str:
+    """One process's figures in a line: CPU, and the device's cycles or the deformations."""
+    parts = [f"CPU {100 * figures.get('cpu_fraction', 0.0):.0f} % of a core"]
+    if "device.cycles" in figures:
+        parts.append(
+            f"{figures['device.cycles']} cycles at {figures['device.cycle_hz']:.0f} Hz, "
+            f"{100 * figures['device.cycles_complete_fraction']:.2f} % complete, "
+            f"{figures['device.skipped_cycles']} skipped"
+        )
+        parts.append(f"scheduling {figures.get('device.realtime_priority', 'off')}")
+        if "device.proxy_age_p99_s" in figures:
+            parts.append(
+                f"contact proxy age p50 {1e3 * figures['device.proxy_age_p50_s']:.1f} ms, "
+                f"p99 {1e3 * figures['device.proxy_age_p99_s']:.1f} ms"
+            )
+    for key in sorted(k for k in figures if k.endswith(".deformations")):
+        parts.append(f"{key.removesuffix('.deformations')} {figures[key]} versions")
+    return "; ".join(parts)
 
 
 def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:

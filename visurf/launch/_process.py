@@ -27,6 +27,7 @@ import asyncio
 import logging
 import resource
 import time
+from array import array
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -126,6 +127,11 @@ def _figures(system: ActorSystem, wall0: float, cpu0: float) -> dict[str, Any]:
             )
             out["device.skipped_cycles"] = clock.skipped
             out["device.realtime_priority"] = actor.realtime_granted
+            ages = sorted(actor.loop.proxy_ages_s or ())
+            if ages:
+                out["device.proxy_age_p50_s"] = ages[len(ages) // 2]
+                out["device.proxy_age_p99_s"] = ages[min(len(ages) - 1, int(0.99 * len(ages)))]
+                out["device.proxy_age_max_s"] = ages[-1]
     return out
 
 
@@ -273,6 +279,9 @@ async def _run_sources(
     if not ready:
         return "stopped"
     spawn_sources(system, mine)
+    for actor in system.actors():
+        if isinstance(actor, DeviceNode):
+            actor.loop.proxy_ages_s = array("d")  # the outcome's proxy_age figures
     say("running")
     timeout = spec.duration_s if spec.duration_s is not None else float("inf")
     try:

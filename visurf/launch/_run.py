@@ -175,8 +175,11 @@ async def spawn_warm(
             hardness_n=f.hardness_n,
             history_limit_mb=f.history_limit_mb,
             compaction_tol_m=f.compaction_tol_m,
-            # a device's cycle thread shares this process: deform in a worker
-            offload=mine.device is not None,
+            # with a device, deform in a worker: beside it its cycle thread would wait
+            # for the interpreter lock; in a modeller process of its own, the tool
+            # node's contact proxies would (measured in the two-process demo: proxy
+            # age p99 190 ms deforming in process, over the 100 ms max_age)
+            offload=spec.device is not None,
         )
         form_actors.append(actor)
         system.spawn(actor)

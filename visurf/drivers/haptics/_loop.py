@@ -47,6 +47,8 @@ logger = logging.getLogger(__name__)
 
 #: Poses kept for looking up a contact's tool position (0.5 s at 500 Hz).
 RING_CYCLES = 256
+#: Proxy ages kept at most (when recording them), about half an hour at 500 Hz.
+PROXY_AGES_CAP = 1_000_000
 
 
 class PoseRing:
@@ -116,7 +118,8 @@ class HapticLoop:
         self._used: ContactProxy | None = None
         self._contact: ContactSample | None = None
         self._gone: str | None = None
-        #: When set (bench), every enabled cycle's proxy age is appended, s.
+        #: When set, every enabled cycle's proxy age (cycle time since the pose the
+        #: proxy in use was computed from) is appended, s, up to PROXY_AGES_CAP.
         self.proxy_ages_s: array[float] | None = None
         self._enabled = False
         self._last_cycle: int | None = None
@@ -208,8 +211,9 @@ class HapticLoop:
         # the clock skips the cycles a long one ran into: the cycle index jumps
         overrun = self.check_timing and previous is not None and sample.cycle - previous > 1
         contact = self._contact_sample()
-        if self.proxy_ages_s is not None and self._pending is not None:
-            self.proxy_ages_s.append(t_s - self._age_t_s)
+        ages = self.proxy_ages_s
+        if ages is not None and self._pending is not None and len(ages) < PROXY_AGES_CAP:
+            ages.append(t_s - self._age_t_s)
         out = self.controller.step(
             HapticInput(
                 t_s,
