@@ -393,9 +393,11 @@ class ProcessState(Message, frozen=True):
             others), ``"running"``, ``"done"`` (its sources played to the
             end) or ``"stopping"``.
         reason: why, when it is stopping on a problem ("" otherwise).
+        pid: the process's id on its machine.
     """
 
     stamp_s: float
     process: str
     state: str
     reason: str = ""
+    pid: int = 0

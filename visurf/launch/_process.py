@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import asyncio
 import logging
+import os
 import resource
 import time
 from array import array
@@ -221,7 +222,8 @@ async def run_process(
 
             def say(state: str, why: str = "") -> None:
                 system.bus.publish(
-                    names.PROCESSES, ProcessState(system.clock.now_s(), process, state, why)
+                    names.PROCESSES,
+                    ProcessState(system.clock.now_s(), process, state, why, os.getpid()),
                 )
 
             try:

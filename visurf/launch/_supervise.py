@@ -51,6 +51,9 @@ logger = logging.getLogger(__name__)
 
 #: How long a child may take to stop after its input ended, s (then SIGTERM, then SIGKILL).
 STOP_GRACE_S = 15.0
+#: After a fatal death, the others run this long before they are stopped, s: they
+#: see the dead process's nodes go and say so (a modeller keeps its forms).
+DEATH_GRACE_S = 1.0
 #: Log lines kept per process for the outcome.
 LOG_TAIL = 200
 #: The longest line a child may send (its outcome holds its final forms), bytes.
@@ -252,9 +255,9 @@ async def _supervise(
                 return "duration"
             for fut in finished:
                 child = running[fut]
-                for task in child.tasks:
+                for task in child.tasks:  # the outcome line and the last log lines
                     with contextlib.suppress(Exception):
-                        await asyncio.wait_for(task, 5.0)
+                        await asyncio.wait_for(task, 2.0)
                 child.outcome.exit_code = child.proc.returncode if child.proc else None
                 if _ended_well(child):
                     continue
@@ -311,6 +314,7 @@ async def _restart(
         return True
     result.failures.append(Failure(child.name, "process", error, "stopped system"))
     logger.error("%s; stopping the launch", error)
+    await asyncio.sleep(DEATH_GRACE_S)  # the others see it go (liveliness) and say so
     return False
 
 

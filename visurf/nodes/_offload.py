@@ -16,8 +16,11 @@ from __future__ import annotations
 import asyncio
 import concurrent.futures
 import contextlib
+import ctypes
 import logging
 import multiprocessing
+import os
+import signal
 import time
 from typing import Any
 
@@ -60,6 +63,22 @@ def _job(
     return result, compaction, seconds, text
 
 
+#: Linux prctl(2): the signal a process gets when its parent dies.
+_PR_SET_PDEATHSIG = 1
+
+
+def _die_with_parent(parent_pid: int) -> None:
+    """The worker's initializer: end with the form node's process, whatever kills it
+    (a SIGKILL leaves no chance to shut the pool down): no orphan outlives a launch."""
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+    except (OSError, AttributeError):  # not Linux: the pool's own checks remain
+        return
+    if os.getppid() != parent_pid:  # the parent died before prctl took effect
+        os._exit(1)
+
+
 def _warm_up() -> None:
     """Import and compile the forms' kernels as the process starts."""
     warm_up()
@@ -95,7 +114,10 @@ class DeformWorker:
     def __init__(self, registry: ToolRegistry) -> None:
         self._registry = registry
         self._pool = concurrent.futures.ProcessPoolExecutor(
-            max_workers=1, mp_context=multiprocessing.get_context("spawn")
+            max_workers=1,
+            mp_context=multiprocessing.get_context("spawn"),
+            initializer=_die_with_parent,
+            initargs=(os.getpid(),),
         )
         self._pool.submit(_warm_up)  # start the process now: the first request need not
 
