@@ -73,8 +73,12 @@ def test_demo_finishes_and_summarises(demo_run: tuple[int, str, str, Path]) -> N
     assert code == 0, stderr
     assert "Traceback" not in stderr
     assert "trowel" in stdout and "curving" in stdout and "twist" in stdout
-    assert "CANopen device, simulated rig over virtual CAN" in stdout
+    assert "CANopen device, simulated rig over virtual CAN, 500 Hz cycle" in stdout
     assert "device     ran to the end" in stdout
+    # two processes, each with its figures: the device's cycles, the modeller's versions
+    device = re.search(r"processes\s+device: CPU \d+ % of a core; (\d+) cycles at 500 Hz", stdout)
+    assert device is not None and int(device.group(1)) > 1000, stdout
+    assert re.search(r"\n\s+modeller: CPU \d+ % of a core; plate \d+ versions", stdout), stdout
     poses = int(re.search(r"steps\s+(\d+) poses", stdout).group(1))  # type: ignore[union-attr]
     applied = int(re.search(r"(\d+) deformations applied", stdout).group(1))  # type: ignore[union-attr]
     rate = float(re.search(r"loop rate\s+([0-9.]+) Hz achieved", stdout).group(1))  # type: ignore[union-attr]
@@ -196,21 +200,22 @@ def test_the_users_copy_is_the_embedded_demo() -> None:
     ]
     spec = load_launch(users)
     assert spec.device is not None and embedded.device is not None
-    assert Path(spec.device.rig) == Path(embedded.device.rig)
+    assert Path(spec.device.rig) == REPO / "configs" / "rig.yaml"
+    assert spec.process_names() == embedded.process_names() == ("device", "modeller")
     kinds = {spec.tools[0].tool.kind} | {e.tool.kind for e in spec.device.events}
     assert kinds == {"trowel", "curving", "twist"}
 
 
-def test_the_demo_rig_is_configs_rig_at_250_hz() -> None:
+def test_the_demo_rig_is_configs_rig() -> None:
     data = REPO / "visurf" / "_data"
 
     def body(path: Path) -> list[str]:
         lines = path.read_text(encoding="utf-8").splitlines()
-        return [ln for ln in lines[lines.index("rig:") :] if not ln.startswith("  cycle_hz:")]
+        return lines[lines.index("rig:") :]
 
     assert body(data / "rig.yaml") == body(REPO / "configs" / "rig.yaml")
     for eds in ("drive.eds", "ft_sensor.eds"):
         assert (data / "eds" / eds).read_bytes() == (REPO / "configs" / "eds" / eds).read_bytes()
     from visurf.drivers.canopen import load_rig
 
-    assert load_rig(data / "rig.yaml").cycle_hz == 250
+    assert load_rig(data / "rig.yaml").cycle_hz == 500

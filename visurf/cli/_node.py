@@ -49,8 +49,7 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError("give the process to run: visurf node CONFIG --process NAME")
     if args.supervised:
         return _supervised(args)
-    from visurf.launch import load_launch
-    from visurf.launch._process import process_endpoints, run_process
+    from visurf.launch import load_launch, process_endpoints, run_process
     from visurf.transport import shared_runtime_dir
 
     spec = load_launch(args.config)
@@ -95,8 +94,7 @@ def _report(result: dict[str, Any]) -> int:
 
 def _supervised(args: argparse.Namespace) -> int:
     """A child of ``visurf launch``: the launch on stdin, the outcome as one JSON line."""
-    from visurf.launch import parse_launch
-    from visurf.launch._process import process_endpoints, run_process
+    from visurf.launch import parse_launch, process_endpoints, run_process
 
     protocol = os.fdopen(os.dup(sys.stdout.fileno()), "w", buffering=1)
     sys.stdout = sys.stderr  # stray prints must not garble the protocol

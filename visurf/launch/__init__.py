@@ -5,12 +5,16 @@
   the file, the key and the reason.
 * :func:`run_launch`: build the nodes, wire the topics, run until done and
   shut down cleanly (:class:`LaunchResult`); :func:`make_form` builds a form
-  node's initial form.
+  node's initial form. A launch whose nodes name several processes runs one
+  supervised child per process (:class:`ProcessOutcome` each);
+  :func:`run_process` is one such process (``visurf node CONFIG --process
+  NAME``), :func:`process_endpoints` where it listens and connects.
 
 See ``configs/launch/*.toml`` for examples.
 """
 
-from visurf.launch._run import LaunchResult, make_device_node, make_form, run_launch
+from visurf.launch._process import process_endpoints, run_process
+from visurf.launch._run import LaunchResult, ProcessOutcome, make_device_node, make_form, run_launch
 from visurf.launch._spec import (
     DeviceSpec,
     FormSpec,
@@ -29,6 +33,7 @@ __all__ = [
     "FormSpec",
     "LaunchResult",
     "LaunchSpec",
+    "ProcessOutcome",
     "ProcessSpec",
     "RecordSpec",
     "ScriptedSpec",
@@ -38,5 +43,7 @@ __all__ = [
     "make_device_node",
     "make_form",
     "parse_launch",
+    "process_endpoints",
     "run_launch",
+    "run_process",
 ]
