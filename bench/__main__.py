@@ -17,7 +17,16 @@ from typing import Any
 
 from visurf._atomic import write_json_atomically
 
-SUITES: tuple[str, ...] = ("geometry", "actors", "drivers", "deform", "viz", "haptics", "busfuzz")
+SUITES: tuple[str, ...] = (
+    "geometry",
+    "actors",
+    "drivers",
+    "deform",
+    "viz",
+    "haptics",
+    "busfuzz",
+    "transport",
+)
 
 
 def _print_table(result: dict[str, Any]) -> None:
