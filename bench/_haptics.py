@@ -36,6 +36,10 @@ measured seconds, the same in a separate idle process (``idle_process_*``;
 ``idle_process_late_over_period_fraction`` is the share of deadlines that
 process woke a whole period late: cycles the host took away from any process).
 On a shared VM they bound what any in-process loop can reach.
+
+Then the layout cases (``two_process_500hz``, ``two_process_split``; see
+:mod:`bench._layout`): the device in its own process and the modeller in
+another, as ``visurf launch`` runs them, against the same launch in one process.
 """
 
 from __future__ import annotations
@@ -51,6 +55,7 @@ from pathlib import Path
 from typing import Any
 
 from bench._drivers import _idle_clock, _idle_process, _pct
+from bench._layout import run_cases
 from visurf.actors import ActorSystem, WallClock
 from visurf.drivers.canopen import FastVirtualBus, RigConfig, TrajectoryHand, load_rig
 from visurf.drivers.haptics import load_haptics
@@ -288,4 +293,5 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             "can0", interface="virtual", channel=f"bench-{uuid.uuid4().hex[:8]}"
         )
         cases[name] = asyncio.run(_run_case(rig, seconds, peer_seconds))
+    cases.update(run_cases(_hand(seconds), seconds))
     return {"suite": "haptics", "cases": cases}
