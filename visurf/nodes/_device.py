@@ -73,6 +73,7 @@ from visurf.drivers.canopen import (
     CanopenMaster,
     DeviceSample,
     RigConfig,
+    bounded_realtime,
     make_process_normal,
     open_device,
 )
@@ -128,8 +129,9 @@ class DeviceNode(Actor):
             actors and numpy/numba took 50-100 ms here, 25-50 cycles at 500 Hz
             during which the event loop held the GIL.
         realtime_priority: SCHED_FIFO priority (1..99) of the node's process
-            while the rig runs (every thread: see the driver's ``_realtime``),
-            None for normal scheduling.
+            while the rig runs (every thread: see the driver's ``_realtime``;
+            a thread that runs 0.2 s without blocking puts the process back
+            under normal scheduling), None for normal scheduling.
         realtime_required: refuse to run when the priority is not granted.
 
     Attributes:
@@ -208,6 +210,8 @@ class DeviceNode(Actor):
             options: dict[str, Any] = {}
             if self.rig.backend == "sim":
                 options["hand"] = self.hand
+            if self.realtime_priority is not None:
+                stack.enter_context(bounded_realtime())  # a runaway cannot hold a core
             master = await stack.enter_async_context(
                 open_device(
                     self.rig,

@@ -11,7 +11,8 @@ Public surface:
 - CiA 402: :class:`State`, :class:`Command`, :func:`decode_statusword`.
 - Bus load: :func:`bus_loads`, :func:`check_bus_load`, :func:`frame_bits`.
 - :func:`make_realtime`: SCHED_FIFO for the calling thread, where permitted;
-  :func:`make_process_normal` back to normal scheduling.
+  :func:`make_process_normal` back to normal scheduling; :func:`bounded_realtime`
+  how long a real-time thread may run without blocking.
 - The simulated rig (backend ``sim``): :class:`SimRig`, :class:`SimBackend` and
   the scripted hands :class:`ForceScript` and :class:`TrajectoryHand`, imported
   from :mod:`visurf.drivers.canopen._sim` only on first use (module
@@ -30,7 +31,7 @@ from ._cycle import CycleHook, DeviceCommand
 from ._eds import PdoLayout, load_eds, pdo_layouts
 from ._emcy import EmcyRecord, describe_emcy
 from ._master import CanopenMaster
-from ._realtime import make_process_normal, make_realtime
+from ._realtime import bounded_realtime, make_process_normal, make_realtime
 from ._rigfile import load_rig, parse_rig
 from ._rigmodel import (
     BusConfig,
@@ -82,6 +83,7 @@ __all__ = [
     "State",
     "TrajectoryHand",
     "backend_class",
+    "bounded_realtime",
     "bus_loads",
     "check_bus_load",
     "decode_statusword",

@@ -19,16 +19,29 @@ request is logged and ignored, and the driver runs with more jitter. The
 threads block between cycles, and Linux keeps 5 % of each second for normal
 tasks (``sched_rt_runtime_us``), so a raised process cannot lock the machine;
 but a coroutine that busy-loops would now starve normal processes on its core.
+:func:`bounded_realtime` bounds that: a real-time thread that runs
+:data:`RUNAWAY_S` without blocking puts the process back under normal
+scheduling (the kernel's ``RLIMIT_RTTIME`` soft limit, SIGXCPU), and one that
+goes on to :data:`KILL_S` is killed (its hard limit).
 """
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
+import signal
 import threading
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
+from typing import Any
 
 logger = logging.getLogger(__name__)
+
+#: A real-time thread that runs this long without blocking is a runaway (a cycle
+#: needs a fraction of a millisecond): the process goes back to normal scheduling.
+RUNAWAY_S = 0.2
+#: One that keeps the CPU this long even so is killed by the kernel.
+KILL_S = 5.0
 
 
 def make_realtime(thread_ids: Iterable[int], priority: int) -> bool:
@@ -84,3 +97,53 @@ def make_process_normal() -> None:
             setter(tid, os.SCHED_OTHER, os.sched_param(0))
         except OSError as err:
             logger.debug("cannot set thread %d back to normal scheduling: %s", tid, err)
+
+
+@contextlib.contextmanager
+def bounded_realtime(runaway_s: float = RUNAWAY_S, kill_s: float = KILL_S) -> Iterator[None]:
+    """While inside, bound how long a real-time thread of this process may run unblocked.
+
+    A thread under SCHED_FIFO that runs ``runaway_s`` without a blocking call
+    makes the kernel send SIGXCPU; the handler puts every thread of the process
+    back under normal scheduling and logs it. One that runs ``kill_s`` is
+    killed (SIGKILL), handler or not. The handler needs the main thread: from
+    another thread only the kill limit is set. Without ``RLIMIT_RTTIME`` (not
+    Linux) nothing is bounded. On exit the previous handler and soft limit
+    return; the kill limit stays (lowering a hard limit cannot be undone without
+    CAP_SYS_RESOURCE), which bounds nothing but a runaway.
+    """
+    import resource
+
+    which = getattr(resource, "RLIMIT_RTTIME", None)
+    if which is None:
+        yield
+        return
+    main = threading.current_thread() is threading.main_thread()
+    previous_soft, previous_hard = resource.getrlimit(which)
+    hard = round(kill_s * 1e6)
+    if previous_hard != resource.RLIM_INFINITY:
+        hard = min(hard, previous_hard)
+    soft = min(round(runaway_s * 1e6), hard) if main else hard
+
+    def runaway(_signum: int, _frame: Any) -> None:
+        make_process_normal()
+        logger.error(
+            "a real-time thread ran %.2f s without blocking: the process is back under "
+            "normal scheduling",
+            runaway_s,
+        )
+
+    try:
+        resource.setrlimit(which, (soft, hard))
+    except (OSError, ValueError) as err:
+        logger.warning("cannot bound real-time run time (RLIMIT_RTTIME): %s", err)
+        yield
+        return
+    previous_handler = signal.signal(signal.SIGXCPU, runaway) if main else None
+    try:
+        yield
+    finally:
+        if main:
+            signal.signal(signal.SIGXCPU, previous_handler)
+        keep = hard if previous_soft == resource.RLIM_INFINITY else min(previous_soft, hard)
+        resource.setrlimit(which, (keep, hard))
