@@ -28,7 +28,7 @@ from visurf import names
 from visurf.actors import ActorSystem, QoS
 from visurf.launch import LaunchResult, load_launch, run_launch
 from visurf.messages import ForceCommand, ProcessState
-from visurf.transport import runtime_base
+from visurf.transport import LEASE_MS, runtime_base
 
 CONFIGS = Path(__file__).resolve().parents[2] / "configs"
 MAX_AGE_S = 0.1  # configs/rig.yaml: haptics.contact.max_age_s
@@ -222,7 +222,8 @@ async def test_a_modeller_killed_in_contact_fades_the_force_and_the_device_runs_
     killer = asyncio.ensure_future(kill())
     result = await run_launch(spec, on_started=watch)
     killed_s = await killer
-    _faded(watch.forces, killed_s)
+    # the fade, until the restarted modeller (with a fresh plate) is back in contact
+    _faded([f for f in watch.forces if f.stamp_s < killed_s + 1.0], killed_s)
     assert result.reason == "done", result.problem()
     assert result.device is not None and result.device.state == "enabled"  # never a quick stop
     assert [(f.actor, f.action) for f in result.failures] == [("modeller", "restarted")], (
@@ -295,3 +296,39 @@ def test_a_launch_that_mixes_a_tools_process_with_its_forms_is_refused(tmp_path:
         ConfigError, match=r"\$\.tools\[0\]\.process: a tool node runs in the process"
     ):
         load_launch(bad)
+
+
+async def test_a_modeller_lost_past_the_lease_and_back_is_seen_gone_and_back(
+    tmp_path: Path,
+) -> None:
+    watch = _Watch()
+    spec = load_launch(_launch(tmp_path, HOLD, end_s=9.0))
+    nodes: list[Any] = []
+
+    async def freeze() -> float:
+        await watch.until(watch.pushing)
+        assert watch.system is not None
+        watch.system.bus.subscribe(names.NODES, QoS(256), notify=lambda s: nodes.extend(s.drain()))
+        pid = watch.pids["modeller"]
+        os.kill(pid, signal.SIGSTOP)
+        stopped = time.monotonic()
+        await asyncio.sleep(LEASE_MS / 1000 + 1.5)  # past the lease: the link is lost
+        os.kill(pid, signal.SIGCONT)
+        return stopped
+
+    freezer = asyncio.ensure_future(freeze())
+    result = await run_launch(spec, on_started=watch)
+    stopped_s = await freezer
+    _faded([f for f in watch.forces if f.stamp_s < stopped_s + LEASE_MS / 1000], stopped_s)
+    woke_s = stopped_s + LEASE_MS / 1000 + 1.5
+    assert any(f.force_n[2] > 0.5 * HARDNESS_N for f in watch.forces if f.stamp_s > woke_s), [
+        (round(f.stamp_s - woke_s, 2), round(f.force_n[2], 2)) for f in watch.forces[::250]
+    ]
+    # the supervisor saw the modeller's nodes go at the lease's end and come back
+    seen = [(n.node, n.alive) for n in nodes if n.process == "modeller"]
+    assert ("hand", False) in seen and ("hand", True) in seen[seen.index(("hand", False)) :], seen
+    assert result.problem() is None, result.problem()
+    assert result.device is not None and result.device.state == "enabled"
+    notes = result.processes["device"].notes
+    assert "process modeller: node hand was lost and came back" in notes, notes
+    _no_traceback(result)

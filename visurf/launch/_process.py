@@ -144,7 +144,8 @@ class _States:
         self.last: dict[str, str] = {}
         self.done: set[str] = set()
         self.changed = asyncio.Event()
-        self.gone: list[tuple[str, str]] = []
+        self.gone: list[tuple[str, str]] = []  # each node of another process that went
+        self.back: set[tuple[str, str]] = set()  # and those of them that came back
         self._states = system.bus.subscribe(names.PROCESSES, QoS(256), notify=self._notify)
         self._nodes = system.bus.subscribe(names.NODES, QoS(256), notify=self._notify)
 
@@ -158,8 +159,15 @@ class _States:
                 if state.state == "done":
                     self.done.add(state.process)
         for status in self._nodes.drain():
-            if isinstance(status, NodeStatus) and not status.alive:
-                self.gone.append((status.process, status.node))
+            if not isinstance(status, NodeStatus):
+                continue
+            node = (status.process, status.node)
+            if not status.alive:
+                self.gone.append(node)
+                self.back.discard(node)
+            elif node in self.gone:
+                self.back.add(node)
+                logger.warning("%s: process %s: node %s is back", self.process, *node)
 
     async def until(self, check: Callable[[], bool], system: ActorSystem) -> bool:
         """Wait until ``check()`` (True) or the system stops (False)."""
@@ -246,7 +254,10 @@ async def run_process(
                     watcher.cancel()
                 say("stopping", reason)
                 states.take()
-                for p, n in states.gone:
+                for p, n in dict.fromkeys(states.gone):
+                    if (p, n) in states.back:
+                        notes.append(f"process {p}: node {n} was lost and came back")
+                        continue
                     left = "" if p in states.done else " before it was done"
                     notes.append(f"process {p}: node {n} went away{left}")
                     level = logging.INFO if p in states.done else logging.WARNING

@@ -15,6 +15,7 @@ process never touches Zenoh.
 from visurf.transport._bridge import Bridge, process_info, query
 from visurf.transport._qos import WireQoS, wire_qos
 from visurf.transport._session import (
+    LEASE_MS,
     Endpoints,
     default_endpoints,
     live_sockets,
@@ -26,6 +27,7 @@ from visurf.transport._session import (
 )
 
 __all__ = [
+    "LEASE_MS",
     "Bridge",
     "Endpoints",
     "WireQoS",
