@@ -27,7 +27,7 @@ import pytest
 from visurf import names
 from visurf.actors import ActorSystem, QoS
 from visurf.launch import LaunchResult, load_launch, run_launch
-from visurf.messages import ForceCommand, ProcessState
+from visurf.messages import ForceCommand, FormState, ProcessState
 from visurf.transport import LEASE_MS, runtime_base
 
 CONFIGS = Path(__file__).resolve().parents[2] / "configs"
@@ -118,12 +118,17 @@ class _Watch:
         self.pids: dict[str, int] = {}
         self.running: set[str] = set()
         self.forces: list[ForceCommand] = []
+        self.plates: list[tuple[float, FormState]] = []  # (when it arrived, the state)
         self.system: ActorSystem | None = None
 
     def __call__(self, system: ActorSystem) -> None:
         self.system = system
         system.bus.subscribe(names.PROCESSES, QoS(256), notify=self._states)
         system.bus.subscribe(names.FORCE, QoS(1 << 20), notify=self._forces)
+        system.bus.subscribe(names.form_state("plate"), QoS(1 << 12), notify=self._plates)
+
+    def _plates(self, sub: Any) -> None:
+        self.plates.extend((time.monotonic(), s) for s in sub.drain())
 
     def _states(self, sub: Any) -> None:
         for state in sub.drain():
@@ -222,7 +227,7 @@ async def test_a_modeller_killed_in_contact_fades_the_force_and_the_device_runs_
     killer = asyncio.ensure_future(kill())
     result = await run_launch(spec, on_started=watch)
     killed_s = await killer
-    # the fade, until the restarted modeller (with a fresh plate) is back in contact
+    # the fade, until the restarted modeller is back in contact
     _faded([f for f in watch.forces if f.stamp_s < killed_s + 1.0], killed_s)
     assert result.reason == "done", result.problem()
     assert result.device is not None and result.device.state == "enabled"  # never a quick stop
@@ -231,6 +236,14 @@ async def test_a_modeller_killed_in_contact_fades_the_force_and_the_device_runs_
         {n: (o.exit_code, o.restarts, o.log[-5:]) for n, o in result.processes.items()},
     )
     assert "SIGKILL" in str(result.failures[0].error)
+    # the restarted modeller went on from the plate's last state before the kill
+    # (its first state repeats the last one the supervisor had: same version, same form)
+    before = [s for t, s in watch.plates if t < killed_s][-1]
+    after = [s for t, s in watch.plates if t > killed_s]
+    assert before.version > 0 and min(s.version for s in after) >= before.version
+    seq = [before, *after]
+    repeated = [(a, b) for a, b in itertools.pairwise(seq) if a.version == b.version]
+    assert repeated and repeated[0][0].form == repeated[0][1].form, [s.version for s in seq]
     _no_traceback(result)
 
 

@@ -95,6 +95,7 @@ def _report(result: dict[str, Any]) -> int:
 def _supervised(args: argparse.Namespace) -> int:
     """A child of ``visurf launch``: the launch on stdin, the outcome as one JSON line."""
     from visurf.launch import parse_launch, process_endpoints, run_process
+    from visurf.recording import MessageCodec
 
     protocol = os.fdopen(os.dup(sys.stdout.fileno()), "w", buffering=1)
     sys.stdout = sys.stderr  # stray prints must not garble the protocol
@@ -106,6 +107,11 @@ def _supervised(args: argparse.Namespace) -> int:
     spec = parse_launch(payload["launch"], payload["source"])
     _check_process(spec, args.process)
     endpoints = process_endpoints(spec, args.process, args.runtime_dir)
+    codec = MessageCodec()
+    resume = {
+        form_id: codec.decode("FormState", state.encode())
+        for form_id, state in payload.get("resume", {}).items()
+    }
 
     async def until_input_ends(system: Any) -> None:
         loop = asyncio.get_running_loop()
@@ -120,7 +126,9 @@ def _supervised(args: argparse.Namespace) -> int:
             transport.close()
         system.stop()
 
-    result = asyncio.run(run_process(spec, args.process, endpoints, stop_when=until_input_ends))
+    result = asyncio.run(
+        run_process(spec, args.process, endpoints, stop_when=until_input_ends, resume=resume)
+    )
     protocol.write(json.dumps({"event": "result", "result": result}) + "\n")
     protocol.close()
     return 0

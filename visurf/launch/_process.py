@@ -29,7 +29,7 @@ import os
 import resource
 import time
 from array import array
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -40,7 +40,7 @@ from visurf.actors import ActorSystem, QoS, SupervisionPolicy, WallClock, intros
 from visurf.errors import ActorError, AskTimeoutError
 from visurf.launch._run import spawn_sources, spawn_warm
 from visurf.launch._spec import LaunchSpec
-from visurf.messages import NodeStatus, ProcessState
+from visurf.messages import FormState, NodeStatus, ProcessState
 from visurf.nodes import DeviceNode, FormActor
 from visurf.recording import MessageCodec
 from visurf.tools import ToolRegistry, default_registry
@@ -194,6 +194,7 @@ async def run_process(
     *,
     registry: ToolRegistry | None = None,
     stop_when: Callable[[ActorSystem], Any] | None = None,
+    resume: Mapping[str, FormState] | None = None,
 ) -> dict[str, Any]:
     """Run ``process``'s part of ``spec`` until its part is done (see the module docstring).
 
@@ -204,6 +205,8 @@ async def run_process(
         registry: the tool registry.
         stop_when: called with the running system; it stops the system when
             the supervisor says so (a supervised child watches its input).
+        resume: states to start this process's forms from, by form id (a
+            restarted modeller goes on from the last state it published).
 
     Returns:
         The outcome as plain data (see :func:`process_result`).
@@ -237,7 +240,9 @@ async def run_process(
             try:
                 for name, value in spec.params.items():
                     system.params.preset(name, value)
-                form_actors = await spawn_warm(system, spec, mine, registry or default_registry())
+                form_actors = await spawn_warm(
+                    system, spec, mine, registry or default_registry(), resume
+                )
                 say("ready")
                 if mine.scripted or mine.device is not None:
                     reason = await _run_sources(system, spec, mine, states, others, say)

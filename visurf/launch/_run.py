@@ -11,7 +11,7 @@ from __future__ import annotations
 import asyncio
 import logging
 import signal
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -156,20 +156,29 @@ async def _spawn_nodes(
 
 
 async def spawn_warm(
-    system: ActorSystem, spec: LaunchSpec, mine: LaunchSpec, registry: ToolRegistry
+    system: ActorSystem,
+    spec: LaunchSpec,
+    mine: LaunchSpec,
+    registry: ToolRegistry,
+    resume: Mapping[str, FormState] | None = None,
 ) -> list[FormActor]:
     """Spawn the form and tool nodes of ``mine`` (one process's part of ``spec``) and
     warm them up: every kernel they will run compiled, before any pose source starts.
+
+    ``resume``: states to start forms from instead of the launch file's shapes,
+    by form id (a restarted modeller goes on from its forms' last published state).
 
     Returns:
         The form nodes.
     """
     form_actors = []
     for f in mine.forms:
-        form = make_form(f, spec.source)
+        state = (resume or {}).get(f.id)
+        form = make_form(f, spec.source) if state is None else state.form
         actor = FormActor(
             f.id,
             form,
+            version=0 if state is None else state.version,
             registry=registry,
             history_limit=f.history_limit,
             hardness_n=f.hardness_n,

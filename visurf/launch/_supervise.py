@@ -15,7 +15,8 @@ error, prefixed with the process's name.
 
 Supervision, per the launch file's ``[system.supervision]``: a child that dies
 (or fails) is restarted under ``restart``, up to ``max_restarts`` within
-``window_s``; past that, or under ``stop``, every child is stopped and the run
+``window_s``, its forms going on from the last state they published (the
+supervisor keeps it and hands it to the new child); past that, or under ``stop``, every child is stopped and the run
 fails, naming the process and how it ended. Ctrl-C (``handle_sigint``) or
 ``system.duration_s`` stops every child too. The outcome is a
 :class:`~visurf.launch.LaunchResult` as a single-process run gives, with
@@ -39,11 +40,21 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from visurf.actors import ActorSystem, Failure, SupervisionPolicy, WallClock, introspect
+from visurf import names
+from visurf.actors import (
+    ActorSystem,
+    Failure,
+    QoS,
+    Subscription,
+    SupervisionPolicy,
+    WallClock,
+    introspect,
+)
 from visurf.errors import ProcessError
 from visurf.launch._process import SUPERVISOR, spec_to_data
 from visurf.launch._run import LaunchResult, ProcessOutcome
 from visurf.launch._spec import LaunchSpec
+from visurf.messages import FormState
 from visurf.recording import MessageCodec, RecorderActor
 from visurf.transport import Bridge, Endpoints, new_runtime_dir, open_session, socket_endpoint
 
@@ -68,6 +79,8 @@ class _Child:
     outcome: ProcessOutcome = field(default_factory=lambda: ProcessOutcome(""))
     restart_times: deque[float] = field(default_factory=deque)
     tasks: list[asyncio.Task[Any]] = field(default_factory=list)
+    #: the latest published state of each of its forms (a restart goes on from it)
+    forms: list[Subscription[FormState]] = field(default_factory=list)
 
 
 async def _start_child(child: _Child, spec: LaunchSpec, folder: Path) -> None:
@@ -97,7 +110,13 @@ async def _start_child(child: _Child, spec: LaunchSpec, folder: Path) -> None:
     child.outcome.pid = proc.pid
     child.outcome.exit_code = None
     assert proc.stdin is not None
-    payload = {"source": spec.source, "launch": spec_to_data(spec)}
+    codec = MessageCodec()
+    states = [state for sub in child.forms if (state := sub.latest()) is not None]
+    payload = {
+        "source": spec.source,
+        "launch": spec_to_data(spec),
+        "resume": {s.form_id: codec.encode(s).decode() for s in states},
+    }
     proc.stdin.write(json.dumps(payload).encode() + b"\n")
     await proc.stdin.drain()
     child.tasks = [
@@ -192,6 +211,10 @@ async def run_processes(
                     system.spawn(recorder)
                     result.recording, result.recorder = path, recorder.name
                 for child in children.values():
+                    child.forms = [
+                        system.bus.subscribe(names.form_state(f.id), QoS.latest())
+                        for f in spec.only(child.name).forms
+                    ]
                     await _start_child(child, spec, folder)
                 if on_started is not None:
                     on_started(system)

@@ -85,6 +85,8 @@ class FormActor(Actor):
             the result is the same bit for bit. The registry must pickle.
             Under a :class:`~visurf.actors.SimClock` the steps stay in process
             (simulated time would run on while the worker computes).
+        version: the version of ``form`` (a node resumed from a published
+            state goes on counting from there).
 
     Attributes:
         compaction_tol_m: the tolerance in use (0: none), metres.
@@ -106,6 +108,7 @@ class FormActor(Actor):
         history_limit_mb: float | None = None,
         compaction_tol_m: float | None = None,
         offload: bool = False,
+        version: int = 0,
     ) -> None:
         super().__init__(
             names.form_node(form_id),
@@ -125,7 +128,7 @@ class FormActor(Actor):
         self.form_id = form_id
         self.registry = registry if registry is not None else default_registry()
         self.history = History(limit=history_limit, initial=form, limit_mb=history_limit_mb)
-        self.version = 0
+        self.version = version
         self.region: tuple[tuple[float, float], ...] = ()
         self.hardness_n = hardness_n
         self.rejected_count = 0
