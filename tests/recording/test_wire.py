@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import msgspec
+import numpy as np
 import pytest
 
 from visurf.errors import WireError
-from visurf.forms import flat_patch
+from visurf.forms import BSplineCurve, BSplineSurface, flat_patch
 from visurf.messages import Contact, DeformRequest, FormState, Pose
 from visurf.recording import MessageCodec, message_types
 from visurf.tools import TrowelSpec
@@ -51,6 +52,36 @@ def test_a_forms_data_is_checked_like_a_form_file_when_it_arrives() -> None:
     fields["form"]["knots"][0][1] = 9.0  # no longer non-decreasing
     with pytest.raises(WireError, match=r"refused a FormState: \$\.form: .*knot"):
         codec.decode_wire(msgspec.msgpack.encode(("FormState", 1, fields)))
+
+
+def test_a_forms_net_travels_packed_exact_and_a_packing_that_lies_is_refused() -> None:
+    codec = MessageCodec()
+    plate = flat_patch(7, 5)
+    rational = BSplineSurface(
+        plate.degree, plate.knots, plate.control_points, np.full((7, 5), 1 / 3)
+    )
+    curve = BSplineCurve(2, [0, 0, 0, 0.3, 1, 1, 1], [[0.0, 0.1], [1 / 3, 2.0], [2, 1], [3, 0]])
+    for form in (plate, rational, curve):
+        state = FormState(0.0, "f", 1, form)
+        _name, _version, fields = msgspec.msgpack.decode(codec.encode_wire(state))
+        assert isinstance(fields["form"]["control_points"]["f8"], bytes)  # no list of lists
+        back = codec.decode_wire(codec.encode_wire(state))
+        assert back == state and back.form.to_dict() == form.to_dict()  # bit for bit
+    _name, _version, fields = msgspec.msgpack.decode(codec.encode_wire(FormState(0, "f", 1, plate)))
+    lies = [
+        {**fields["form"]["control_points"], "shape": [7, 5, 4]},  # more than the bytes
+        {**fields["form"]["control_points"], "f8": "text"},
+        {**fields["form"]["control_points"], "shape": [-7, -5, 3]},
+        {**fields["form"]["control_points"], "extra": 1},
+    ]
+    for packed in lies:
+        bad = {**fields, "form": {**fields["form"], "control_points": packed}}
+        with pytest.raises(WireError, match="'control_points': not a packed float64 array"):
+            codec.decode_wire(msgspec.msgpack.encode(("FormState", 1, bad)))
+    nan = np.full(7 * 5 * 3, np.nan).tobytes()
+    bad = {**fields, "form": {**fields["form"], "control_points": {"f8": nan, "shape": [7, 5, 3]}}}
+    with pytest.raises(WireError, match="refused a FormState"):  # the form's own checks
+        codec.decode_wire(msgspec.msgpack.encode(("FormState", 1, bad)))
 
 
 def test_the_json_schema_of_a_request_names_every_tool_kind() -> None:
