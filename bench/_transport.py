@@ -11,7 +11,7 @@ takes the time. Latency is that time minus the message's ``stamp_s`` (set to
 Linux).
 
 Cases: a :class:`~visurf.messages.Pose` (a state stream: best effort, latest
-wins) and a 38x38 :class:`~visurf.messages.FormState` (about 40 kB: reliable,
+wins) and a 40x40 :class:`~visurf.messages.FormState` (about 40 kB: reliable,
 latched), each at 500 Hz and flat out (published as fast as the sender's loop
 goes; a best-effort stream then drops what the receiver cannot take, so
 ``messages_per_s`` is what arrived). ``--seconds`` per case (default 5,
@@ -60,7 +60,7 @@ CASES: tuple[tuple[str, str, float | None], ...] = (
     ("form_state_flat_out", "form_state", None),
 )
 TARGET_P99_S = {"pose": 0.002, "form_state": 0.005}
-FORM = flat_patch(38, 38, size_m=(0.2, 0.2))
+FORM = flat_patch(40, 40, size_m=(0.2, 0.2))
 #: The sender keeps publishing until the receiver has heard it for this long, s.
 WARM_S = 0.5
 
