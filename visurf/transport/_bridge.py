@@ -506,7 +506,8 @@ class Bridge:
         try:
             info = msgspec.to_builtins(introspect(self.system), str_keys=True)
             info["process"] = self.process
-            query.reply(str(query.key_expr), msgspec.json.encode(info))
+            # its own key: replies to one key would be merged into one (consolidation)
+            query.reply(f"{INFO_PREFIX}/{self.process}", msgspec.json.encode(info))
         finally:
             query.drop()
 
@@ -542,7 +543,11 @@ async def query(
         loop.call_soon_threadsafe(finish)
 
     session.get(
-        selector, zenoh.handlers.Callback(on_reply, on_done), payload=payload, timeout=timeout_s
+        selector,
+        zenoh.handlers.Callback(on_reply, on_done),
+        payload=payload,
+        timeout=timeout_s,
+        consolidation=zenoh.ConsolidationMode.NONE,  # every process's reply
     )
     with contextlib.suppress(TimeoutError):
         await asyncio.wait_for(done, timeout_s + 1.0)
