@@ -91,6 +91,8 @@ def test_processes_run_by_hand_are_seen_by_topic_and_node_commands(
         assert "hand" in out and "form:plate" in out and "script" in out, out
     finally:
         for p in procs:
-            p.terminate()  # SIGTERM: the process ends; its sockets go with it
-        for p in procs:
-            p.wait(timeout=60)
+            p.terminate()  # SIGTERM: each stops in order
+        outputs = [p.communicate(timeout=60) for p in procs]
+    for p, (out, err), name in zip(procs, outputs, ("modeller", "script"), strict=True):
+        assert p.returncode == 130 and f"process {name}: stopped" in out, (out, err)
+        assert "Traceback" not in err, err

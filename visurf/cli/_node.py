@@ -26,6 +26,9 @@ from typing import Any
 from visurf.cli._wire import add_connect, observer
 from visurf.errors import UsageError
 
+#: The signals that stop ``visurf node CONFIG --process NAME`` cleanly (exit 130).
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
 
 def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     parser = subparsers.add_parser(
@@ -57,15 +60,19 @@ def run(args: argparse.Namespace) -> int:
     folder = args.runtime_dir or shared_runtime_dir(Path(spec.source).stem)
     endpoints = process_endpoints(spec, args.process, folder)
 
-    async def until_sigint(system: Any) -> None:
+    async def until_signalled(system: Any) -> None:
+        # Ctrl-C, or a service manager's SIGTERM: stop in order (a device quick-stops
+        # its drives and closes the bus) rather than die with the drives enabled
         loop = asyncio.get_running_loop()
-        loop.add_signal_handler(signal.SIGINT, system.stop)
+        for sig in STOP_SIGNALS:
+            loop.add_signal_handler(sig, system.stop)
         try:
             await system.wait_stopped()
         finally:
-            loop.remove_signal_handler(signal.SIGINT)
+            for sig in STOP_SIGNALS:
+                loop.remove_signal_handler(sig)
 
-    result = asyncio.run(run_process(spec, args.process, endpoints, stop_when=until_sigint))
+    result = asyncio.run(run_process(spec, args.process, endpoints, stop_when=until_signalled))
     return _report(result)
 
 
