@@ -162,17 +162,19 @@ async def _run_case(rig: RigConfig, seconds: float, peer_seconds: float) -> dict
     return figures
 
 
-async def _idle_process(period: float, seconds: float) -> dict[str, float]:
+async def _idle_process(period: float, seconds: float, fifo: bool = False) -> dict[str, float]:
     """The machine's floor measured alongside a run: a separate idle process (its
     own GIL) sleeping to the same deadlines (see ``_floor``). ``over_period`` is
     the share of deadlines it woke a whole period late: cycles even an idle
-    process would have missed."""
+    process would have missed. ``fifo``: it sleeps under SCHED_FIFO where
+    permitted (the floor of a real-time process; ``realtime`` says if it did)."""
     proc = await asyncio.create_subprocess_exec(
         sys.executable,
         "-m",
         "bench._floor",
         str(period),
         str(seconds),
+        *(["fifo"] if fifo else []),
         stdout=asyncio.subprocess.PIPE,
         cwd=Path(__file__).resolve().parents[1],
     )

@@ -12,6 +12,7 @@ seconds.
 from __future__ import annotations
 
 import json
+import os
 import sys
 import time
 
@@ -38,6 +39,18 @@ def late_fractions(late: list[float], period: float) -> dict[str, float]:
     }
 
 
+#: The SCHED_FIFO priority of a real-time floor (``fifo``): a device process's.
+FIFO_PRIORITY = 50
+
+
 if __name__ == "__main__":
     period_s, seconds_s = float(sys.argv[1]), float(sys.argv[2])
-    print(json.dumps(late_fractions(sleep_lateness(period_s, seconds_s), period_s)))
+    realtime = False
+    if sys.argv[3:] == ["fifo"]:  # the floor of a real-time process: sleep under SCHED_FIFO
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(FIFO_PRIORITY))
+            realtime = True
+        except (AttributeError, OSError):
+            pass
+    figures = late_fractions(sleep_lateness(period_s, seconds_s), period_s)
+    print(json.dumps({**figures, "realtime": realtime}))

@@ -21,7 +21,9 @@ versions over the seconds the device cycled), ``cpu_fraction_<process>`` (proces
 CPU time / wall time), ``realtime_priority`` (what the device's process was
 granted), and the host's floor in the same seconds
 (``idle_process_late_over_period_fraction``: a separate idle process sleeping
-to the same deadlines). The sensor-frame-to-RPDO latency is measured only by the
+to the same deadlines, under SCHED_FIFO beside a real-time device process as
+the issue's floor was measured, ``idle_process_realtime`` says whether it got
+it; under normal scheduling beside the single process, which runs so). The sensor-frame-to-RPDO latency is measured only by the
 in-process cases (``loop_*``): the virtual bus cannot be sniffed from another
 process.
 """
@@ -81,6 +83,7 @@ def _figures(processes: dict[str, dict[str, Any]], floor: dict[str, float]) -> d
         "cycles_complete_fraction": device["device.cycles_complete_fraction"],
         "skipped_cycles": device["device.skipped_cycles"],
         "idle_process_late_over_period_fraction": floor["over_period"],
+        "idle_process_realtime": floor["realtime"],
         "proxy_age_p50_s": device.get("device.proxy_age_p50_s", float("nan")),
         "proxy_age_p99_s": device.get("device.proxy_age_p99_s", float("nan")),
         "deformations_per_s": modeller["plate.deformations"]
@@ -96,8 +99,8 @@ def _figures(processes: dict[str, dict[str, Any]], floor: dict[str, float]) -> d
 class _Floor:
     """The host's floor, measured from when the device's process says ``running``."""
 
-    def __init__(self, device: str, cycle_s: float, seconds: float) -> None:
-        self.device, self.cycle_s, self.seconds = device, cycle_s, seconds
+    def __init__(self, device: str, cycle_s: float, seconds: float, fifo: bool) -> None:
+        self.device, self.cycle_s, self.seconds, self.fifo = device, cycle_s, seconds, fifo
         self.task: asyncio.Task[dict[str, float]] | None = None
 
     def watch(self, system: ActorSystem) -> None:
@@ -106,7 +109,9 @@ class _Floor:
     def _states(self, sub: Any) -> None:
         for state in sub.drain():
             if self.task is None and state.process == self.device and state.state == "running":
-                self.task = asyncio.ensure_future(_idle_process(self.cycle_s, self.seconds))
+                self.task = asyncio.ensure_future(
+                    _idle_process(self.cycle_s, self.seconds, self.fifo)
+                )
 
     async def figures(self) -> dict[str, float]:
         if self.task is None:
@@ -115,7 +120,7 @@ class _Floor:
 
 
 async def _two_processes(path: Path, cycle_s: float, seconds: float) -> dict[str, Any]:
-    floor = _Floor("device", cycle_s, seconds)
+    floor = _Floor("device", cycle_s, seconds, fifo=True)  # as the device's process
     result = await run_launch(load_launch(path), on_started=floor.watch)
     if result.problem() is not None:
         raise RuntimeError(f"two-process run failed: {result.problem()}")
@@ -124,7 +129,7 @@ async def _two_processes(path: Path, cycle_s: float, seconds: float) -> dict[str
 
 async def _one_process(path: Path, cycle_s: float, seconds: float, folder: Path) -> dict[str, Any]:
     spec = load_launch(path)
-    floor = _Floor("main", cycle_s, seconds)
+    floor = _Floor("main", cycle_s, seconds, fifo=False)  # as the single process
 
     async def watch(system: ActorSystem) -> None:
         floor.watch(system)
