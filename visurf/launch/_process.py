@@ -263,10 +263,13 @@ async def run_process(
                     if (p, n) in states.back:
                         notes.append(f"process {p}: node {n} was lost and came back")
                         continue
-                    left = "" if p in states.done else " before it was done"
-                    notes.append(f"process {p}: node {n} went away{left}")
-                    level = logging.INFO if p in states.done else logging.WARNING
-                    logger.log(level, "%s: process %s: node %s went away%s", process, p, n, left)
+                    if p in states.done:  # its normal end: nothing to note
+                        logger.info("%s: process %s: node %s went away", process, p, n)
+                        continue
+                    notes.append(f"process {p}: node {n} went away before it was done")
+                    logger.warning(
+                        "%s: process %s: node %s went away before it was done", process, p, n
+                    )
                 bridge.close()
     except ActorError as err:  # supervision stopped this process: its failures say why
         logger.error("%s: %s", process, err)
