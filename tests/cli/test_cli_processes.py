@@ -75,6 +75,9 @@ def test_processes_run_by_hand_are_seen_by_topic_and_node_commands(
             time.sleep(0.5)
         assert code == 0
         assert re.search(r"/forms/plate/state \[FormState\]\s+modeller", out), out
+        # each topic under the process that publishes it, not those that receive it
+        (pose,) = [line for line in out.splitlines() if line.startswith("/device/pose ")]
+        assert "modeller" not in pose, out
 
         code, out, _ = run_cli(capsys, "topic", "echo", "/device/pose", "-n", "3")
         lines = out.strip().splitlines()

@@ -59,10 +59,12 @@ async def _list(connect: list[str]) -> int:
         infos = await process_info(session)
     rows: dict[str, list[str]] = {}
     for info in infos:
+        imported = info.get("imported", {})
         for t in info["topics"]:
-            if t["published"]:
+            own = t["published"] - imported.get(t["name"], 0)  # not what it only relays
+            if own > 0:
                 rows.setdefault(f"{t['name']} [{t['type_name']}]", []).append(
-                    f"{info['process']} {t['published']} msgs {t['rate_hz']:.4g} Hz"
+                    f"{info['process']} {own} msgs {t['rate_hz']:.4g} Hz"
                 )
     if not rows:
         print("no topic: no ViSurf process is running (or reachable)")

@@ -77,6 +77,7 @@ class _Inbox:
     pending: deque[bytes] = field(default_factory=deque)
     scheduled: bool = False
     received: int = 0
+    delivered: int = 0  # published on the local bus
     dropped: int = 0
     refused: int = 0
     last_log_s: float = -1e9
@@ -344,6 +345,7 @@ class Bridge:
             self._importing = True
             try:
                 self.system.bus.publish(topic, message)
+                inbox.delivered += 1
             finally:
                 self._importing = False
 
@@ -506,6 +508,8 @@ class Bridge:
         try:
             info = msgspec.to_builtins(introspect(self.system), str_keys=True)
             info["process"] = self.process
+            with self._lock:  # what its bus published that came from other processes
+                info["imported"] = {n: i.delivered for n, i in self._inboxes.items()}
             # its own key: replies to one key would be merged into one (consolidation)
             query.reply(f"{INFO_PREFIX}/{self.process}", msgspec.json.encode(info))
         finally:
