@@ -18,9 +18,11 @@ import time
 from pathlib import Path
 
 import numpy as np
+import psutil
 import pytest
 import rhino3dm
 from cli_helpers import assert_one_line_error, even_share, highlight_mask, image, run_cli
+from mcap.reader import make_reader
 from PIL import Image
 
 from visurf.cli import EXIT_INTERRUPTED, EXIT_USAGE
@@ -154,11 +156,19 @@ def test_ctrl_c_stops_the_demo_cleanly_with_130(tmp_path: Path) -> None:
     while not (out / "demo.mcap").exists() and proc.poll() is None:
         assert time.monotonic() < deadline, "the demo never started"
         time.sleep(0.05)
+    parent = psutil.Process(proc.pid)
+    while len(children := parent.children()) < 2:  # its processes: device, modeller
+        assert time.monotonic() < deadline and proc.poll() is None, "no child started"
+        time.sleep(0.05)
+    children = parent.children(recursive=True)
     proc.send_signal(signal.SIGINT)
     _, stderr = proc.communicate(timeout=60)
     assert proc.returncode == EXIT_INTERRUPTED
     assert "Traceback" not in stderr and "interrupted" in stderr
     assert not (out / "plate.json").exists()  # nothing written after the stop
+    assert not [c for c in children if c.is_running() and c.status() != "zombie"]  # no orphan
+    with (out / "demo.mcap").open("rb") as fh:  # the recording was closed: it has its summary
+        assert make_reader(fh).get_summary() is not None
 
 
 def test_window_without_a_display_is_one_line_exit_2(
