@@ -29,6 +29,7 @@ SUBCOMMANDS: tuple[str, ...] = (
     "_export",
     "_node",
     "_topic",
+    "_plot",
 )
 
 EXIT_OK = 0

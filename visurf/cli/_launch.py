@@ -6,9 +6,12 @@ import argparse
 import asyncio
 import sys
 from pathlib import Path
+from typing import Any
 
-from visurf.actors import SimClock, format_info
-from visurf.launch import LaunchResult, load_launch, run_launch
+from visurf.actors import ActorSystem, SimClock, format_info
+from visurf.errors import UsageError
+from visurf.foxglove import DEFAULT_HOST, DEFAULT_PORT
+from visurf.launch import FOXGLOVE_NODE, LaunchResult, load_launch, run_launch
 
 
 def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -26,7 +29,38 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     parser.add_argument(
         "--save-forms", metavar="DIR", type=Path, help="save every final form as DIR/<id>.json"
     )
+    add_foxglove(parser)
+    parser.add_argument(
+        "--window",
+        action="store_true",
+        help="open the viewer window (needs a display and a GUI toolkit); without a pose "
+        "source in the file, its mouse stand-in is the device",
+    )
     parser.set_defaults(func=run)
+
+
+def add_foxglove(parser: argparse.ArgumentParser) -> None:
+    """The ``--foxglove [HOST:PORT]`` option (the live 3D view)."""
+    parser.add_argument(
+        "--foxglove",
+        nargs="?",
+        const=f"{DEFAULT_HOST}:{DEFAULT_PORT}",
+        metavar="HOST:PORT",
+        help=(
+            "serve the live 3D view to Foxglove (default 127.0.0.1:8765; port 0: any free one); "
+            "other machines reach it only if HOST is not a loopback address"
+        ),
+    )
+
+
+def announce(result_url: str | None) -> None:
+    """Tell the user where the Foxglove view is served."""
+    if result_url:
+        print(
+            f"foxglove: serving the 3D view at {result_url} "
+            "(Foxglove: Open connection > Foxglove WebSocket)",
+            flush=True,
+        )
 
 
 def print_result(result: LaunchResult, show_info: bool) -> None:
@@ -55,15 +89,52 @@ def exit_code(result: LaunchResult, command: str) -> int:
     return 0
 
 
+def started(system: ActorSystem) -> None:
+    """Print the Foxglove view's address once the nodes run (an ``on_started`` callback)."""
+    names = {a.name for a in system.actors()}
+    if FOXGLOVE_NODE in names:
+        announce(getattr(system.actor(FOXGLOVE_NODE), "url", None))
+
+
 def run(args: argparse.Namespace) -> int:
     spec = load_launch(args.config)
+    if args.window:
+        return _run_window(args, spec)
     clock = SimClock() if args.sim else None
-    result = asyncio.run(run_launch(spec, clock=clock, record_path=args.record, handle_sigint=True))
+    result = asyncio.run(
+        run_launch(
+            spec,
+            clock=clock,
+            record_path=args.record,
+            handle_sigint=True,
+            foxglove=args.foxglove,
+            on_started=started,
+        )
+    )
     if args.save_forms:
         from visurf.forms import save_form
 
         args.save_forms.mkdir(parents=True, exist_ok=True)
         for fid, state in result.forms.items():
             save_form(args.save_forms / f"{fid}.json", state.form)
+    print_result(result, args.info)
+    return exit_code(result, "launch")
+
+
+def _run_window(args: argparse.Namespace, spec: Any) -> int:
+    from visurf.cli._launch_window import run_launch_window
+    from visurf.viz import display_available
+
+    if not display_available():
+        raise UsageError(
+            "--window needs a display (DISPLAY / WAYLAND_DISPLAY unset); run without it"
+        )
+    if args.sim:
+        raise UsageError("--window runs in real time: drop --sim")
+    result, closed = run_launch_window(
+        spec, record_path=args.record, foxglove=args.foxglove, on_started=started
+    )
+    if closed and result.reason == "stopped" and result.problem() is None:
+        result.reason = "window closed"
     print_result(result, args.info)
     return exit_code(result, "launch")

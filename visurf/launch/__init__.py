@@ -14,7 +14,16 @@ See ``configs/launch/*.toml`` for examples.
 """
 
 from visurf.launch._process import process_endpoints, run_process
-from visurf.launch._run import LaunchResult, ProcessOutcome, make_device_node, make_form, run_launch
+from visurf.launch._run import (
+    FOXGLOVE_NODE,
+    LaunchResult,
+    ProcessOutcome,
+    foxglove_endpoint,
+    make_device_node,
+    make_form,
+    make_view_node,
+    run_launch,
+)
 from visurf.launch._spec import (
     DeviceSpec,
     FormSpec,
@@ -24,11 +33,13 @@ from visurf.launch._spec import (
     ScriptedSpec,
     SystemSpec,
     ToolNodeSpec,
+    ViewerSpec,
     load_launch,
     parse_launch,
 )
 
 __all__ = [
+    "FOXGLOVE_NODE",
     "DeviceSpec",
     "FormSpec",
     "LaunchResult",
@@ -39,9 +50,12 @@ __all__ = [
     "ScriptedSpec",
     "SystemSpec",
     "ToolNodeSpec",
+    "ViewerSpec",
+    "foxglove_endpoint",
     "load_launch",
     "make_device_node",
     "make_form",
+    "make_view_node",
     "parse_launch",
     "process_endpoints",
     "run_launch",

@@ -52,10 +52,10 @@ from visurf.actors import (
 )
 from visurf.errors import ProcessError
 from visurf.launch._process import SUPERVISOR, spec_to_data
-from visurf.launch._run import LaunchResult, ProcessOutcome
+from visurf.launch._run import LaunchResult, ProcessOutcome, spawn_observers
 from visurf.launch._spec import LaunchSpec
 from visurf.messages import FormState
-from visurf.recording import MessageCodec, RecorderActor
+from visurf.recording import MessageCodec
 from visurf.transport import Bridge, Endpoints, new_runtime_dir, open_session, socket_endpoint
 
 logger = logging.getLogger(__name__)
@@ -178,11 +178,15 @@ async def run_processes(
     record_path: str | None = None,
     handle_sigint: bool = False,
     on_started: Callable[[ActorSystem], Any] | None = None,
+    foxglove: str | None = None,
 ) -> LaunchResult:
     """Run every process of ``spec`` as a supervised child (see the module docstring).
 
+    The recorder and the Foxglove view run here, where every topic is seen.
+
     Raises:
-        ConfigError: the transport could not open.
+        ConfigError: the transport could not open, or the Foxglove view cannot
+            serve at its address.
     """
     policy = SupervisionPolicy(spec.strategy, spec.max_restarts, spec.window_s)  # type: ignore[arg-type]
     result = LaunchResult(duration_s=spec.duration_s, end=spec.end)
@@ -205,11 +209,7 @@ async def run_processes(
             if handle_sigint:
                 loop.add_signal_handler(signal.SIGINT, stop.set)
             try:
-                path = record_path or (spec.record.path if spec.record else None)
-                if path:
-                    recorder = RecorderActor(path, spec.record.topics if spec.record else ())
-                    system.spawn(recorder)
-                    result.recording, result.recorder = path, recorder.name
+                spawn_observers(system, spec, result, record_path, foxglove)
                 for child in children.values():
                     child.forms = [
                         system.bus.subscribe(names.form_state(f.id), QoS.latest())
