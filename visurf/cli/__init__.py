@@ -30,6 +30,7 @@ SUBCOMMANDS: tuple[str, ...] = (
     "_node",
     "_topic",
     "_plot",
+    "_can",
 )
 
 EXIT_OK = 0

@@ -10,6 +10,8 @@ Public surface:
 - :class:`LatestValue`: the latest-value-wins sample subscription.
 - CiA 402: :class:`State`, :class:`Command`, :func:`decode_statusword`.
 - Bus load: :func:`bus_loads`, :func:`check_bus_load`, :func:`frame_bits`.
+- The ``visurf can`` commands' work: :class:`BusTool` (scan, SDO, a node's PDOs),
+  :func:`dump` (candump log), :func:`eds_report` (what a drive's EDS lacks).
 - :func:`make_realtime`: SCHED_FIFO for the calling thread, where permitted;
   :func:`make_process_normal` back to normal scheduling; :func:`bounded_realtime`
   how long a real-time thread may run without blocking.
@@ -28,21 +30,41 @@ from ._busload import BusLoad, bus_loads, check_bus_load, frame_bits
 from ._cia402 import Command, State, decode_statusword, device_transition, next_command
 from ._clock import CycleClock
 from ._cycle import CycleHook, DeviceCommand
-from ._eds import PdoLayout, load_eds, pdo_layouts
+from ._eds import Eds, EdsFiles, load_eds, read_eds
 from ._emcy import EmcyRecord, describe_emcy
+from ._mapping import PdoLayout, pdo_layouts
 from ._master import CanopenMaster
 from ._realtime import bounded_realtime, make_process_normal, make_realtime
 from ._rigfile import load_rig, parse_rig
 from ._rigmodel import (
     BusConfig,
+    DeadMaster,
+    EmcyPolicy,
+    Identity,
     JointConfig,
     NodeConfig,
     PdoConfig,
     RigConfig,
     RigSettings,
+    SdoWrite,
     SimConfig,
+    WrenchAxis,
 )
 from ._sample import DeviceSample
+from ._tools import (
+    VALUE_TYPES,
+    BusTool,
+    NodeFound,
+    PdoOnDevice,
+    describe_pdo,
+    describe_sdo_error,
+    dump,
+    eds_report,
+    parse_object,
+    parse_value,
+    show_value,
+    value_variable,
+)
 from ._vbus import FastVirtualBus
 
 #: The simulator's public names, imported on first use (the hardware path never loads it).
@@ -56,32 +78,43 @@ __getattr__ = lazy_attributes(
 
 
 __all__ = [
+    "VALUE_TYPES",
     "BusConfig",
     "BusLoad",
+    "BusTool",
     "CanopenMaster",
     "Command",
     "CycleClock",
     "CycleHook",
+    "DeadMaster",
     "DeviceCommand",
     "DeviceSample",
+    "Eds",
+    "EdsFiles",
+    "EmcyPolicy",
     "EmcyRecord",
     "FastVirtualBus",
     "ForceScript",
     "Hand",
     "HardwareBackend",
+    "Identity",
     "JointConfig",
     "LatestValue",
     "NodeConfig",
+    "NodeFound",
     "NodeLocks",
     "PdoConfig",
     "PdoLayout",
+    "PdoOnDevice",
     "RigConfig",
     "RigSettings",
+    "SdoWrite",
     "SimBackend",
     "SimConfig",
     "SimRig",
     "State",
     "TrajectoryHand",
+    "WrenchAxis",
     "backend_class",
     "bounded_realtime",
     "bus_loads",
@@ -89,7 +122,11 @@ __all__ = [
     "decode_statusword",
     "default_backends",
     "describe_emcy",
+    "describe_pdo",
+    "describe_sdo_error",
     "device_transition",
+    "dump",
+    "eds_report",
     "frame_bits",
     "load_eds",
     "load_rig",
@@ -97,6 +134,11 @@ __all__ = [
     "make_realtime",
     "next_command",
     "open_device",
+    "parse_object",
     "parse_rig",
+    "parse_value",
     "pdo_layouts",
+    "read_eds",
+    "show_value",
+    "value_variable",
 ]
