@@ -1,18 +1,18 @@
-# The demo's rig (`visurf demo`): configs/rig.yaml, the same six CiA 402 drives
-# in CSV mode and 6-axis force/torque sensor on one classic CAN bus at
-# 1 Mbit/s, with the cycle at 250 Hz instead of 500 Hz. The demo runs the
-# simulated rig, the haptic loop and every deformation in one Python process
-# on what may be a busy 2-core machine; at 250 Hz the loop keeps its period
-# there (at 500 Hz a burst of deformations can starve it into an overrun
-# quick stop). A real rig runs at configs/rig.yaml's 500 Hz.
+# The copy inside the package of configs/rig.yaml (what an installed `visurf demo` runs).
 #
-# Bus load at 250 Hz (nominal frame lengths, see visurf/drivers/canopen/_busload.py):
+# ViSurf haptic rig: six CiA 402 drives in cyclic synchronous velocity mode (CSV)
+# and one 6-axis force/torque sensor on one classic CAN bus at 1 Mbit/s.
+# Layout modelled on ros2_canopen's bus.yml: master settings, buses, per-role
+# defaults merged into every node of that role, then the nodes.
+#
+# Bus load at 500 Hz (nominal frame lengths, see visurf/drivers/canopen/_busload.py):
 #   SYNC 47 + 6 RPDO x 95 + 6 TPDO x 95 + 2 sensor TPDO x 95 = 1377 bit/cycle
-#   = 344,250 bit/s, + 8 heartbeats (7 nodes, the master) x 55 bit x 10 Hz = 348,650 bit/s
-#   = 34.8 % of 1 Mbit/s (ceiling 70 %).
+#   = 688,500 bit/s, + 8 heartbeats (7 nodes, the master) x 55 bit x 10 Hz = 692,900 bit/s
+#   = 69.3 % of 1 Mbit/s (ceiling 70 %). 1 kHz would be 138 %:
+#   split the axes over two buses (configs/rig_split.yaml) to go faster.
 rig:
   backend: sim              # sim: in-process simulated rig on the bus; canopen: real hardware
-  cycle_hz: 250             # SYNC and control cycle (configs/rig.yaml: 500)
+  cycle_hz: 500             # SYNC and control cycle
   mode: csv                 # csv (target_velocity) or csp (target_position)
   force_mode: false         # true: use the mode even if a drive's 0x6502 does not list it (warns)
   bus_load_ceiling: 0.70    # refuse a PDO configuration above this fraction of the bit rate
@@ -28,6 +28,8 @@ rig:
   master_heartbeat_ms: 100  # ... every this many ms, sent by the cycle itself (0: none)
   pdo_miss_limit: 50        # consecutive cycles without a node's TPDO -> fault
   foreign_sync: warn        # SYNC frames another producer sent: warn, or quick_stop
+  realtime_priority: auto   # SCHED_FIFO for the device's process: auto (when it runs alone;
+                            # one line when not permitted), on (refuse without it), off
 
 buses:
   can0:
@@ -155,7 +157,8 @@ haptics:
   contact:                      # defaults; a contact carries its tool's stiffness and
     stiffness_n_per_m: 2000.0   # its form's hardness (/<tool>/stiffness_n_per_m,
     hardness_n: 8.0             # /forms/<id>/hardness_n) when they are set
-    max_age_s: 0.05             # an older contact counts as no contact
+    max_age_s: 0.1              # an older contact proxy is stale: its force fades out
+    fade_s: 0.1                 # over this long, linearly (and back in when fresh again)
   safety:
     force_max_n: 20.0           # clamp of the rendered contact force
     ramp_s: 0.2                 # rendered forces ramp in over this after enabling
