@@ -19,9 +19,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import psutil
 import pytest
 import rhino3dm
 from cli_helpers import assert_one_line_error, even_share, highlight_mask, image, run_cli
+from mcap.reader import make_reader
 from PIL import Image
 
 from visurf.cli import EXIT_INTERRUPTED, EXIT_USAGE
@@ -75,8 +77,12 @@ def test_demo_finishes_and_summarises(demo_run: tuple[int, str, str, Path]) -> N
     assert code == 0, stderr
     assert "Traceback" not in stderr
     assert "trowel" in stdout and "curving" in stdout and "twist" in stdout
-    assert "CANopen device, simulated rig over virtual CAN" in stdout
+    assert "CANopen device, simulated rig over virtual CAN, 500 Hz cycle" in stdout
     assert "device     ran to the end" in stdout
+    # two processes, each with its figures: the device's cycles, the modeller's versions
+    device = re.search(r"processes\s+device: CPU \d+ % of a core; (\d+) cycles at 500 Hz", stdout)
+    assert device is not None and int(device.group(1)) > 1000, stdout
+    assert re.search(r"\n\s+modeller: CPU \d+ % of a core; plate \d+ versions", stdout), stdout
     poses = int(re.search(r"steps\s+(\d+) poses", stdout).group(1))  # type: ignore[union-attr]
     applied = int(re.search(r"(\d+) deformations applied", stdout).group(1))  # type: ignore[union-attr]
     rate = float(re.search(r"loop rate\s+([0-9.]+) Hz achieved", stdout).group(1))  # type: ignore[union-attr]
@@ -189,11 +195,19 @@ def test_ctrl_c_stops_the_demo_cleanly_with_130(tmp_path: Path) -> None:
     while not (out / "demo.mcap").exists() and proc.poll() is None:
         assert time.monotonic() < deadline, "the demo never started"
         time.sleep(0.05)
+    parent = psutil.Process(proc.pid)
+    while len(children := parent.children()) < 2:  # its processes: device, modeller
+        assert time.monotonic() < deadline and proc.poll() is None, "no child started"
+        time.sleep(0.05)
+    children = parent.children(recursive=True)
     proc.send_signal(signal.SIGINT)
     _, stderr = proc.communicate(timeout=60)
     assert proc.returncode == EXIT_INTERRUPTED
     assert "Traceback" not in stderr and "interrupted" in stderr
     assert not (out / "plate.json").exists()  # nothing written after the stop
+    assert not [c for c in children if c.is_running() and c.status() != "zombie"]  # no orphan
+    with (out / "demo.mcap").open("rb") as fh:  # the recording was closed: it has its summary
+        assert make_reader(fh).get_summary() is not None
 
 
 def test_window_without_a_display_is_one_line_exit_2(
@@ -235,21 +249,22 @@ def test_the_users_copy_is_the_embedded_demo() -> None:
     ]
     spec = load_launch(users)
     assert spec.device is not None and embedded.device is not None
-    assert Path(spec.device.rig) == Path(embedded.device.rig)
+    assert Path(spec.device.rig) == REPO / "configs" / "rig.yaml"
+    assert spec.process_names() == embedded.process_names() == ("device", "modeller")
     kinds = {spec.tools[0].tool.kind} | {e.tool.kind for e in spec.device.events}
     assert kinds == {"trowel", "curving", "twist"}
 
 
-def test_the_demo_rig_is_configs_rig_at_250_hz() -> None:
+def test_the_demo_rig_is_configs_rig() -> None:
     data = REPO / "visurf" / "_data"
 
     def body(path: Path) -> list[str]:
         lines = path.read_text(encoding="utf-8").splitlines()
-        return [ln for ln in lines[lines.index("rig:") :] if not ln.startswith("  cycle_hz:")]
+        return lines[lines.index("rig:") :]
 
     assert body(data / "rig.yaml") == body(REPO / "configs" / "rig.yaml")
     for eds in ("drive.eds", "ft_sensor.eds"):
         assert (data / "eds" / eds).read_bytes() == (REPO / "configs" / "eds" / eds).read_bytes()
     from visurf.drivers.canopen import load_rig
 
-    assert load_rig(data / "rig.yaml").cycle_hz == 250
+    assert load_rig(data / "rig.yaml").cycle_hz == 500
