@@ -9,8 +9,10 @@ from experiments_helpers import GRID, make_process, write_spec
 
 from visurf.errors import ConfigError
 from visurf.experiments import Experiment, expand, format_path, load_spec, parse_path
+from visurf.experiments._launch_base import LaunchBase
 from visurf.experiments._paths import All, Index, Key, Match, set_in
 from visurf.experiments._process_base import edited_process
+from visurf.launch import parse_launch
 from visurf.tools import default_registry, replay_process
 
 
@@ -221,3 +223,12 @@ def test_a_continuity_axis_changes_the_border_of_a_push() -> None:
         for k in (0, 1)
     ]
     assert forms[0] != forms[1]
+
+
+def test_a_launch_base_in_several_processes_runs_in_one() -> None:
+    # the demo's launch file puts its device in a process of its own: closed loop, in
+    # simulated time, every node shares the one event loop
+    demo = Path(__file__).resolve().parents[2] / "configs" / "launch" / "demo.toml"
+    base = LaunchBase(demo)
+    assert len(parse_launch(base.data, "demo.toml").process_names()) == 2
+    assert base.spec.process_names() == ("main",) and base.spec.clock == "sim"

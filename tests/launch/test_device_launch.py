@@ -183,3 +183,11 @@ def test_simulated_time_needs_the_simulated_rig(tmp_path: Path) -> None:
         ConfigError, match=r"t.toml: \$\.system\.clock: simulated time needs the simulated rig"
     ):
         make_device_node(spec.device, spec.source, simulated=True)  # type: ignore[arg-type]
+
+
+def test_simulated_time_refuses_a_launch_in_several_processes() -> None:
+    device = {"rig": str(CONFIGS / "rig.yaml"), "hand": PUSH, "process": "device"}
+    spec = parse_launch(_launch(device, system={"clock": "sim"}), "t.toml")
+    assert len(spec.process_names()) == 2
+    with pytest.raises(ConfigError, match=r"t.toml: \$\.system\.clock: simulated time .* one"):
+        asyncio.run(run_launch(spec))

@@ -1,8 +1,9 @@
 """A launch file as an experiment's base: run closed loop in simulated time, once per variant.
 
 Every variant runs the whole system as ``visurf launch`` would, but on a
-:class:`~visurf.actors.SimClock` (the base sets ``system.clock = "sim"`` and
-drops ``[record]``: a task writes nothing): the scripted hand on the
+:class:`~visurf.actors.SimClock` and in one process (the base sets
+``system.clock = "sim"``, drops the nodes' ``process`` keys and ``[record]``:
+a task writes nothing): the scripted hand on the
 simulated rig in lockstep, the CANopen master stepped once per simulated
 period, the haptic loop in its cycle, the tool and form nodes, and no wall
 clock anywhere, so the same variant gives the same form bit for bit.
@@ -77,7 +78,26 @@ def edited_launch(
     system = edited.setdefault("system", {})
     if isinstance(system, dict):
         system["clock"] = "sim"
+    _one_process(edited)
     return parse_launch(edited, source, registry, folder=folder)
+
+
+def _one_process(data: dict[str, Any]) -> None:
+    """Every node in one process: simulated time is one event loop's clock.
+
+    A launch file may split its nodes into processes (``process = "device"``);
+    run closed loop, the device, the tool and form nodes step on one
+    :class:`~visurf.actors.SimClock`, so their ``process`` keys (and the
+    processes' endpoints) are dropped.
+    """
+    data.pop("processes", None)
+    for section in ("forms", "tools", "scripted"):
+        for node in data.get(section) or ():
+            if isinstance(node, dict):
+                node.pop("process", None)
+    device = data.get("device")
+    if isinstance(device, dict):
+        device.pop("process", None)
 
 
 class _Collector:

@@ -431,6 +431,13 @@ async def run_launch(
     if len(spec.process_names()) > 1:
         from visurf.launch._supervise import run_processes
 
+        if spec.clock == "sim" or isinstance(clock, SimClock):
+            raise ConfigError(
+                f"{spec.source}: $.system.clock: simulated time is one event loop's clock and "
+                f"runs every node in one process; this launch names {len(spec.process_names())} "
+                "(drop the nodes' process keys, or use the wall clock)"
+            )
+
         if until_stopped:
             raise ConfigError(
                 f"{spec.source}: a launch in several processes runs until its nodes are "
