@@ -135,7 +135,7 @@ def test_form_needs_exactly_one_source() -> None:
 def test_file_errors_name_the_file(tmp_path: Path) -> None:
     bad = tmp_path / "bad.toml"
     bad.write_text("forms = [ {id = 'a'\n")
-    with pytest.raises(ConfigError, match=r"bad\.toml: syntax error"):
+    with pytest.raises(ConfigError, match=r"bad\.toml: not valid TOML, syntax error"):
         load_launch(bad)
     with pytest.raises(ConfigError, match="cannot read launch file"):
         load_launch(tmp_path / "missing.toml")
@@ -148,7 +148,7 @@ def test_file_errors_name_the_file(tmp_path: Path) -> None:
 def test_yaml_is_parsed_safely(tmp_path: Path) -> None:
     evil = tmp_path / "evil.yaml"
     evil.write_text("forms: !!python/object/apply:os.system ['echo pwned']\n")
-    with pytest.raises(ConfigError, match="syntax error"):
+    with pytest.raises(ConfigError, match=r"not valid YAML: .*python/object/apply"):
         load_launch(evil)
 
 

@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from visurf._atomic import write_json_atomically
+from visurf._load import FORM, load_data
 from visurf.errors import FormatError, InvalidFormError
 from visurf.typing import FormLike
 
@@ -162,18 +163,11 @@ def load_form(path: str | os.PathLike[str]) -> BSplineCurve | BSplineSurface:
     """Load a ``visurf.form`` JSON file.
 
     Raises:
-        FormatError: if the file is not valid JSON or not a valid form file.
+        FormatError: if the file is not a regular, UTF-8, size-capped JSON file
+            (see :mod:`visurf._load`) or not a valid form file.
     """
-    text = Path(path).read_text(encoding="utf-8")
-    try:
-        data = json.loads(text, parse_constant=_reject_constant)
-    except json.JSONDecodeError as err:
-        raise FormatError(f"{path}: not valid JSON ({err})") from err
+    data = load_data(path, FORM, FormatError, syntax="json")
     try:
         return form_from_dict(data)
     except FormatError as err:
         raise FormatError(f"{path}: {err}") from err
-
-
-def _reject_constant(name: str) -> float:
-    raise FormatError(f"{name} is not allowed in a form file; numbers must be finite")

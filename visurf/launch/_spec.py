@@ -24,17 +24,16 @@ from __future__ import annotations
 import itertools
 import logging
 import os
-import tomllib
 import typing
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Annotated, Any, Literal, NoReturn
 
 import msgspec
-import yaml
 from msgspec import Meta
 
 from visurf import _schema, names
+from visurf._load import LAUNCH, load_data
 from visurf.drivers.haptics import HandSpec, HapticsParams, merge_haptics
 from visurf.errors import ConfigError
 from visurf.nodes import SelectEvent, Waypoint
@@ -364,19 +363,11 @@ def load_launch(path: str | os.PathLike[str], registry: ToolRegistry | None = No
             if p.with_suffix(suffix).is_file():
                 p = p.with_suffix(suffix)
                 break
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as err:
-        raise ConfigError(f"{p}: cannot read launch file: {err.strerror or err}") from err
-    try:
-        if p.suffix == ".toml":
-            data = tomllib.loads(text)
-        elif p.suffix in (".yaml", ".yml"):
-            data = yaml.safe_load(text)
-        else:
-            raise ConfigError(f"{p}: launch files are .toml, .yaml or .yml, not {p.suffix!r}")
-    except (tomllib.TOMLDecodeError, yaml.YAMLError) as err:
-        raise ConfigError(f"{p}: syntax error: {err}") from err
+    if p.suffix.lower() not in (".toml", ".yaml", ".yml"):
+        raise ConfigError(
+            f"{p}: launch files are .toml, .yaml or .yml, not {p.suffix or 'no suffix'!r}"
+        )
+    data = load_data(p, LAUNCH, ConfigError)
     spec = parse_launch(data, str(p), registry)
     forms = tuple(
         msgspec.structs.replace(f, file=str((p.parent / f.file).resolve())) if f.file else f

@@ -52,10 +52,10 @@ import math
 import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 from visurf._atomic import write_json_atomically
+from visurf._load import PROCESS, load_data
 from visurf.errors import DeformationError, FormatError, InvalidFormError
 from visurf.forms import BSplineCurve, BSplineSurface, form_from_dict
 from visurf.tools._compact import compact_deformed
@@ -337,10 +337,6 @@ def process_from_dict(data: Any) -> DeformationProcess:
     return DeformationProcess(form, tuple(steps), tol)
 
 
-def _reject_constant(name: str) -> float:
-    raise FormatError(f"{name} is not allowed in a process file; numbers must be finite")
-
-
 def save_process(path: str | os.PathLike[str], process: DeformationProcess) -> None:
     """Write ``process`` to ``path`` atomically (temporary file in the same folder, then rename).
 
@@ -355,13 +351,12 @@ def load_process(path: str | os.PathLike[str]) -> DeformationProcess:
     """Read a process file (see the module docstring for the format).
 
     Raises:
-        FormatError: for invalid JSON, NaN/infinity, another format, a future
-            version, or a bad field (named in the message).
-        OSError: if the file cannot be read.
+        FormatError: for a file that is not a regular, UTF-8, size-capped JSON
+            file (see :mod:`visurf._load`), NaN/infinity, another format, a
+            future version, or a bad field (named in the message).
     """
-    text = Path(path).read_text(encoding="utf-8")
+    data = load_data(path, PROCESS, FormatError, syntax="json")
     try:
-        data = json.loads(text, parse_constant=_reject_constant)
-    except json.JSONDecodeError as err:
-        raise FormatError(f"{os.fspath(path)!r} is not valid JSON: {err}") from err
-    return process_from_dict(data)
+        return process_from_dict(data)
+    except FormatError as err:
+        raise FormatError(f"{os.fspath(path)}: {err}") from err

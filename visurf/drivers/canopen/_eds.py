@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import canopen
 from canopen import objectdictionary
 
+from visurf._load import EDS, check_file
 from visurf.errors import ConfigError
 
 from . import _od
@@ -88,8 +89,9 @@ def load_eds(path: str, node_id: int) -> objectdictionary.ObjectDictionary:
     Raises:
         ConfigError: the file is missing or unreadable, or it is not an EDS.
     """
-    if not os.path.isfile(path):
+    if not os.path.exists(path):
         raise ConfigError(f"EDS file {path} does not exist; fix the node's 'eds' key")
+    check_file(path, EDS, ConfigError)  # a regular file of sane size (canopen reads it)
     try:
         od = canopen.import_od(path, node_id)
     except (configparser.Error, ValueError, KeyError, UnicodeDecodeError) as err:

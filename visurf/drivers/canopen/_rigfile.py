@@ -24,10 +24,10 @@ from collections.abc import Mapping
 from typing import Annotated, Any, Literal, NoReturn
 
 import msgspec
-import yaml
 from msgspec import Meta
 
 from visurf import _schema
+from visurf._load import RIG, load_data
 from visurf.errors import ConfigError
 
 from . import _od
@@ -138,15 +138,7 @@ def load_rig(path: str | os.PathLike[str]) -> RigConfig:
         ConfigError: the file is missing, is not YAML, or breaks a rule.
     """
     path = os.fspath(path)
-    try:
-        with open(path, encoding="utf-8") as fh:
-            text = fh.read()
-    except OSError as err:
-        raise ConfigError(f"cannot read rig file {path}: {err.strerror}") from err
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as err:
-        raise ConfigError(f"{path}: not valid YAML: {err}") from err
+    data = load_data(path, RIG, ConfigError, syntax="yaml")
     return parse_rig(data, source=path, base_dir=os.path.dirname(os.path.abspath(path)))
 
 

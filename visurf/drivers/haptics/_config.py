@@ -22,10 +22,10 @@ from collections.abc import Mapping
 from typing import Annotated, Any
 
 import msgspec
-import yaml
 from msgspec import Meta
 
 from visurf import _schema
+from visurf._load import RIG, load_data
 from visurf.drivers.haptics._params import (
     FiniteTable,
     HapticsParams,
@@ -86,13 +86,7 @@ def load_haptics(rig_path: str | os.PathLike[str]) -> HapticsParams:
         ConfigError: the file cannot be read or the section breaks a rule.
     """
     path = os.fspath(rig_path)
-    try:
-        with open(path, encoding="utf-8") as fh:
-            data = yaml.safe_load(fh)
-    except OSError as err:
-        raise ConfigError(f"cannot read rig file {path}: {err.strerror}") from err
-    except yaml.YAMLError as err:
-        raise ConfigError(f"{path}: not valid YAML: {err}") from err
+    data = load_data(path, RIG, ConfigError, syntax="yaml")
     section = data.get("haptics") if isinstance(data, Mapping) else None
     return haptics_params_from_mapping(section, source=path)
 
