@@ -1,7 +1,5 @@
 """``python -m visurf`` runs the command line."""
 
-import sys
+from visurf.cli import entry
 
-from visurf.cli import main
-
-sys.exit(main())
+entry()

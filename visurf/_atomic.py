@@ -14,6 +14,7 @@ with a message naming the file and what to do, the ``OSError`` as its cause.
 from __future__ import annotations
 
 import contextlib
+import errno
 import json
 import logging
 import os
@@ -22,7 +23,12 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from visurf.errors import OutputError
+
 logger = logging.getLogger(__name__)
+
+#: OSErrors that mean the disk (not the path) failed the write.
+DISK_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EIO})
 
 #: Permissions of a written file. ``mkstemp`` makes its file private (0600);
 #: models, processes and pictures are meant to be shared, so they get 0644.
@@ -49,6 +55,7 @@ def write_atomically(
         ``path`` as a :class:`~pathlib.Path`.
 
     Raises:
+        OutputError: the disk filled up or failed during the write (nothing written).
         OSError: if the folder cannot be written or the write fails and no
             ``error`` class is given.
         Exception: ``error``, when given, for the same failures and for a
@@ -58,9 +65,19 @@ def write_atomically(
     label = f"{what} file" if what else "file"
     if error is not None and target.is_dir():
         raise error(f"cannot write {label} {target}: it is a folder; give a file name")
+    if target.exists() and not target.is_file():
+        # a rename onto /dev/full or a FIFO would replace the device node itself
+        raise (error or IsADirectoryError)(
+            f"cannot write {label} {target}: it is not a regular file; give a file name"
+        )
     try:
         _replace(target, write)
     except OSError as err:
+        if err.errno in DISK_ERRNOS:
+            raise OutputError(
+                f"cannot write {label} {target}: {err.strerror or err} (the disk is full or "
+                "failing); nothing was written"
+            ) from err
         if error is None:
             raise
         folder = target.parent

@@ -24,6 +24,7 @@ expects those keeps working::
     ├── ExportError                   (ValueError)  unknown export format, unwritable path
     ├── DisplayError                                   no usable vispy / OpenGL backend (viz)
     ├── UsageError                    (ValueError)  command-line options that cannot be honoured
+    ├── OutputError                                  an output could not be written mid-job (disk full)
     └── DeviceError                                  ``code``: the device's error code, if any
         ├── CanBusError                              python-can / canopen failures, wrapped
         │   └── BusConflictError                     frames another master sent (SYNC, NMT, RPDO)
@@ -184,6 +185,12 @@ class ToolSpecError(ConfigError, DeformationError):
 
 class DisplayError(VisurfError):
     """No usable vispy / OpenGL backend (headless EGL or a desktop window)."""
+
+
+class OutputError(VisurfError):
+    """Writing an output failed while the job ran (disk full, an I/O error): not the
+    user's path, which was checked before the job started. ``visurf`` exits 1.
+    Nothing is left half-written; the ``OSError`` is the ``__cause__``."""
 
 
 class UsageError(VisurfError, ValueError):

@@ -46,7 +46,7 @@ from typing import Any
 
 from visurf import names
 from visurf.actors import ActorSystem
-from visurf.cli._args import add_command, add_resolution, image_size
+from visurf.cli._args import add_command, add_resolution, image_size, output_dir
 from visurf.cli._export import export_all, resolve_formats
 from visurf.cli._progress import bar
 from visurf.cli._render import DEFAULT_SIZE, render_messages, with_tool_selections
@@ -429,8 +429,7 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
 def run(args: argparse.Namespace) -> int:
     from visurf.viz import display_available
 
-    if args.out.exists() and not args.out.is_dir():
-        raise UsageError(f"--out {os.fspath(args.out)!r} is a file; give a folder")
+    output_dir(args.out, "the demo's files")
     if args.window and not display_available():
         raise UsageError(
             "--window needs a display (DISPLAY / WAYLAND_DISPLAY unset); "

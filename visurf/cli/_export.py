@@ -14,13 +14,14 @@ from __future__ import annotations
 
 import argparse
 import os
+import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from visurf.cli._args import add_command, add_resolution
+from visurf.cli._args import add_command, add_resolution, output_dir, output_file
 from visurf.cli._progress import track
-from visurf.errors import RecordingError, UsageError
+from visurf.errors import ExportError, OutputError, RecordingError, UsageError
 from visurf.exports import (
     DEFAULT_RESOLUTION,
     EXPORT_FORMATS,
@@ -85,16 +86,32 @@ def export_all(
     *,
     resolution: int = DEFAULT_RESOLUTION,
 ) -> list[Path]:
-    """Write ``form`` as ``folder/<stem><suffix>`` in each format, with a progress bar.
+    """Write ``form`` as ``folder/<stem><suffix>`` in each format, all or nothing.
+
+    Each file is written into a staging folder beside the targets; only when
+    every format is written are they moved into place. A failure (or Ctrl-C)
+    removes the staging folder and leaves the targets as they were.
 
     Raises:
-        ExportError: from the first format that fails (earlier files stay written).
+        ExportError / OutputError: from the format that failed, naming its file.
     """
-    written = []
-    for fmt in track(formats, "exporting", total=len(formats), unit="file"):
-        target = folder / f"{stem}{fmt.suffixes[0]}"
-        written.append(export_form(form, target, fmt.name, resolution=resolution))
-    return written
+    targets = [folder / f"{stem}{fmt.suffixes[0]}" for fmt in formats]
+    with tempfile.TemporaryDirectory(dir=folder, prefix=".visurf-export-") as stage:
+        staged = []
+        for fmt, target in track(
+            zip(formats, targets, strict=True), "exporting", total=len(formats), unit="file"
+        ):
+            try:
+                staged.append(
+                    export_form(form, Path(stage) / target.name, fmt.name, resolution=resolution)
+                )
+            except (ExportError, OutputError) as err:
+                raise type(err)(
+                    f"{target.name}: {err}; none of this export's {len(targets)} files was written"
+                ) from err
+        for path, target in zip(staged, targets, strict=True):
+            os.replace(path, target)
+    return targets
 
 
 def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -132,9 +149,14 @@ def run(args: argparse.Namespace) -> int:
     )
     if args.out is not None and len(formats) != 1:
         raise UsageError(f"-o names one file, but {len(formats)} formats were asked for")
-    folder = args.out_dir if args.out_dir is not None else args.input.parent
-    if not folder.is_dir():
-        raise UsageError(f"output folder {os.fspath(folder)!r} does not exist; create it first")
+    if args.out is not None:
+        output_file(args.out, "the export")
+        folder = args.out.parent
+    else:
+        folder = args.out_dir if args.out_dir is not None else args.input.parent
+        if not folder.is_dir():
+            raise UsageError(f"output folder {os.fspath(folder)!r} does not exist; create it first")
+        output_dir(folder, "the exports")
     form = load_export_form(args.input, args.form)
     if args.out is not None:
         written = [export_form(form, args.out, formats[0].name, resolution=args.resolution)]

@@ -15,6 +15,7 @@ import asyncio
 from pathlib import Path
 
 from visurf.actors import SimClock, format_info
+from visurf.errors import UsageError
 from visurf.launch import load_launch, run_launch
 from visurf.recording import format_recording_info, recording_info
 
@@ -32,7 +33,10 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
 
 def run(args: argparse.Namespace) -> int:
     if (args.recording is None) == (args.launch is None):
-        raise ValueError("give either a recording or --launch CONFIG")
+        raise UsageError(
+            "give a recording (visurf info REC.mcap) or a launch file (visurf info --launch "
+            "CONFIG), one of the two"
+        )
     if args.recording is not None:
         print(format_recording_info(recording_info(args.recording)))
         return 0

@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 from visurf.actors import SimClock, format_info
+from visurf.cli._args import output_dir, output_file
 from visurf.launch import LaunchResult, load_launch, run_launch
 
 
@@ -57,6 +58,11 @@ def exit_code(result: LaunchResult, command: str) -> int:
 
 def run(args: argparse.Namespace) -> int:
     spec = load_launch(args.config)
+    # outputs checked before the run: a path the user can fix is exit 2, not a failed run
+    if args.record:
+        output_file(args.record, "the recording")
+    if args.save_forms:
+        output_dir(args.save_forms, "the final forms")
     clock = SimClock() if args.sim else None
     result = asyncio.run(run_launch(spec, clock=clock, record_path=args.record, handle_sigint=True))
     if args.save_forms:

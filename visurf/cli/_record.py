@@ -13,6 +13,7 @@ import msgspec
 
 from visurf import names
 from visurf.actors import SimClock
+from visurf.cli._args import output_file
 from visurf.cli._launch import exit_code, print_result
 from visurf.errors import UsageError
 from visurf.launch import RecordSpec, load_launch, run_launch
@@ -38,6 +39,7 @@ def run(args: argparse.Namespace) -> int:
         topics = tuple(names.topic(t) for t in args.topic)
     except ValueError as err:
         raise UsageError(f"--topic: {err}") from err
+    output_file(args.output, "the recording")
     spec = msgspec.structs.replace(spec, record=RecordSpec(path=args.output, topics=topics))
     clock = SimClock() if args.sim else None
     result = asyncio.run(run_launch(spec, clock=clock, handle_sigint=True))

@@ -16,7 +16,7 @@ from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
-from visurf.cli._args import add_command, image_size, int_at_least
+from visurf.cli._args import add_command, image_size, int_at_least, number_in, output_file
 from visurf.cli._progress import bar
 from visurf.errors import RecordingError, UsageError
 from visurf.messages import DeformRequest, FormState, SelectTool
@@ -26,6 +26,8 @@ from visurf.typing import ToolSpecLike
 DEFAULT_SIZE = (800, 600)
 
 #: Default most frames of an animation.
+#: The most frames a GIF may have.
+MAX_FRAMES = 1000
 DEFAULT_FRAMES = 40
 
 
@@ -178,13 +180,22 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     parser.add_argument(
         "--size", type=image_size, default=DEFAULT_SIZE, metavar="WxH", help="image size (800x600)"
     )
-    parser.add_argument("--elevation", type=float, help="camera elevation, degrees")
-    parser.add_argument("--azimuth", type=float, help="camera azimuth, degrees")
-    parser.add_argument("--hardness", type=float, metavar="N", help="hardness to show in the HUD")
+    parser.add_argument(
+        "--elevation", type=number_in(-90.0, 90.0, "elevation"), help="camera elevation, degrees"
+    )
+    parser.add_argument(
+        "--azimuth", type=number_in(-360.0, 360.0, "azimuth"), help="camera azimuth, degrees"
+    )
+    parser.add_argument(
+        "--hardness",
+        type=number_in(0.0, 1e6, "hardness"),
+        metavar="N",
+        help="hardness to show in the HUD",
+    )
     parser.add_argument("--control-net", action="store_true", help="draw the control net")
     parser.add_argument(
         "--frames",
-        type=int_at_least(1, "frames"),
+        type=int_at_least(1, "frames", MAX_FRAMES),
         default=DEFAULT_FRAMES,
         help="most frames of a GIF (40)",
     )
@@ -199,6 +210,7 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError("give both --elevation and --azimuth, or neither")
     if out.suffix.lower() == ".gif" and args.input.suffix.lower() != ".mcap":
         raise UsageError("an animation (.gif) needs a recording (.mcap) as input")
+    output_file(out, "the image")
     messages = load_view_messages(args.input, args.form)
     from visurf.viz import OffscreenRenderer
 

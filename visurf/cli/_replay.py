@@ -13,16 +13,16 @@ import argparse
 import asyncio
 from pathlib import Path
 
+from visurf.cli._args import number_in, output_file
 from visurf.recording import export_process, replay_file, replay_process_file
+
+#: The slowest and fastest replay speeds (times the recorded speed).
+MIN_SPEED, MAX_SPEED = 0.01, 1000.0
+_parse_speed = number_in(MIN_SPEED, MAX_SPEED, "speed")
 
 
 def _speed(text: str) -> float | None:
-    if text == "max":
-        return None
-    value = float(text)
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"speed must be > 0 or 'max', got {text}")
-    return value
+    return None if text == "max" else _parse_speed(text)
 
 
 def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -36,7 +36,7 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         "--speed",
         type=_speed,
         default=None,
-        help="1 = original speed, 2 = twice as fast, max (default)",
+        help=f"1 = original speed, 2 = twice as fast ({MIN_SPEED:g}..{MAX_SPEED:g}), max (default)",
     )
     parser.add_argument(
         "--export-process",
@@ -53,6 +53,12 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
 
 def run(args: argparse.Namespace) -> int:
     from visurf.forms import save_form
+
+    # outputs checked before the job (a path the user can fix is exit 2, not a late failure)
+    if args.save_form:
+        output_file(args.save_form, "the form file")
+    if args.export_process:
+        output_file(args.export_process, "the process file")
 
     if args.input.suffix == ".json":
         final = asyncio.run(replay_process_file(args.input, form_id=args.form or "form"))

@@ -142,6 +142,14 @@ def write_mesh(
             f"{what} holds triangle meshes, and a curve has none; export a curve as 3dm or iges"
         )
     vertices, normals, faces = tessellation(surface, resolution)
+    for name, values in (("points", vertices), ("normals", normals)):
+        bad = ~np.isfinite(values).all(axis=1)
+        if bad.any():
+            raise ExportError(
+                f"{what}: the surface's {name} are not finite at {int(bad.sum())} of "
+                f"{len(values)} samples (control points or weights too large to evaluate, "
+                "e.g. weights near 1e308); nothing was written"
+            )
     if fmt == "ply":
         data = ply_bytes(vertices, normals, faces)
     else:

@@ -21,6 +21,7 @@ from visurf.actors import (
     Clock,
     Failure,
     SimClock,
+    Strategy,
     SupervisionPolicy,
     SystemInfo,
     WallClock,
@@ -280,7 +281,8 @@ async def run_launch(
             if path:
                 topics = spec.record.topics if spec.record else ()
                 recorder = RecorderActor(path, topics)
-                system.spawn(recorder)
+                # a recorder that failed is not restarted: it would start the file anew
+                system.spawn(recorder, SupervisionPolicy(Strategy.STOP, 0, 60.0))
                 result.recording = path
                 result.recorder = recorder.name
             form_actors = await _spawn_nodes(

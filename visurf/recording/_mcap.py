@@ -14,10 +14,11 @@ reads a file cut short up to its last complete chunk and says so.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
 import struct
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, BinaryIO, TypeVar
@@ -27,7 +28,7 @@ from mcap.records import Channel, Chunk, Footer, Header, Message, Schema
 from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap.writer import CompressionType, Writer
 
-from visurf.errors import RecordingError
+from visurf.errors import OutputError, RecordingError
 from visurf.names import Topic, as_topic
 from visurf.recording._codec import MessageCodec
 
@@ -80,7 +81,9 @@ class RecordingWriter:
         except OSError as err:
             raise RecordingError(f"cannot create recording {self.path}: {err}") from err
         self._writer = Writer(self._fh, chunk_size=chunk_size, compression=_compression())
-        self._writer.start(profile=PROFILE, library="visurf")
+        self._guarded(lambda: self._writer.start(profile=PROFILE, library="visurf"))
+        #: Bytes of the file up to its last complete chunk: what stays if a write fails.
+        self.complete_bytes = self._pushed()
         self._schemas: dict[type, int] = {}
         self._channels: dict[str, int] = {}
         self._chunk_start_ns: int | None = None
@@ -135,11 +138,15 @@ class RecordingWriter:
             self.skipped += 1
             logger.warning("recording %s: skipped a message on %s: %s", self.path, name, err)
             return
-        cid = self._channel(name, type(message))
         t_ns = max(0, round(log_time_s * _NS))
-        self._writer.add_message(
-            cid, log_time=t_ns, data=data, publish_time=t_ns, sequence=self.messages_written
-        )
+
+        def add() -> None:
+            cid = self._channel(name, type(message))
+            self._writer.add_message(
+                cid, log_time=t_ns, data=data, publish_time=t_ns, sequence=self.messages_written
+            )
+
+        self._guarded(add)
         self.messages_written += 1
         if self._chunk_start_ns is None:
             self._chunk_start_ns = t_ns
@@ -147,21 +154,60 @@ class RecordingWriter:
             self.flush()
 
     def flush(self) -> None:
-        """Close the open chunk and push it to the OS (what a crash would keep)."""
+        """Close the open chunk and push it to the OS (what a crash would keep).
+
+        Raises:
+            OutputError: the disk refused it (see :meth:`_guarded`).
+        """
         if self._fh is not None:
-            self._writer.flush()
+            self._guarded(self._writer.flush)
+            self.complete_bytes = self._pushed()
             self._chunk_start_ns = None
 
     def close(self) -> None:
-        """Write the summary and footer and close the file. Idempotent."""
+        """Write the summary and footer and close the file. Idempotent.
+
+        Raises:
+            OutputError: the disk refused the summary (the chunks stay readable).
+        """
         if self._fh is None:
             return
-        try:
-            self._writer.finish()
-        finally:
-            self._fh.close()
-            self._fh = None
+        self._guarded(self._writer.finish)
+        self._pushed()
+        self._fh.close()
+        self._fh = None
         logger.info("recording %s closed: %d messages", self.path, self.messages_written)
+
+    def _pushed(self) -> int:
+        """Push Python's buffer to the OS (so a full disk says so now); the file's size."""
+        fh = self._fh
+        if fh is None:
+            return self.complete_bytes
+        self._guarded(fh.flush)
+        return fh.tell()
+
+    def _guarded(self, write: Callable[[], None]) -> None:
+        """Run a write; if the OS refuses it (disk full, I/O error), cut the file back to
+        its last complete chunk, which readers can read, close it and raise.
+
+        Raises:
+            OutputError: naming the file, the reason and what was kept.
+        """
+        try:
+            write()
+        except OSError as err:
+            fh, self._fh = self._fh, None
+            kept = getattr(self, "complete_bytes", 0)
+            if fh is not None:
+                with contextlib.suppress(OSError):
+                    fh.truncate(kept)  # frees the space of the torn chunk
+                with contextlib.suppress(OSError):
+                    fh.close()
+            raise OutputError(
+                f"recording {self.path}: {err.strerror or err} after {self.messages_written} "
+                f"messages; the file keeps its complete chunks ({kept} bytes), readable up to "
+                "there"
+            ) from err
 
     def __enter__(self) -> RecordingWriter:
         return self

@@ -23,7 +23,7 @@ import msgspec
 
 from visurf import names
 from visurf.actors import Actor, ActorSystem, OverflowPolicy, QoS, SimClock, Subscription, WallClock
-from visurf.errors import RecordingError
+from visurf.errors import OutputError, RecordingError
 from visurf.forms import as_form
 from visurf.messages import DeformRejected, DeformRequest, FormState
 from visurf.nodes import FormActor
@@ -48,7 +48,10 @@ class RecorderActor(Actor):
     Messages are taken from the bus synchronously (a tap: none is missed
     however fast the publisher) into a bounded queue of ``depth`` messages
     and written in this actor's task; an overflow is counted in ``dropped``
-    and logged, never silent. The file is closed in :meth:`on_stop`.
+    and logged, never silent. The file is closed in :meth:`on_stop`. A write the
+    disk refuses ends the recording (the file keeps its complete chunks) with an
+    :class:`~visurf.errors.OutputError`; spawn it with a ``stop`` supervision
+    policy, as the launch runner does: restarting it could not mend the disk.
 
     Args:
         path: the MCAP file to write.
@@ -79,6 +82,8 @@ class RecorderActor(Actor):
         self._queue.handler = self._write
         self._queue.owner = name
         self._remove_tap: Any = None
+        #: A write failed: the file holds its complete chunks and is closed.
+        self.failed = False
 
     @property
     def dropped_messages(self) -> int:
@@ -107,15 +112,23 @@ class RecorderActor(Actor):
             logger.error("%s: recording queue full, %d messages dropped", self.name, before + 1)
 
     def _write(self, item: tuple[names.Topic[Any], float, Any]) -> None:
-        if self.writer is not None:
+        """Write one message; a disk that fails ends the recording (``OutputError``:
+        the file keeps its complete chunks) and the failure stops the run."""
+        if self.writer is not None and not self.failed:
             topic, t_s, message = item
-            self.writer.write(topic, message, t_s)
+            try:
+                self.writer.write(topic, message, t_s)
+            except OutputError:
+                self.failed = True
+                raise
 
     async def on_stop(self) -> None:
         """Write what is still queued and close the file (summary and footer)."""
         if self._remove_tap is not None:
             self._remove_tap()
             self._remove_tap = None
+        if self.failed:
+            return  # the file was cut back to its complete chunks already
         for item in self._queue.drain():
             self._write(item)
         if self.writer is not None:
