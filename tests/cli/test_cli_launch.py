@@ -13,6 +13,8 @@ from pathlib import Path
 import pytest
 from cli_helpers import run_cli
 
+from visurf.recording import recording_info
+
 CONFIGS = Path(__file__).resolve().parents[2] / "configs"
 
 SCRIPTED = """
@@ -28,7 +30,7 @@ tool = {{ kind = "push", size_m = 0.04 }}
 forms = ["plate"]
 [[scripted]]
 name = "script"
-rate_hz = 50.0
+rate_hz = {rate_hz}
 waypoints = [
     {{ t_s = 0.0, position_m = [0.0, 0.0, 0.02] }},
     {{ t_s = 2.0, position_m = [0.0, 0.0, -0.004] }},
@@ -37,9 +39,12 @@ waypoints = [
 """
 
 
-def _scripted(tmp_path: Path, system: str = "", record: str = "") -> Path:
+def _scripted(
+    tmp_path: Path, system: str = "", record: str = "", rate_hz: float = 50.0
+) -> Path:
     path = tmp_path / "run.toml"
-    path.write_text(SCRIPTED.format(system=system, record=record), encoding="utf-8")
+    text = SCRIPTED.format(system=system, record=record, rate_hz=rate_hz)
+    path.write_text(text, encoding="utf-8")
     return path
 
 
@@ -84,28 +89,35 @@ def test_end_duration_needs_a_duration(tmp_path: Path, capsys: pytest.CaptureFix
     assert "system.end" in _failed_line(err) and "system.duration_s" in err
 
 
-def test_a_failed_recorder_fails_the_run(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+@pytest.mark.parametrize("how", ["launch file", "record -o"])
+def test_a_recording_that_cannot_be_written_is_refused_before_the_run(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], how: str
 ) -> None:
     where = tmp_path / "no-such-folder" / "rec.mcap"
-    config = _scripted(tmp_path, "duration_s = 60.0", f'[record]\npath = "{where}"')
-    code, _, err = run_cli(capsys, "launch", str(config))
-    assert code == 1
+    if how == "launch file":
+        config = _scripted(tmp_path, "duration_s = 60.0", f'[record]\npath = "{where}"')
+        code, out, err = run_cli(capsys, "launch", str(config))
+    else:
+        config = _scripted(tmp_path, "duration_s = 60.0")
+        code, out, err = run_cli(capsys, "record", str(config), "-o", str(where))
+    assert code == 2
     line = _failed_line(err)
-    # one line naming the recorder and the file, whether supervision gave up
-    # restarting it or the run ended with it failed
-    assert line.startswith("visurf launch: ") and "recorder" in line and str(where) in line
+    assert str(where) in line and "does not exist" in line
+    assert "finished" not in out  # nothing ran
 
 
-def test_record_onto_a_missing_folder_fails_the_run(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+def test_a_recorder_whose_disk_fills_up_fails_the_run_and_keeps_a_readable_file(
+    small_disk: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    where = tmp_path / "no-such-folder" / "rec.mcap"
-    config = _scripted(tmp_path, "duration_s = 60.0")
+    where = small_disk / "rec.mcap"
+    config = _scripted(tmp_path, "duration_s = 60.0", rate_hz=2000.0)  # ~4000 poses
     code, _, err = run_cli(capsys, "record", str(config), "-o", str(where))
     assert code == 1
     line = _failed_line(err)
-    assert line.startswith("visurf record: ") and "recorder" in line and str(where) in line
+    assert "recorder" in line and str(where) in line and "No space left on device" in line
+    assert "complete chunks" in line
+    info = recording_info(where)  # what was written before the disk filled up reads back
+    assert info.truncated and info.messages > 0
 
 
 def test_a_device_that_quick_stops_fails_the_run(

@@ -13,7 +13,7 @@ import rhino3dm
 from export_cases import SURFACES
 
 from visurf._atomic import write_atomically
-from visurf.errors import ExportError, VisurfError
+from visurf.errors import ExportError, OutputError, VisurfError
 from visurf.exports import EXPORT_FORMATS, export_form, find_format
 from visurf.forms import BSplineCurve, BSplineSurface
 
@@ -84,7 +84,8 @@ def test_failed_write_leaves_the_old_file_whole_and_no_temp_file(tmp_path: Path)
         tmp.write_text("half of a new")
         raise OSError(28, "No space left on device")
 
-    with pytest.raises(ExportError, match="No space left"):
+    # a full disk is no mistake in the path: OutputError (exit 1), not the writer's ExportError
+    with pytest.raises(OutputError, match="No space left"):
         write_atomically(target, torn, what="IGES", error=ExportError)
     assert target.read_text() == "the previous export"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["model.igs"]

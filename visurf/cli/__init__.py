@@ -54,6 +54,14 @@ EXIT_INTERRUPTED = 130
 #: Set to 1 for tracebacks, as ``--debug`` does.
 DEBUG_ENV = "VISURF_DEBUG"
 
+#: OSError classes that mean "the path you gave" even without an errno.
+_PATH_ERRORS = (
+    FileNotFoundError,
+    NotADirectoryError,
+    IsADirectoryError,
+    PermissionError,
+    FileExistsError,
+)
 #: OSErrors that mean "the path you gave": a user mistake.
 _PATH_ERRNOS = frozenset(
     {errno.ENOENT, errno.ENOTDIR, errno.EISDIR, errno.EACCES, errno.EPERM, errno.EEXIST,
@@ -123,7 +131,7 @@ def classify(err: BaseException) -> tuple[int, str]:
         reason = err.strerror or text
         if err.errno in DISK_ERRNOS:
             return EXIT_FAILED, f"error: {where}{reason} (the disk is full or failing)"
-        if err.errno in _PATH_ERRNOS:
+        if err.errno in _PATH_ERRNOS or isinstance(err, _PATH_ERRORS):
             return EXIT_USAGE, f"error: {where}{reason}; check the path"
         return EXIT_FAILED, f"error: {where}{reason}"
     if isinstance(err, MemoryError):

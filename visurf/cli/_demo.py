@@ -429,7 +429,8 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
 def run(args: argparse.Namespace) -> int:
     from visurf.viz import display_available
 
-    output_dir(args.out, "the demo's files")
+    if args.out.exists() and not args.out.is_dir():
+        raise UsageError(f"--out {os.fspath(args.out)!r} is a file; give a folder")
     if args.window and not display_available():
         raise UsageError(
             "--window needs a display (DISPLAY / WAYLAND_DISPLAY unset); "
@@ -437,6 +438,7 @@ def run(args: argparse.Namespace) -> int:
         )
     with demo_config(args.config) as path:
         spec = load_launch(path)
+    output_dir(args.out, "the demo's files")  # after every other check: nothing made for a mistake
     result = None
     if args.window or (display_available() and not args.headless):
         from visurf.cli._demo_window import run_with_window

@@ -59,8 +59,9 @@ def exit_code(result: LaunchResult, command: str) -> int:
 def run(args: argparse.Namespace) -> int:
     spec = load_launch(args.config)
     # outputs checked before the run: a path the user can fix is exit 2, not a failed run
-    if args.record:
-        output_file(args.record, "the recording")
+    record = args.record or (spec.record.path if spec.record is not None else None)
+    if record:
+        output_file(record, "the recording")
     if args.save_forms:
         output_dir(args.save_forms, "the final forms")
     clock = SimClock() if args.sim else None
