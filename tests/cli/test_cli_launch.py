@@ -39,9 +39,7 @@ waypoints = [
 """
 
 
-def _scripted(
-    tmp_path: Path, system: str = "", record: str = "", rate_hz: float = 50.0
-) -> Path:
+def _scripted(tmp_path: Path, system: str = "", record: str = "", rate_hz: float = 50.0) -> Path:
     path = tmp_path / "run.toml"
     text = SCRIPTED.format(system=system, record=record, rate_hz=rate_hz)
     path.write_text(text, encoding="utf-8")

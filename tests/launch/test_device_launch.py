@@ -109,7 +109,7 @@ def test_device_section_is_validated_with_the_key_named() -> None:
                 ],
             },
             {},
-            r"\$\.device\.events\[0\]\.tool: tool 'twist': ",
+            r"\$\.device\.events\[0\]\.tool\.blend: expected a number in \[0, 1\], got -1",
         ),
     ]
     for device, top, message in bad:

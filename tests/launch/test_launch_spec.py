@@ -64,7 +64,8 @@ def test_form_compaction_and_history_budget_are_read() -> None:
         (
             ["tools", 0, "stiffness_n_per_m"],
             "hard",
-            r"x\.toml: \$\.tools\[0\]\.stiffness_n_per_m: expected a number >= 0, got \"hard\"$",
+            r"x\.toml: \$\.tools\[0\]\.stiffness_n_per_m: expected a number in \[0, 100000000\], "
+            r"got \"hard\"$",
         ),
         (
             ["tools", 0, "forms"],
@@ -74,27 +75,27 @@ def test_form_compaction_and_history_budget_are_read() -> None:
         (
             ["forms", 0, "hardness_n"],
             -1,
-            r"\$\.forms\[0\]\.hardness_n: expected a number >= 0, got -1",
+            r"\$\.forms\[0\]\.hardness_n: expected a number in \[0, 100000\], got -1",
         ),
         (
             ["forms", 0, "compaction_tol_m"],
             -1e-9,
-            r"\$\.forms\[0\]\.compaction_tol_m: expected a number >= 0, got -1e-09",
+            r"\$\.forms\[0\]\.compaction_tol_m: expected a number in \[0, 1\], got -1e-09",
         ),
         (
             ["forms", 0, "compaction_tol_m"],
             "tiny",
-            r"\$\.forms\[0\]\.compaction_tol_m: expected a number >= 0, got \"tiny\"",
+            r"\$\.forms\[0\]\.compaction_tol_m: expected a number in \[0, 1\], got \"tiny\"",
         ),
         (
             ["forms", 0, "history_limit_mb"],
             0,
-            r"\$\.forms\[0\]\.history_limit_mb: expected a number > 0, got 0",
+            r"\$\.forms\[0\]\.history_limit_mb: expected a number > 0 and <= 1000000, got 0",
         ),
         (
             ["scripted", 0, "rate_hz"],
             True,
-            r"\$\.scripted\[0\]\.rate_hz: expected a number > 0, got true",
+            r"\$\.scripted\[0\]\.rate_hz: expected a number > 0 and <= 10000, got true",
         ),
         (
             ["scripted", 0, "waypoints", 1, "t_s"],
@@ -169,13 +170,13 @@ def test_every_bad_file_gets_one_line_naming_file_path_and_reason(tmp_path: Path
     with pytest.raises(ConfigError) as info:
         load_launch(bad)
     assert str(info.value) == (
-        f'{bad}: $.tools[0].stiffness_n_per_m: expected a number >= 0, got "x"'
+        f'{bad}: $.tools[0].stiffness_n_per_m: expected a number in [0, 100000000], got "x"'
     )
     cases = [
         (
             ["tools", 0, "tool"],
             {"kind": "push", "size_m": "big"},
-            r"\$\.tools\[0\]\.tool\.size_m: expected a number, got \"big\"",
+            r"\$\.tools\[0\]\.tool\.size_m: expected a number > 0 and <= 10, got \"big\"",
         ),
         (
             ["tools", 0, "tool"],
@@ -185,7 +186,7 @@ def test_every_bad_file_gets_one_line_naming_file_path_and_reason(tmp_path: Path
         (
             ["tools", 0, "tool"],
             {"kind": "push", "size_m": -1.0},
-            r"\$\.tools\[0\]\.tool: tool 'push': size_m must be",
+            r"\$\.tools\[0\]\.tool\.size_m: expected a number > 0 and <= 10, got -1\.0",
         ),
         (
             ["record"],

@@ -60,7 +60,7 @@ def test_trajectory_validation() -> None:
         ScriptedPoseSource("s", [Waypoint(0.0, (0.0, 0.0, 0.0))])
     with pytest.raises(ValueError, match=r"must increase \(t_s\[0\]=1.0 >= t_s\[1\]=1.0\)"):
         ScriptedPoseSource("s", [Waypoint(1.0, (0, 0, 0)), Waypoint(1.0, (0, 0, 0))])  # type: ignore[arg-type]
-    with pytest.raises(ValueError, match="zero quaternion"):
+    with pytest.raises(ValueError, match="unit quaternion"):
         ScriptedPoseSource(
             "s",
             [Waypoint(0.0, (0, 0, 0), (0, 0, 0, 0)), Waypoint(1.0, (0, 0, 0))],  # type: ignore[arg-type]

@@ -58,7 +58,9 @@ def test_codec_rejects_bad_data_clearly() -> None:
     bad_tool = (
         b'{"stamp_s":0,"form_id":"p","tool":{"kind":"push","size_m":"x"},"position_m":[0,0,0]}'
     )
-    with pytest.raises(RecordingError, match=r"\$\.tool\.size_m: expected a number, got \"x\""):
+    with pytest.raises(
+        RecordingError, match=r"\$\.tool\.size_m: expected a number > 0 and <= 10, got \"x\""
+    ):
         codec.decode("DeformRequest", bad_tool)
     with pytest.raises(RecordingError, match=r"\$\.tool: unknown tool kind 'pus'"):
         codec.decode("DeformRequest", bad_tool.replace(b'"push"', b'"pus"'))

@@ -36,7 +36,15 @@ def test_make_push_and_spec_round_trip():
         ({"kind": "trowl"}, "unknown tool kind 'trowl'"),
         ({"size_m": 1.0}, "no field 'kind'"),
         ({"kind": "push", "radius": 1.0}, r"tool 'push': \$\.radius: unknown parameter"),
-        ({"kind": "push", "size_m": "big"}, r"\$\.size_m: expected a number, got \"big\""),
+        (
+            {"kind": "push", "size_m": "big"},
+            r"\$\.size_m: expected a number > 0 and <= 10, got \"big\"",
+        ),
+        # ranges too: a NaN, a negative size, a tool 1e300 m long
+        ({"kind": "push", "size_m": float("nan")}, r"\$\.size_m: expected a number > 0"),
+        ({"kind": "trowel", "length_m": -0.1}, r"\$\.length_m: expected a number > 0"),
+        ({"kind": "trowel", "length_m": 1e300}, r"\$\.length_m: .*<= 10, got 1e\+300"),
+        ({"kind": "curving", "blend": 2.0}, r"\$\.blend: expected a number in \[0, 1\], got 2\.0"),
         ({"kind": "push", "size_m": -1.0}, "size_m"),
         ({"kind": "push", "min_movable": 0}, "min_movable"),
         ({"kind": "Push"}, "lower-case"),

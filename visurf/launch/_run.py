@@ -38,7 +38,6 @@ from visurf.tools import ToolRegistry, default_registry
 
 logger = logging.getLogger(__name__)
 
-SHAPE_FACTORIES = ("flat_patch",)
 WARM_UP_TIMEOUT_S = 120.0
 
 
@@ -53,20 +52,15 @@ def make_form(spec: FormSpec, source: str = "<launch>") -> Any:
             return forms.load_form(spec.file)
         except (OSError, ValueError) as err:
             raise ConfigError(f"{source}: forms[{spec.id}].file: {err}") from err
-    shape = dict(spec.shape or {})
-    kind = shape.pop("kind")
-    if kind not in SHAPE_FACTORIES:
-        raise ConfigError(
-            f"{source}: forms[{spec.id}].shape.kind: unknown shape {kind!r}; "
-            f"known: {', '.join(SHAPE_FACTORIES)}"
-        )
-    for key in ("degree", "size_m", "center_m"):
-        if key in shape and isinstance(shape[key], list):
-            shape[key] = tuple(shape[key])
+    shape = spec.shape
+    if shape is None:  # FormSpec holds exactly one of shape and file
+        raise ConfigError(f"{source}: $.forms[{spec.id!r}]: give a shape or a file")
     try:
-        return getattr(forms, kind)(**shape)
+        return forms.flat_patch(
+            shape.n_u, shape.n_v, shape.degree, size_m=shape.size_m, center_m=shape.center_m
+        )
     except (TypeError, ValueError) as err:
-        raise ConfigError(f"{source}: forms[{spec.id}].shape: {err}") from err
+        raise ConfigError(f"{source}: $.forms[{spec.id!r}].shape: {err}") from err
 
 
 @dataclass(slots=True)

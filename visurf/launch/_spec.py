@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import itertools
 import logging
+import math
 import os
 import typing
 from collections.abc import Mapping
@@ -42,8 +43,20 @@ from visurf.typing import ToolSpecLike
 
 logger = logging.getLogger(__name__)
 
-NonNegative = Annotated[float, Meta(ge=0)]
-Positive = Annotated[float, Meta(gt=0)]
+# Every number of a launch file has a range with a sane upper end: a NaN, an
+# infinity or a value that would make the run endless or its memory huge is
+# refused when the file is read, with its path.
+#: The longest time a launch file may name, s (about 11.6 days).
+MAX_SECONDS = 1e6
+Seconds = Annotated[float, Meta(gt=0, le=MAX_SECONDS)]
+NonNegativeSeconds = Annotated[float, Meta(ge=0, le=MAX_SECONDS)]
+#: A side of a form, m.
+Length = Annotated[float, Meta(gt=0, le=100.0)]
+#: A coordinate, m.
+Coordinate = Annotated[float, Meta(ge=-1e3, le=1e3)]
+#: Control points per direction of a launch file's form, and in all.
+MAX_NET_SIDE = 2000
+MAX_NET_POINTS = 250_000
 #: A node or form name: a plain name, no ``/`` (it becomes part of topic names).
 Name = Annotated[
     str, Meta(min_length=1, pattern=r"^[^/]+$", description="a non-empty name without '/'")
@@ -58,8 +71,8 @@ class SupervisionSpec(_Table, frozen=True, kw_only=True):
     """``[system.supervision]``: what happens when an actor fails (see :class:`~visurf.actors.SupervisionPolicy`)."""
 
     strategy: Literal["restart", "stop"] = "restart"
-    max_restarts: Annotated[int, Meta(ge=0)] = 3
-    window_s: Positive = 60.0
+    max_restarts: Annotated[int, Meta(ge=0, le=1000)] = 3
+    window_s: Seconds = 60.0
 
 
 class SystemSpec(_Table, frozen=True, kw_only=True):
@@ -76,8 +89,34 @@ class SystemSpec(_Table, frozen=True, kw_only=True):
 
     clock: Literal["wall", "sim"] = "wall"
     supervision: SupervisionSpec = SupervisionSpec()
-    duration_s: Positive | None = None
+    duration_s: Seconds | None = None
     end: Literal["done", "duration"] = "done"
+
+
+class FlatPatchShape(_Table, frozen=True, kw_only=True, tag="flat_patch", tag_field="kind"):
+    """``shape = {kind = "flat_patch", ...}``: :func:`visurf.forms.flat_patch`'s arguments.
+
+    The net is bounded (:data:`MAX_NET_SIDE` a side, :data:`MAX_NET_POINTS` in
+    all): every form state of a session copies it, so a net of 10^10 points
+    would exhaust the memory before the run starts.
+    """
+
+    n_u: Annotated[int, Meta(ge=2, le=MAX_NET_SIDE)]
+    n_v: Annotated[int, Meta(ge=2, le=MAX_NET_SIDE)]
+    degree: tuple[Annotated[int, Meta(ge=1, le=9)], Annotated[int, Meta(ge=1, le=9)]] = (3, 3)
+    size_m: tuple[Length, Length] = (1.0, 1.0)
+    center_m: tuple[Coordinate, Coordinate, Coordinate] = (0.0, 0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        if self.n_u * self.n_v > MAX_NET_POINTS:
+            raise ValueError(
+                f"n_u x n_v = {self.n_u * self.n_v:,} control points is more than a form may "
+                f"have here ({MAX_NET_POINTS:,}, ~{MAX_NET_POINTS * 24 / 1e6:.0f} MB a state); "
+                "use fewer"
+            )
+        for n, p, axis in ((self.n_u, self.degree[0], "n_u"), (self.n_v, self.degree[1], "n_v")):
+            if n <= p:
+                raise ValueError(f"{axis} = {n} control points cannot carry degree {p}; use more")
 
 
 class FormSpec(_Table, frozen=True, kw_only=True):
@@ -90,20 +129,18 @@ class FormSpec(_Table, frozen=True, kw_only=True):
     """
 
     id: Name
-    shape: dict[str, Any] | None = None
+    shape: FlatPatchShape | None = None
     file: str | None = None
-    hardness_n: NonNegative = 2.0
-    history_limit: Annotated[int, Meta(gt=0)] = 100
-    compaction_tol_m: NonNegative | None = None
-    history_limit_mb: Positive | None = None
+    hardness_n: Annotated[float, Meta(ge=0, le=1e5)] = 2.0
+    history_limit: Annotated[int, Meta(gt=0, le=1_000_000)] = 100
+    compaction_tol_m: Annotated[float, Meta(ge=0, le=1.0)] | None = None
+    history_limit_mb: Annotated[float, Meta(gt=0, le=1e6)] | None = None
 
     def __post_init__(self) -> None:
         if (self.shape is None) == (self.file is None):
             raise ValueError(
                 "give exactly one of 'shape' (e.g. {kind = \"flat_patch\", ...}) or 'file'"
             )
-        if self.shape is not None and not isinstance(self.shape.get("kind"), str):
-            raise ValueError("shape must have a string 'kind'")
 
 
 class ToolNodeSpec(_Table, frozen=True, kw_only=True):
@@ -112,15 +149,15 @@ class ToolNodeSpec(_Table, frozen=True, kw_only=True):
     name: Name
     tool: ToolSpecLike
     forms: Annotated[tuple[str, ...], Meta(min_length=1)]
-    stiffness_n_per_m: NonNegative = 1000.0
-    mailbox_capacity: Annotated[int, Meta(gt=0)] = 64
+    stiffness_n_per_m: Annotated[float, Meta(ge=0, le=1e8)] = 1000.0
+    mailbox_capacity: Annotated[int, Meta(gt=0, le=1_000_000)] = 64
 
 
 class ScriptedSpec(_Table, frozen=True, kw_only=True):
     """A scripted pose source node: a trajectory of waypoints and timed tool switches."""
 
     name: Name
-    rate_hz: Positive = 500.0
+    rate_hz: Annotated[float, Meta(gt=0, le=10_000)] = 500.0
     waypoints: tuple[Waypoint, ...] = ()
     events: tuple[SelectEvent, ...] = ()
 
@@ -142,7 +179,7 @@ class DeviceSpec(_Table, frozen=True, kw_only=True):
     name: Name = "device"
     hand: HandSpec | None = None
     haptics: dict[str, Any] = msgspec.field(default_factory=dict)
-    settle_s: NonNegative = 0.5
+    settle_s: Annotated[float, Meta(ge=0, le=1e4)] = 0.5
     events: tuple[SelectEvent, ...] = ()
 
 
@@ -325,6 +362,8 @@ def _check(spec: LaunchSpec, registry: ToolRegistry) -> None:
             _fail(src, where, "parameter names start with '/'")
         if not isinstance(value, int | float | str | bool):
             _fail(src, where, f"expected a number, string or boolean, got {_schema.show(value)}")
+        if isinstance(value, float) and not math.isfinite(value):
+            _fail(src, where, f"expected a finite number, got {value!r}")
 
 
 def _check_events(

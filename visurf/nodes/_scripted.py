@@ -30,6 +30,14 @@ from visurf.typing import ToolSpecLike
 
 logger = logging.getLogger(__name__)
 
+#: The latest time a script may name, s (about 11.6 days).
+MAX_SCRIPT_S = 1e6
+#: A waypoint's quaternion may be off unit length by this much (written by hand).
+QUAT_NORM_TOLERANCE = 1e-3
+#: A scripted coordinate, m.
+_Coordinate = Annotated[float, Meta(ge=-1e3, le=1e3)]
+_Unit = Annotated[float, Meta(ge=-1.0, le=1.0)]
+
 
 class Waypoint(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     """A point of the trajectory (a launch file's ``waypoints`` entry).
@@ -40,9 +48,17 @@ class Waypoint(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
         orientation_xyzw: tool orientation quaternion (x, y, z, w).
     """
 
-    t_s: Annotated[float, Meta(ge=0)]
-    position_m: Vec3
-    orientation_xyzw: Quat = IDENTITY_QUAT
+    t_s: Annotated[float, Meta(ge=0, le=MAX_SCRIPT_S)]
+    position_m: tuple[_Coordinate, _Coordinate, _Coordinate]
+    orientation_xyzw: tuple[_Unit, _Unit, _Unit, _Unit] = IDENTITY_QUAT
+
+    def __post_init__(self) -> None:
+        norm = math.sqrt(sum(c * c for c in self.orientation_xyzw))
+        if abs(norm - 1.0) > QUAT_NORM_TOLERANCE:
+            raise ValueError(
+                f"orientation_xyzw must be a unit quaternion (x, y, z, w), its norm is "
+                f"{norm:.6g}; (0, 0, 0, 1) is no rotation"
+            )
 
 
 class SelectEvent(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
@@ -54,7 +70,7 @@ class SelectEvent(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
         tool: the tool to switch to.
     """
 
-    t_s: Annotated[float, Meta(ge=0)]
+    t_s: Annotated[float, Meta(ge=0, le=MAX_SCRIPT_S)]
     tool_actor: str
     tool: ToolSpecLike
 

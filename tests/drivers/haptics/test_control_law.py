@@ -217,16 +217,18 @@ def test_params_from_rig_file_section_are_validated():
     with pytest.raises(ConfigError, match=r"\$\.haptics\.contact\.hardnes: unknown key"):
         haptics_params_from_mapping({"contact": {"hardnes": 3}})
     with pytest.raises(
-        ConfigError, match=r"\$\.haptics\.admittance\.mass_kg: expected a number > 0, got 0"
+        ConfigError,
+        match=r"\$\.haptics\.admittance\.mass_kg: expected a number > 0 and <= 1000000000, got 0",
     ):
         haptics_params_from_mapping({"admittance": {"mass_kg": 0}})
     with pytest.raises(
         ConfigError,
-        match=r"\$\.haptics\.safety\.overrun_limit: expected an integer >= 1, got 2\.5",
+        match=r"\$\.haptics\.safety\.overrun_limit: expected an integer in \[1, 1000000000\], got 2\.5",
     ):
         haptics_params_from_mapping({"safety": {"overrun_limit": 2.5}})
     with pytest.raises(
-        ConfigError, match=r"rig\.yaml: \$\.haptics\.contact: max_age_s must be a finite"
+        ConfigError,
+        match=r"rig\.yaml: \$\.haptics\.contact\.max_age_s: expected a number > 0 and <= 1000000000, got Infinity",
     ):
         haptics_params_from_mapping({"contact": {"max_age_s": math.inf}}, source="rig.yaml")
     with pytest.raises(ConfigError, match="workspace_min_m must be below workspace_max_m"):

@@ -35,15 +35,22 @@ from visurf.errors import ConfigError
 
 Vec3 = tuple[float, float, float]
 ZERO3: Vec3 = (0.0, 0.0, 0.0)
-Time = Annotated[float, Meta(ge=0)]
+#: A scripted hand's times, s (at most about 11.6 days of rig time).
+Time = Annotated[float, Meta(ge=0, le=1e6)]
+#: A hand's force and torque components: a hand, not a press.
+_Force = Annotated[float, Meta(ge=-1e3, le=1e3)]
+_Torque = Annotated[float, Meta(ge=-1e2, le=1e2)]
+_Coordinate = Annotated[float, Meta(ge=-10.0, le=10.0)]
+Force3 = tuple[_Force, _Force, _Force]
+Torque3 = tuple[_Torque, _Torque, _Torque]
 
 
 class ForceKeyframe(FiniteTable, frozen=True, kw_only=True):
     """One keyframe of a force script: the hand's wrench at ``t_s`` (rig time, s)."""
 
     t_s: Time
-    force_n: Vec3
-    torque_nm: Vec3 = ZERO3
+    force_n: Force3
+    torque_nm: Torque3 = ZERO3
 
 
 class ForceHandSpec(
@@ -58,7 +65,7 @@ class HandWaypoint(FiniteTable, frozen=True, kw_only=True):
     """One waypoint of a hand that pulls the handle along a trajectory."""
 
     t_s: Time
-    position_m: Vec3
+    position_m: tuple[_Coordinate, _Coordinate, _Coordinate]
 
 
 class TrajectoryHandSpec(
@@ -70,9 +77,9 @@ class TrajectoryHandSpec(
     """
 
     waypoints: Annotated[tuple[HandWaypoint, ...], Meta(min_length=1)]
-    stiffness_n_per_m: float | msgspec.UnsetType = msgspec.UNSET
-    damping_n_s_per_m: float | msgspec.UnsetType = msgspec.UNSET
-    max_force_n: float | msgspec.UnsetType = msgspec.UNSET
+    stiffness_n_per_m: Annotated[float, Meta(ge=0, le=1e6)] | msgspec.UnsetType = msgspec.UNSET
+    damping_n_s_per_m: Annotated[float, Meta(ge=0, le=1e5)] | msgspec.UnsetType = msgspec.UNSET
+    max_force_n: Annotated[float, Meta(ge=0, le=1e3)] | msgspec.UnsetType = msgspec.UNSET
 
 
 #: A simulated rig's scripted hand as data (a launch file's ``[device] hand``).

@@ -19,12 +19,15 @@ from visurf import _schema
 from visurf.errors import ConfigError
 
 Vec3 = tuple[float, float, float]
+#: The largest value any haptics parameter may take (in its own unit): products
+#: of parameters stay far from float overflow.
+MAX_VALUE = 1e9
 #: A value that must be > 0 (and finite, see :class:`FiniteTable`).
-Positive = Annotated[float, Meta(gt=0)]
+Positive = Annotated[float, Meta(gt=0, le=MAX_VALUE)]
 #: A value that may be 0 (a deadband, a ramp, a gain that turns a feature off).
-NonNegative = Annotated[float, Meta(ge=0)]
+NonNegative = Annotated[float, Meta(ge=0, le=MAX_VALUE)]
 #: A number of cycles or readings.
-Count = Annotated[int, Meta(ge=1)]
+Count = Annotated[int, Meta(ge=1, le=1_000_000_000)]
 
 
 class FiniteTable(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
