@@ -38,12 +38,9 @@ def load_export_form(path: Path, form_id: str | None = None) -> Any:
     """The form to export: a form file's form, or a recording's last state of ``form_id``.
 
     Raises:
-        FileNotFoundError: if ``path`` does not exist.
         FormatError / RecordingError: for an unreadable file, or a recording
             without that form (or with several forms and no ``form_id``).
     """
-    if not path.is_file():
-        raise FileNotFoundError(f"no such file: {str(path)!r}")
     if path.suffix.lower() != ".mcap":
         from visurf.forms import load_form
 

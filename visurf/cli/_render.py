@@ -83,12 +83,9 @@ def load_view_messages(path: Path, form_id: str | None = None) -> list[object]:
         form_id: keep only this form's states (recordings); None keeps all.
 
     Raises:
-        FileNotFoundError: if ``path`` does not exist.
         FormatError / RecordingError: for a file that cannot be read.
         RecordingError: if ``form_id`` names no recorded form.
     """
-    if not path.is_file():
-        raise FileNotFoundError(f"no such file: {str(path)!r}")
     if path.suffix.lower() != ".mcap":
         from visurf.forms import load_form
 

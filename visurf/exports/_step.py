@@ -66,6 +66,8 @@ def occ() -> SimpleNamespace:
         )
         from OCP.STEPControl import STEPControl_AsIs, STEPControl_Writer
     except ImportError as err:
+        if _interrupted(err):  # Ctrl-C while OpenCASCADE loaded: not a missing package
+            raise KeyboardInterrupt from err
         raise ExportError(
             f"STEP export needs OpenCASCADE's Python wheel, which is not installed: {INSTALL_HINT}"
         ) from err
@@ -193,3 +195,16 @@ def write_step(form: BSplineCurve | BSplineSurface, path: str | os.PathLike[str]
                 raise OSError(f"OpenCASCADE could not write {tmp} ({result})")
 
         return write_atomically(path, write, what="STEP", error=ExportError)
+
+
+def _interrupted(err: BaseException) -> bool:
+    """Whether a KeyboardInterrupt is in ``err``'s chain (an extension module's init
+    reports a Ctrl-C during it as an ImportError)."""
+    seen: set[int] = set()
+    cause: BaseException | None = err
+    while cause is not None and id(cause) not in seen:
+        if isinstance(cause, KeyboardInterrupt):
+            return True
+        seen.add(id(cause))
+        cause = cause.__cause__ or cause.__context__
+    return False

@@ -18,6 +18,7 @@ import concurrent.futures
 import contextlib
 import logging
 import multiprocessing
+import signal
 import time
 from typing import Any
 
@@ -60,6 +61,13 @@ def _job(
     return result, compaction, seconds, text
 
 
+def _ignore_interrupts() -> None:
+    """The worker's start: a Ctrl-C in the terminal reaches the whole process group;
+    the node that owns the worker stops it, so the worker itself ignores SIGINT
+    (else it would print a KeyboardInterrupt traceback of its own)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 def _warm_up() -> None:
     """Import and compile the forms' kernels as the process starts."""
     warm_up()
@@ -95,7 +103,9 @@ class DeformWorker:
     def __init__(self, registry: ToolRegistry) -> None:
         self._registry = registry
         self._pool = concurrent.futures.ProcessPoolExecutor(
-            max_workers=1, mp_context=multiprocessing.get_context("spawn")
+            max_workers=1,
+            mp_context=multiprocessing.get_context("spawn"),
+            initializer=_ignore_interrupts,
         )
         self._pool.submit(_warm_up)  # start the process now: the first request need not
 

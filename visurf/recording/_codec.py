@@ -193,6 +193,10 @@ class MessageCodec:
             ) from err
         except msgspec.DecodeError as err:
             raise RecordingError(f"cannot decode a {type_name}: {err}") from err
+        except RecursionError:
+            raise RecordingError(
+                f"cannot decode a {type_name}: its data is nested too deeply for any message"
+            ) from None
 
     def schema(self, cls: type) -> dict[str, Any]:
         """A JSON schema (draft 2020-12) of message class ``cls``, self-contained.
@@ -252,6 +256,8 @@ class MessageCodec:
             envelope = self._envelope.decode(data)
         except (msgspec.DecodeError, msgspec.ValidationError) as err:
             raise WireError(f"refused a message that is not a ViSurf envelope: {err}") from err
+        except RecursionError:
+            raise WireError("refused a message nested too deeply for any message") from None
         cls = self._types.get(envelope.type)
         if cls is None:
             raise WireError(

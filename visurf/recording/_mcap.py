@@ -28,6 +28,7 @@ from mcap.records import Channel, Chunk, Footer, Header, Message, Schema
 from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap.writer import CompressionType, Writer
 
+from visurf._load import RECORDING, check_file
 from visurf.errors import OutputError, RecordingError
 from visurf.names import Topic, as_topic
 from visurf.recording._codec import MessageCodec
@@ -282,7 +283,8 @@ class RecordingReader:
     """
 
     def __init__(self, path: str | os.PathLike[str], codec: MessageCodec | None = None) -> None:
-        self.path = Path(path)
+        # a regular file within the cap (a FIFO or /dev/zero would be read forever)
+        self.path = check_file(path, RECORDING, RecordingError)
         self.codec = codec or MessageCodec()
         self.truncated = False
         self.note = ""

@@ -41,6 +41,10 @@ from visurf.typing import ToolSpecLike
 
 logger = logging.getLogger(__name__)
 
+#: The longest wait between two messages of a timed replay, s: a recording whose
+#: stamps jump by hours (or a corrupt one) still replays in bounded time.
+MAX_REPLAY_GAP_S = 10.0
+
 
 class RecorderActor(Actor):
     """Records topics to an MCAP file (``visurf record`` and the launch ``[record]`` table).
@@ -215,6 +219,13 @@ async def replay_recording(
             t0_log = item.log_time_s
         if speed is not None:
             delay = t0_clock + (item.log_time_s - t0_log) / speed - system.clock.now_s()
+            if delay > MAX_REPLAY_GAP_S:  # a pause in the session, or a corrupt stamp
+                logger.warning(
+                    "%s: a gap of %.3g s before message %d; replayed as %g s",
+                    path, delay, report.messages, MAX_REPLAY_GAP_S,
+                )  # fmt: skip
+                t0_clock -= delay - MAX_REPLAY_GAP_S
+                delay = MAX_REPLAY_GAP_S
             if delay > 0:
                 await system.clock.sleep(delay)
         if isinstance(msg, FormState):
