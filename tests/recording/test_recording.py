@@ -126,8 +126,10 @@ def test_unreadable_files_raise_recording_error(tmp_path: Path) -> None:
     bad.write_bytes(b"this is not an mcap file at all")
     with pytest.raises(RecordingError, match="not a readable MCAP"):
         list(RecordingReader(bad))
-    with pytest.raises(RecordingError, match="no recording"):
+    with pytest.raises(RecordingError, match="missing.mcap: cannot read recording: no such file"):
         RecordingReader(tmp_path / "missing.mcap")
+    with pytest.raises(RecordingError, match="is a folder, not a recording"):
+        RecordingReader(tmp_path)
 
 
 async def test_recorder_node_records_topics_and_closes(tmp_path: Path) -> None:
