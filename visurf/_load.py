@@ -153,13 +153,13 @@ def load_data(
     """
     text = read_text(path, kind, error)
     syntax = syntax or _syntax_of(Path(path), kind, error)
+    if syntax == "yaml":
+        return _load_yaml(text, str(path), error)
     try:
         if syntax == "toml":
             data = tomllib.loads(text)
-        elif syntax == "json":
-            data = json.loads(text, parse_constant=_no_constant)
         else:
-            return _load_yaml(text, str(path), error)
+            data = json.loads(text, parse_constant=_no_constant)
     except (tomllib.TOMLDecodeError, json.JSONDecodeError, ValueError) as err:
         raise error(f"{path}: not valid {syntax.upper()}, syntax error: {_one_line(err)}") from err
     except RecursionError:
@@ -218,6 +218,8 @@ def _load_yaml(text: str, source: str, error: type[Exception]) -> Any:
         try:
             node = loader.get_single_node()
         except yaml.YAMLError as err:
+            if "nesting depth" in str(err):  # libyaml's own bound, below ours or above
+                raise error(_too_deep(source)) from None
             raise error(f"{source}: not valid YAML, syntax error: {_one_line(err)}") from err
         except RecursionError:
             raise error(_too_deep(source)) from None

@@ -40,15 +40,39 @@ _NAME = re.compile(r"^[a-z0-9][a-z0-9_.-]{0,63}$")
 _PATH = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_][\w.]*$")
 
 
+def raise_if_interrupted(err: BaseException) -> None:
+    """Re-raise a Ctrl-C that an import reported as an ImportError.
+
+    An extension module's initialisation (OpenCASCADE's, rhino3dm's) turns a
+    KeyboardInterrupt during it into an ImportError; taken for a missing
+    package, a Ctrl-C would end in "install X" and exit 2.
+
+    Raises:
+        KeyboardInterrupt: if one is in ``err``'s chain of causes.
+    """
+    seen: set[int] = set()
+    cause: BaseException | None = err
+    while cause is not None and id(cause) not in seen:
+        if isinstance(cause, KeyboardInterrupt):
+            raise KeyboardInterrupt from err
+        seen.add(id(cause))
+        cause = cause.__cause__ or cause.__context__
+
+
 def import_path(path: str) -> Any:
     """Import ``"package.module:attr.sub"`` and return the attribute.
 
     Raises:
         ImportError: the module cannot be imported.
         AttributeError: it has no such attribute.
+        KeyboardInterrupt: a Ctrl-C came while it was imported.
     """
     module_name, _, attr = path.partition(":")
-    obj: Any = importlib.import_module(module_name)
+    try:
+        obj: Any = importlib.import_module(module_name)
+    except ImportError as err:
+        raise_if_interrupted(err)
+        raise
     for part in attr.split("."):
         obj = getattr(obj, part)
     return obj

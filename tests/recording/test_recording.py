@@ -126,7 +126,7 @@ def test_unreadable_files_raise_recording_error(tmp_path: Path) -> None:
     bad.write_bytes(b"this is not an mcap file at all")
     with pytest.raises(RecordingError, match="not a readable MCAP"):
         list(RecordingReader(bad))
-    with pytest.raises(RecordingError, match="missing.mcap: cannot read recording: no such file"):
+    with pytest.raises(RecordingError, match=r"missing\.mcap: cannot read recording: no such file"):
         RecordingReader(tmp_path / "missing.mcap")
     with pytest.raises(RecordingError, match="is a folder, not a recording"):
         RecordingReader(tmp_path)

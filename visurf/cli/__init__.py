@@ -114,11 +114,23 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def entry() -> None:
-    """The console script: :func:`main`, then exit; a Ctrl-C while the interpreter
-    shuts down (closing files, joining threads) still ends in 130 with one line."""
+    """The console script: :func:`main`, then exit at once with its code.
+
+    The job has closed its files and ended its threads when ``main``
+    returns; the interpreter's own shutdown (atexit handlers, module teardown)
+    is skipped: it resets SIGINT to the default action while it runs, so a
+    Ctrl-C then killed the process silently instead of ending in 130. Worker
+    processes still running (a deform worker a stopped run let go without
+    waiting) are ended here, as that shutdown would have: none outlives the
+    command holding its output open.
+    """
     code = main()
     signal.signal(signal.SIGINT, _interrupted_at_exit)
-    sys.exit(code)
+    _end_children()
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):
+            stream.flush()
+    os._exit(code)
 
 
 def classify(err: BaseException) -> tuple[int, str]:
@@ -195,6 +207,29 @@ def _quiet_threads(debug: bool) -> Iterator[None]:
         yield
     finally:
         threading.excepthook, sys.unraisablehook = saved
+
+
+#: How long a worker process has to end after SIGTERM before it is killed.
+CHILD_GRACE_S = 2.0
+
+
+def _end_children() -> None:
+    """Terminate, then kill, the multiprocessing children still alive, then run
+    multiprocessing's own exit step (the atexit handler ``os._exit`` skips): it
+    releases their queues' semaphores, else the resource tracker would print
+    "leaked semaphore" warnings after the command's last line."""
+    import multiprocessing  # imported by any job that started one: free here
+    import multiprocessing.util
+
+    children = multiprocessing.active_children()
+    for child in children:
+        child.terminate()
+    for child in children:
+        child.join(CHILD_GRACE_S)
+        if child.is_alive():
+            child.kill()
+            child.join(CHILD_GRACE_S)
+    multiprocessing.util._exit_function()  # type: ignore[attr-defined]
 
 
 def _interrupted_at_exit(signum: int, frame: FrameType | None) -> None:

@@ -48,6 +48,7 @@ def print_result(result: LaunchResult, show_info: bool) -> None:
 def exit_code(result: LaunchResult, command: str) -> int:
     """The exit code of a finished run: 130 stopped, 1 failed (one line on stderr), else 0."""
     if result.reason == "stopped":
+        print("visurf: interrupted", file=sys.stderr)
         return 130
     problem = result.problem()
     if problem is not None:

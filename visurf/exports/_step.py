@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from visurf._atomic import write_atomically
+from visurf._plugins import raise_if_interrupted
 from visurf.errors import ExportError
 from visurf.exports._common import active_range, check_form, points_3d
 from visurf.forms import BSplineCurve, BSplineSurface
@@ -66,8 +67,7 @@ def occ() -> SimpleNamespace:
         )
         from OCP.STEPControl import STEPControl_AsIs, STEPControl_Writer
     except ImportError as err:
-        if _interrupted(err):  # Ctrl-C while OpenCASCADE loaded: not a missing package
-            raise KeyboardInterrupt from err
+        raise_if_interrupted(err)  # Ctrl-C while OpenCASCADE loaded: not a missing package
         raise ExportError(
             f"STEP export needs OpenCASCADE's Python wheel, which is not installed: {INSTALL_HINT}"
         ) from err
@@ -195,16 +195,3 @@ def write_step(form: BSplineCurve | BSplineSurface, path: str | os.PathLike[str]
                 raise OSError(f"OpenCASCADE could not write {tmp} ({result})")
 
         return write_atomically(path, write, what="STEP", error=ExportError)
-
-
-def _interrupted(err: BaseException) -> bool:
-    """Whether a KeyboardInterrupt is in ``err``'s chain (an extension module's init
-    reports a Ctrl-C during it as an ImportError)."""
-    seen: set[int] = set()
-    cause: BaseException | None = err
-    while cause is not None and id(cause) not in seen:
-        if isinstance(cause, KeyboardInterrupt):
-            return True
-        seen.add(id(cause))
-        cause = cause.__cause__ or cause.__context__
-    return False

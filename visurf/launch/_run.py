@@ -119,6 +119,8 @@ class LaunchResult:
 async def _spawn_nodes(
     system: ActorSystem, spec: LaunchSpec, registry: ToolRegistry
 ) -> list[FormActor]:
+    # the rig file and hand first: a bad one is said before any worker process starts
+    device = None if spec.device is None else make_device_node(spec.device, spec.source)
     form_actors = []
     for f in spec.forms:
         form = make_form(f, spec.source)
@@ -189,8 +191,8 @@ async def _spawn_nodes(
                 events=s.events,
             )
         )
-    if spec.device is not None:
-        system.spawn(make_device_node(spec.device, spec.source))
+    if device is not None:
+        system.spawn(device)
     return form_actors
 
 

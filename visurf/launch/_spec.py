@@ -34,7 +34,7 @@ import msgspec
 from msgspec import Meta
 
 from visurf import _schema, names
-from visurf._load import LAUNCH, load_data
+from visurf._load import LAUNCH, check_file, load_data
 from visurf.drivers.haptics import HandSpec, HapticsParams, merge_haptics
 from visurf.errors import ConfigError
 from visurf.nodes import SelectEvent, Waypoint
@@ -402,6 +402,8 @@ def load_launch(path: str | os.PathLike[str], registry: ToolRegistry | None = No
             if p.with_suffix(suffix).is_file():
                 p = p.with_suffix(suffix)
                 break
+    if p.exists():
+        check_file(p, LAUNCH, ConfigError)  # a folder or a FIFO is said so, whatever its name
     if p.suffix.lower() not in (".toml", ".yaml", ".yml"):
         raise ConfigError(
             f"{p}: launch files are .toml, .yaml or .yml, not {p.suffix or 'no suffix'!r}"
