@@ -16,7 +16,7 @@ import rhino3dm
 import trimesh
 from cli_helpers import Sculpted, assert_one_line_error, run_cli
 
-from visurf.cli import EXIT_USAGE
+from visurf.cli import EXIT_FAILED, EXIT_USAGE
 from visurf.exports import EXPORT_FORMATS
 
 TOL = 1e-9
@@ -182,3 +182,31 @@ def test_a_recording_without_the_form_names_the_ones_it_has(
     assert code == EXIT_USAGE
     assert_one_line_error(err, "'lid'", "plate")
     assert not (tmp_path / "a.obj").exists()
+
+
+def test_a_full_disk_fails_all_formats_and_leaves_nothing(
+    capsys: pytest.CaptureFixture[str], sculpted: Sculpted, small_disk: Path
+) -> None:
+    """--format all is all or nothing: the disk fills on one file, none is left, exit 1."""
+    argv = ["export", str(sculpted.final_path), "--out-dir", str(small_disk)]
+    for f in (f.name for f in EXPORT_FORMATS if f.name != "step"):
+        argv += ["--format", f]
+    code, _, err = run_cli(capsys, *argv, "--resolution", "200")  # meshes of megabytes
+    assert code == EXIT_FAILED, err
+    line = err.strip().splitlines()[-1]
+    assert "No space left on device" in line and str(small_disk) in line, line
+    assert "Traceback" not in err
+    assert list(small_disk.iterdir()) == []  # not one file, not one staging folder
+
+
+@pytest.mark.parametrize("target", ["-o", "--out-dir"])
+def test_a_read_only_folder_is_refused_before_the_export(
+    capsys: pytest.CaptureFixture[str], sculpted: Sculpted, read_only_folder: Path, target: str
+) -> None:
+    where = read_only_folder / "plate.obj" if target == "-o" else read_only_folder
+    code, _, err = run_cli(
+        capsys, "export", str(sculpted.final_path), target, str(where), "-f", "obj"
+    )
+    assert code == EXIT_USAGE
+    assert_one_line_error(err, str(read_only_folder))
+    assert "read-only" in err.lower()

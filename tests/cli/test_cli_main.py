@@ -3,11 +3,16 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 import pytest
 from cli_helpers import assert_one_line_error, run_cli
 
-from visurf.cli import EXIT_INTERRUPTED, EXIT_USAGE, build_parser
+from visurf import names
+from visurf.cli import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_USAGE, build_parser
+from visurf.forms import flat_patch
+from visurf.messages import FormState
+from visurf.recording import RecordingWriter
 
 
 def _commands() -> list[str]:
@@ -62,3 +67,18 @@ def test_ctrl_c_in_a_command_exits_130_without_traceback(
     )
     assert code == EXIT_INTERRUPTED
     assert "Traceback" not in err and "interrupted" in err
+
+
+def test_a_replay_that_does_not_reproduce_the_recording_fails_with_one_line(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    """A recording whose last form state no replay can reach: exit 1, the form named."""
+    path = tmp_path / "edited.mcap"
+    with RecordingWriter(path) as rec:
+        rec.write(names.form_state("plate"), FormState(0.0, "plate", 0, flat_patch(6, 6)), 0.0)
+        lifted = flat_patch(6, 6, center_m=(0.0, 0.0, 0.01))  # no request in between
+        rec.write(names.form_state("plate"), FormState(1.0, "plate", 1, lifted), 1.0)
+    code, out, err = run_cli(capsys, "replay", str(path))
+    assert code == EXIT_FAILED
+    assert "DIFFERS" in out
+    assert_one_line_error(err, "plate", "does not reproduce")

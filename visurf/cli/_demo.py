@@ -458,10 +458,14 @@ def run(args: argparse.Namespace) -> int:
     fault = device_fault(result.stats)
     if fault is not None:
         print(
-            f"visurf demo: error: the device quick-stopped ({fault}); the files show the form as it was"
+            f"visurf demo: error: the device quick-stopped ({fault}); the files show the form as it was",
+            file=sys.stderr,
         )
         return 1
     if not all(result.replay_matches.values()):
-        print("visurf demo: error: a process file does not replay to its final form")
+        print(
+            "visurf demo: error: a process file does not replay to its final form",
+            file=sys.stderr,
+        )
         return 1
     return 0

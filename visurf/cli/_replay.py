@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import sys
 from pathlib import Path
 
 from visurf.cli._args import number_in, output_file
@@ -73,7 +74,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"wrote process {args.export_process}")
     report, finals = asyncio.run(replay_file(args.input, speed=args.speed))
     if report.truncated:
-        print(f"warning: {report.note}")
+        print(f"visurf replay: warning: {report.note}", file=sys.stderr)
     print(
         f"replayed {report.messages} messages: {report.applied} deformations applied, {report.rejected} refused"
     )
@@ -87,4 +88,15 @@ def run(args: argparse.Namespace) -> int:
         status = status if same else 1
     if args.save_form and len(finals) == 1:
         save_form(args.save_form, next(iter(finals.values())).form)
+    if status:
+        differ = sorted(
+            fid
+            for fid, state in finals.items()
+            if (rec := report.recorded_final.get(fid)) is None or rec.form != state.form
+        )
+        print(
+            f"visurf replay: error: the replay of form {', '.join(differ)} does not reproduce "
+            "the recorded final form (a recording of another ViSurf version, or an edited file?)",
+            file=sys.stderr,
+        )
     return status

@@ -11,8 +11,10 @@ points are stored homogeneous: ``(w x, w y, w z, w)``.
 
 from __future__ import annotations
 
+import errno
 import logging
 import os
+import shutil
 from pathlib import Path
 from typing import Any
 
@@ -28,6 +30,8 @@ logger = logging.getLogger(__name__)
 
 #: File version rhino3dm writes (0 = the newest it knows).
 RHINO_FILE_VERSION = 0
+#: Free space below which a failed .3dm write is taken for a full disk, bytes.
+DISK_FULL_MARGIN_BYTES = 1 << 20
 
 
 def _rhino3dm() -> Any:
@@ -117,6 +121,9 @@ def write_3dm(form: BSplineCurve | BSplineSurface, path: str | os.PathLike[str])
 
     def write(tmp: Path) -> None:
         if not model.Write(str(tmp), RHINO_FILE_VERSION):
+            # openNURBS says only "no": a disk that is (nearly) full is the likely reason
+            if shutil.disk_usage(tmp.parent).free < DISK_FULL_MARGIN_BYTES:
+                raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(tmp))
             raise OSError(f"rhino3dm could not write {tmp}")
 
     return write_atomically(path, write, what="Rhino .3dm", error=ExportError)
