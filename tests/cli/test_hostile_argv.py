@@ -60,7 +60,7 @@ def _options(name: str) -> list[str]:
         option
         for action in SUBCOMMANDS[name]._actions
         for option in action.option_strings
-        if option not in ("-h", "--help")
+        if option not in ("-h", "--help", "--debug")  # --debug shows tracebacks, as it says
     ]
 
 

@@ -40,7 +40,10 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as err:
         raise UsageError(f"--topic: {err}") from err
     output_file(args.output, "the recording")
-    spec = msgspec.structs.replace(spec, record=RecordSpec(path=args.output, topics=topics))
+    record = spec.record or RecordSpec(path=args.output)  # keeps the file's foxglove switch
+    spec = msgspec.structs.replace(
+        spec, record=msgspec.structs.replace(record, path=args.output, topics=topics)
+    )
     clock = SimClock() if args.sim else None
     result = asyncio.run(run_launch(spec, clock=clock, handle_sigint=True))
     print_result(result, args.info)
