@@ -46,6 +46,7 @@ SUBCOMMANDS: tuple[str, ...] = (
     "_render",
     "_export",
     "_plot",
+    "_can",
 )
 
 EXIT_OK = 0
