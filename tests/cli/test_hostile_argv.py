@@ -46,21 +46,40 @@ FILES = [
 SYSTEM_PATHS = ["/dev/zero", "/dev/full", "/proc/self/mem", "/proc/version", "/no/such/file"]
 
 
-def _subcommands() -> dict[str, argparse.ArgumentParser]:
-    parser = build_parser()
-    (sub,) = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
-    return dict(sub.choices)
+def _leaves(
+    parser: argparse.ArgumentParser, words: tuple[str, ...] = ()
+) -> dict[tuple[str, ...], argparse.ArgumentParser]:
+    """Every command a user can type (``("can", "sdo", "get")``), with its parser."""
+    subs = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+    if not subs:
+        return {words: parser}
+    return {
+        leaf: leaf_parser
+        for name, child in subs[0].choices.items()
+        for leaf, leaf_parser in _leaves(child, (*words, name)).items()
+    }
 
 
-SUBCOMMANDS = _subcommands()
+COMMANDS = _leaves(build_parser())
+#: Options never drawn: --debug shows tracebacks (as it says); a dump's --duration
+#: may be a day long (as asked), so a dump keeps the one given below.
+NOT_DRAWN = {"-h", "--help", "--debug"}
+NOT_DRAWN_IN = {("can", "dump"): {"--duration"}}
+#: What a command line starts with, so that a valid one is a short job: the demo
+#: on a small launch file, the CAN tools on a fresh virtual bus that none answers.
+_PREFIX = {
+    ("demo",): lambda files, out: ["--config", str(files["good.toml"]), "--out", str(out / "d")],
+    ("can", "dump"): lambda files, out: ["--duration", "0.5"],
+}
 
 
-def _options(name: str) -> list[str]:
+def _options(command: tuple[str, ...]) -> list[str]:
+    skip = NOT_DRAWN | NOT_DRAWN_IN.get(command, set())
     return [
         option
-        for action in SUBCOMMANDS[name]._actions
+        for action in COMMANDS[command]._actions
         for option in action.option_strings
-        if option not in ("-h", "--help", "--debug")  # --debug shows tracebacks, as it says
+        if option not in skip
     ]
 
 
@@ -71,7 +90,7 @@ def files(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
 
 @st.composite
 def command_lines(draw: st.DrawFn, files: dict[str, Path], out: Path) -> list[str]:
-    name = draw(st.sampled_from(sorted(SUBCOMMANDS)))
+    command = draw(st.sampled_from(sorted(COMMANDS)))
     value = st.one_of(
         st.sampled_from(WORDS),
         st.sampled_from(FILES).map(lambda f: str(files[f])),
@@ -82,10 +101,11 @@ def command_lines(draw: st.DrawFn, files: dict[str, Path], out: Path) -> list[st
         st.floats().map(repr),
         st.integers(-(2**66), 2**66).map(str),
     )
-    argv = [name]
-    if name == "demo":  # the full demo runs half a minute: a small launch file unless replaced
-        argv += ["--config", str(files["good.toml"]), "--out", str(out / "demo")]
-    options = _options(name)
+    argv = list(command)
+    if command[0] == "can":  # a bus of its own (the drawn options may replace it)
+        argv += ["-i", "virtual", "-c", f"fuzz-{out.name}"]
+    argv += _PREFIX.get(command, lambda files, out: [])(files, out)
+    options = _options(command)
     for _ in range(draw(st.integers(0, 4))):
         if options and draw(st.booleans()):
             argv.append(draw(st.sampled_from(options)))
@@ -112,6 +132,9 @@ def test_a_generated_command_line_ends_as_documented(
 
 
 def test_every_subcommand_is_fuzzed() -> None:
-    """The draws cover each subcommand (a parser change cannot leave one out)."""
-    assert {"demo", "launch", "record", "replay", "info", "render", "export"} <= set(SUBCOMMANDS)
-    assert all(_options(name) for name in SUBCOMMANDS), "every subcommand has options to draw"
+    """The draws cover each command (a parser change cannot leave one out)."""
+    tops = {command[0] for command in COMMANDS}
+    assert {"demo", "launch", "record", "replay", "info", "render", "export"} <= tops
+    assert ("can", "sdo", "get") in COMMANDS  # nested commands are walked into
+    bare = [c for c in COMMANDS if not _options(c) and not COMMANDS[c]._get_positional_actions()]
+    assert bare == [], f"commands with nothing to draw: {bare}"

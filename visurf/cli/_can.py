@@ -43,7 +43,14 @@ from visurf.drivers.canopen import (
 from visurf.errors import UsageError
 
 from . import EXIT_FAILED, EXIT_OK
-from ._args import add_command, int_at_least
+from ._args import add_command, int_at_least, number_in, output_file
+
+#: The longest answer wait (--wait, --sdo-timeout) a command takes, s.
+MAX_WAIT_S = 60.0
+#: The longest --duration of a dump, s (a day; Ctrl-C ends one at any time).
+MAX_DUMP_S = 86_400.0
+#: The bit rates a CANopen (classical CAN) bus can have, bit/s: as in rig files.
+MIN_BITRATE, MAX_BITRATE = 10_000, 1_000_000
 
 
 def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -58,7 +65,11 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         "--ids", default="1-127", help="node ids to ask, e.g. 1-127 or 1,2,5-8 (1-127)"
     )
     scan.add_argument(
-        "--wait", type=float, default=0.3, metavar="S", help="how long answers are awaited (0.3 s)"
+        "--wait",
+        type=number_in(0.001, MAX_WAIT_S, "--wait"),
+        default=0.3,
+        metavar="S",
+        help="how long answers are awaited (0.3 s)",
     )
     scan.set_defaults(func=_scan)
 
@@ -81,7 +92,12 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     _bus_options(dump_)
     dump_.add_argument("-o", "--out", type=Path, help="write to this file (default: the terminal)")
     dump_.add_argument("--count", type=int_at_least(1, "--count"), help="stop after N frames")
-    dump_.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
+    dump_.add_argument(
+        "--duration",
+        type=number_in(0.001, MAX_DUMP_S, "--duration"),
+        metavar="S",
+        help="stop after S seconds",
+    )
     dump_.set_defaults(func=_dump)
 
     eds = commands.add_parser("eds", help="check an EDS file")
@@ -103,9 +119,17 @@ def _bus_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--bus", help="which of the rig file's buses")
     parser.add_argument("-i", "--interface", help="python-can interface (socketcan, pcan, ...)")
     parser.add_argument("-c", "--channel", help="python-can channel (can0, PCAN_USBBUS1, ...)")
-    parser.add_argument("--bitrate", type=int, help="bit/s (1000000)")
     parser.add_argument(
-        "--sdo-timeout", type=float, default=0.3, metavar="S", help="SDO answer timeout (0.3 s)"
+        "--bitrate",
+        type=int_at_least(MIN_BITRATE, "--bitrate", MAX_BITRATE),
+        help="bit/s (1000000)",
+    )
+    parser.add_argument(
+        "--sdo-timeout",
+        type=number_in(0.001, MAX_WAIT_S, "--sdo-timeout"),
+        default=0.3,
+        metavar="S",
+        help="SDO answer timeout (0.3 s)",
     )
 
 
@@ -180,7 +204,12 @@ def _scan(args: argparse.Namespace) -> int:
     with BusTool(_bus(args, _rig(args), None), sdo_timeout_s=args.sdo_timeout) as tool:
         found = tool.scan(ids, wait_s=args.wait)
     if not found:
-        print(f"no node answered on {tool.bus.name} ({tool.bus.interface} {tool.bus.channel})")
+        print(
+            f"visurf can scan: error: no node answered on {tool.bus.name} "
+            f"({tool.bus.interface} {tool.bus.channel}); check the wiring, the bit rate "
+            "and the ids asked (--ids)",
+            file=sys.stderr,
+        )
         return EXIT_FAILED
     print(
         f"{'id':>3}  {'device type':<11} {'vendor':<10} {'product':<10} {'revision':<10} "
@@ -232,6 +261,8 @@ def _sdo_set(args: argparse.Namespace) -> int:
 
 def _dump(args: argparse.Namespace) -> int:
     bus = _bus(args, _rig(args), None)
+    if args.out is not None:  # a log written as the frames come, like candump's
+        output_file(args.out, "the dump")
     if args.out is None:
         dump(bus, sys.stdout, count=args.count, duration_s=args.duration)
         return EXIT_OK
@@ -244,7 +275,14 @@ def _dump(args: argparse.Namespace) -> int:
 def _eds_check(args: argparse.Namespace) -> int:
     lines, usable = eds_report(read_eds(str(args.file), 1), args.mode)
     print("\n".join(lines))
-    return EXIT_OK if usable else EXIT_FAILED
+    if not usable:
+        print(
+            f"visurf can eds check: error: {args.file} does not describe a drive the master "
+            f"can run in {args.mode.upper()} (the report above says why)",
+            file=sys.stderr,
+        )
+        return EXIT_FAILED
+    return EXIT_OK
 
 
 def _pdo(args: argparse.Namespace) -> int:

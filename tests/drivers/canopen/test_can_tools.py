@@ -50,8 +50,8 @@ def test_scan_lists_the_nodes_with_identity_and_nmt_state(
 def test_scan_of_an_empty_range_fails(
     sim: SimRig, channel: str, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    code, out, _ = _can(capsys, "scan", "-i", "virtual", "-c", channel, "--ids", "20-22")
-    assert code == 1 and out.startswith(f"no node answered on {channel}")
+    code, _, err = _can(capsys, "scan", "-i", "virtual", "-c", channel, "--ids", "20-22")
+    assert code == 1 and err.startswith(f"visurf can scan: error: no node answered on {channel}")
 
 
 def test_sdo_get_and_set_typed_by_the_rig_files_eds(
@@ -123,8 +123,8 @@ def test_dump_writes_candump_log_lines(
 
 
 def test_eds_check_says_what_a_drive_lacks(capsys: pytest.CaptureFixture[str]) -> None:
-    code, out, _ = _can(capsys, "eds", "check", str(IPOS), "--mode", "csp")
-    assert code == 1
+    code, out, err = _can(capsys, "eds", "check", str(IPOS), "--mode", "csp")
+    assert code == 1 and err.startswith("visurf can eds check: error:") and "CSP" in err
     assert "  REFUSED 0x6502 (supported drive modes) = 0x001F0065 lists PP" in out
     assert "  absent  0x1016:01: leave dead_master.consumer_ms (watch the master) out" in out
     assert out.splitlines()[-1] == (

@@ -259,6 +259,10 @@ def test_rig_file_content_is_refused_at_load_in_one_line(edit: Any, message: str
             "of its own (0x181..0x580 or 0x680..0x6DF)",
         ),
         (
+            lambda d: d["buses"]["can0"].update(interface="sockcan"),
+            "$.buses.can0.interface: unknown python-can interface 'sockcan'; use one of",
+        ),
+        (
             lambda d: d["buses"]["can0"].update(bitrate=5),
             "$.buses.can0.bitrate: expected an integer in [10000, 1000000], got 5",
         ),

@@ -18,7 +18,7 @@ from collections.abc import Callable
 import can
 import canopen
 
-from visurf.errors import CanBusError
+from visurf.errors import CanBusError, ConfigError
 
 from ._frames import MalformedFrame, RateLimitedLog, frame_rule
 from ._rigmodel import BusConfig
@@ -151,12 +151,27 @@ class _GuardedListener(can.Listener):
         """Nothing to release."""
 
 
+def check_interface(interface: str, where: str) -> None:
+    """Refuse an interface name python-can does not know (a typo is the user's to fix).
+
+    Raises:
+        ConfigError: naming ``where``, the name and the interfaces there are.
+    """
+    if interface not in can.interfaces.VALID_INTERFACES:
+        known = ", ".join(sorted(can.interfaces.VALID_INTERFACES))
+        raise ConfigError(
+            f"{where}: unknown python-can interface {interface!r}; use one of {known}"
+        )
+
+
 def open_can_bus(bus: BusConfig) -> can.BusABC:
     """Open ``bus`` with python-can (``virtual`` as :class:`FastVirtualBus`).
 
     Raises:
+        ConfigError: python-can has no interface of that name.
         CanBusError: python-can could not open the interface (the cause is chained).
     """
+    check_interface(bus.interface, f"bus {bus.name}")
     try:
         if bus.interface == "virtual":
             # python-can's virtual bus, with a cheaper per-receiver copy (see _vbus)
@@ -179,6 +194,7 @@ def open_network(bus: BusConfig, *, notifier_cycle_s: float) -> GuardedNetwork:
             :func:`close_network` waits for the Notifier thread to stop.
 
     Raises:
+        ConfigError: python-can has no interface of that name.
         CanBusError: python-can could not open the interface (the cause is chained).
     """
     network = GuardedNetwork(open_can_bus(bus), bus.name)

@@ -33,6 +33,7 @@ from visurf.errors import ConfigError
 from . import _od, _rigcheck
 from ._eds import Eds, EdsFiles
 from ._mapping import comm_index, existing_objects
+from ._network import check_interface
 from ._rigmodel import (
     FORCE_UNITS,
     TORQUE_UNITS,
@@ -283,6 +284,7 @@ def _bus(source: str, name: str, raw: Any) -> BusConfig:
     bus: _BusFile = _schema.convert(
         raw, _BusFile, source=source, path=f"$.buses.{name}", error=ConfigError
     )
+    check_interface(bus.interface, f"{source}: $.buses.{name}.interface")
     return BusConfig(
         name=name, interface=bus.interface, channel=str(bus.channel), bitrate=bus.bitrate
     )
