@@ -26,6 +26,7 @@ SUITES: tuple[str, ...] = (
     "foxglove",
     "haptics",
     "busfuzz",
+    "transport",
 )
 
 

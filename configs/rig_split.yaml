@@ -24,6 +24,8 @@ rig:
   master_heartbeat_ms: 100  # ... every this many ms, sent by the cycle itself (0: none)
   pdo_miss_limit: 50        # consecutive cycles without a node's TPDO -> fault
   foreign_sync: warn        # SYNC frames another producer sent: warn, or quick_stop
+  realtime_priority: auto   # SCHED_FIFO for the device's process: auto (when it runs alone;
+                            # one line when not permitted), on (refuse without it), off
 
 buses:
   can0:
@@ -155,7 +157,8 @@ haptics:
   contact:                      # defaults; a contact carries its tool's stiffness and
     stiffness_n_per_m: 2000.0   # its form's hardness (/<tool>/stiffness_n_per_m,
     hardness_n: 8.0             # /forms/<id>/hardness_n) when they are set
-    max_age_s: 0.05             # an older contact counts as no contact
+    max_age_s: 0.1              # an older contact proxy is stale: its force fades out
+    fade_s: 0.1                 # over this long, linearly (and back in when fresh again)
   safety:
     force_max_n: 20.0           # clamp of the rendered contact force
     ramp_s: 0.2                 # rendered forces ramp in over this after enabling

@@ -45,6 +45,8 @@ SUBCOMMANDS: tuple[str, ...] = (
     "_info",
     "_render",
     "_export",
+    "_node",
+    "_topic",
     "_plot",
     "_can",
 )

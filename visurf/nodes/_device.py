@@ -17,11 +17,16 @@ topic                         message                                    what
 ``/device/status``            :class:`~visurf.messages.DeviceStatus`     state, reason, rate
 ============================  =========================================  ==============
 
-and subscribes ``/tool/contact`` (:class:`~visurf.messages.Contact`): each
-contact goes to the loop with the tool's stiffness (``/<tool>/stiffness_n_per_m``)
-and the form's hardness (``/forms/<id>/hardness_n``) read from the system's
-parameters, so the force the user feels and the point where the form yields
-agree, and a hardness changed at run time is felt at once.
+and subscribes ``/tool/proxy`` (:class:`~visurf.messages.ContactProxy`): each
+proxy, a local plane with the tool's stiffness and the form's hardness in
+force when the tool node computed it (so the force the user feels and the
+point where the form yields agree, and a hardness changed at run time is felt
+at once), goes to the loop, which renders it every cycle against the current
+pose. ``/system/nodes`` (:class:`~visurf.messages.NodeStatus`, from the
+transport bridge) says when a tool node of another process is gone: its
+proxy's force fades out at once, without waiting for the proxy to go stale.
+The device needs nothing from the modeller to stay safe: a modeller that
+freezes or dies only stops the proxies, and their force fades to zero.
 
 Stamps are the cycle's SYNC time on the monotonic clock, which is the
 :class:`~visurf.actors.WallClock`'s time: a device runs in real time only.
@@ -57,16 +62,24 @@ import asyncio
 import contextlib
 import gc
 import logging
+import os
 import sys
 from collections.abc import Sequence
 from typing import Any, Literal
 
 from visurf import names
 from visurf.actors import Actor, OverflowPolicy, QoS
-from visurf.drivers.canopen import CanopenMaster, DeviceSample, RigConfig, open_device
+from visurf.drivers.canopen import (
+    CanopenMaster,
+    DeviceSample,
+    RigConfig,
+    bounded_realtime,
+    make_process_normal,
+    open_device,
+)
 from visurf.drivers.haptics import HapticLoop, HapticsParams
-from visurf.errors import ActorError, DeviceError, SafetyStopError
-from visurf.messages import Contact, DeviceStatus, ForceCommand, SelectTool
+from visurf.errors import DeviceError, SafetyStopError
+from visurf.messages import DeviceStatus, ForceCommand, NodeStatus, SelectTool
 from visurf.nodes._scripted import SelectEvent
 
 logger = logging.getLogger(__name__)
@@ -115,6 +128,15 @@ class DeviceNode(Actor):
             at start-up a full collection of the ~130k objects of the rig, the
             actors and numpy/numba took 50-100 ms here, 25-50 cycles at 500 Hz
             during which the event loop held the GIL.
+        realtime_priority: SCHED_FIFO priority (1..99) of the node's process
+            while the rig runs (every thread: see the driver's ``_realtime``;
+            a thread that runs 0.2 s without blocking puts the process back
+            under normal scheduling), None for normal scheduling.
+        realtime_required: refuse to run when the priority is not granted.
+
+    Attributes:
+        realtime_granted: what the scheduler granted: ``"SCHED_FIFO <priority>"``,
+            ``"off"`` or ``"refused"``.
 
     Raises:
         ValueError: a hand for a backend that is not ``sim``.
@@ -133,6 +155,8 @@ class DeviceNode(Actor):
         enable: bool = True,
         switch_interval_s: float | Literal["auto"] | None = "auto",
         freeze_gc: bool = True,
+        realtime_priority: int | None = None,
+        realtime_required: bool = False,
     ) -> None:
         super().__init__(name, mailbox_capacity=16, overflow=OverflowPolicy.REJECT)
         if hand is not None and rig.backend != "sim":
@@ -152,6 +176,9 @@ class DeviceNode(Actor):
             )
         self.switch_interval_s: float | None = switch_interval_s
         self.freeze_gc = freeze_gc
+        self.realtime_priority = realtime_priority
+        self.realtime_required = realtime_required
+        self.realtime_granted = "off"
         self.master: CanopenMaster | None = None
         self.loop = HapticLoop(self.params, rig.cycle_s, self._trip)
         self.error: SafetyStopError | None = None
@@ -161,8 +188,6 @@ class DeviceNode(Actor):
         self._stack: contextlib.AsyncExitStack | None = None
         self._stopping = False
         self._next_event = 0
-        self._stiffness: dict[str, names.Param[float]] = {}
-        self._hardness: dict[str, names.Param[float]] = {}
 
     # -- lifecycle --------------------------------------------------------------------
 
@@ -173,7 +198,8 @@ class DeviceNode(Actor):
             ConfigError, CanBusError, NodeTimeoutError: the rig did not come up.
             SafetyStopError, DriveFaultError: the drives could not be enabled.
         """
-        self.subscribe(names.CONTACT, self._on_contact, QoS.latest())
+        self.subscribe(names.PROXY, self.loop.set_proxy, QoS.latest())
+        self.subscribe(names.NODES, self._on_node, QoS(64))
         if self.master is not None:
             return  # a restart: the device is still open and publishing
         stack = contextlib.AsyncExitStack()
@@ -184,20 +210,26 @@ class DeviceNode(Actor):
             options: dict[str, Any] = {}
             if self.rig.backend == "sim":
                 options["hand"] = self.hand
+            if self.realtime_priority is not None:
+                stack.enter_context(bounded_realtime())  # a runaway cannot hold a core
             master = await stack.enter_async_context(
                 open_device(
                     self.rig,
                     on_cycle=self.loop.on_cycle,
                     notifier_cycle_s=self.notifier_cycle_s,
+                    realtime_priority=self.realtime_priority,
                     **options,
                 )
             )
+            if self.realtime_priority is not None:
+                stack.callback(make_process_normal)
             # before enabling: the loop may need to quick-stop from its first enabled cycle
             self.master = master
             stream = master.subscribe()
             stack.callback(master.unsubscribe, stream)
             if self.enable_drives:
                 await master.enable()
+            self._check_realtime()
             if self.freeze_gc:
                 gc.freeze()
                 stack.callback(gc.unfreeze)
@@ -209,6 +241,20 @@ class DeviceNode(Actor):
         logger.info("%s: rig %s up at %.0f Hz", self.name, self.rig.source, self.rig.cycle_hz)
         self.system.add_task(self._pump(stream), name=f"{self.name}:samples", daemon=True)
         self.system.add_task(self._watchdog(), name=f"{self.name}:watchdog", daemon=True)
+
+    def _check_realtime(self) -> None:
+        """Note what the scheduler granted (cycles have run: the clock asked for it)."""
+        if self.realtime_priority is None:
+            return
+        getter = getattr(os, "sched_getscheduler", None)
+        granted = getter is not None and getter(0) == os.SCHED_FIFO
+        self.realtime_granted = f"SCHED_FIFO {self.realtime_priority}" if granted else "refused"
+        if not granted and self.realtime_required:
+            raise SafetyStopError(
+                f"{self.name}: realtime_priority is on but SCHED_FIFO was refused; run as "
+                "root, grant CAP_SYS_NICE or an rtprio limit, or set realtime_priority: auto"
+            )
+        logger.info("%s: scheduling %s", self.name, self.realtime_granted)
 
     async def on_stop(self) -> None:
         """Quick-stop the drives if moving and close the rig. Raises nothing it can avoid."""
@@ -240,26 +286,9 @@ class DeviceNode(Actor):
 
     # -- event-loop side ------------------------------------------------------------------
 
-    def _param(self, name: names.Param[float]) -> float | None:
-        try:
-            return float(self.system.params.get(name))
-        except (KeyError, TypeError, ValueError):
-            return None
-
-    def _on_contact(self, contact: Contact) -> None:
-        # the parameters' names are made once per tool and form, not per contact
-        stiffness = self._stiffness.get(contact.tool)
-        if stiffness is None:
-            stiffness = self._stiffness[contact.tool] = names.stiffness(contact.tool)
-        hardness_n = None
-        if contact.form_id:
-            hardness = self._hardness.get(contact.form_id)
-            if hardness is None:
-                hardness = self._hardness[contact.form_id] = names.hardness(contact.form_id)
-            hardness_n = self._param(hardness)
-        self.loop.set_contact(
-            contact, stiffness_n_per_m=self._param(stiffness), hardness_n=hardness_n
-        )
+    def _on_node(self, status: NodeStatus) -> None:
+        if not status.alive:
+            self.loop.drop_proxy(status.node)
 
     async def _pump(self, stream: Any) -> None:
         async for sample in stream:
@@ -336,13 +365,12 @@ class DeviceNode(Actor):
         self.publish(names.STATUS, status)
 
     async def _fire_events(self, t_s: float) -> None:
+        """Timed tool switches go out on the tool nodes' ``/<tool>/select`` topics, so a
+        tool node in another process (the modeller) gets them as one in this one does."""
         while self._next_event < len(self.events) and self.events[self._next_event].t_s <= t_s:
             ev = self.events[self._next_event]
             self._next_event += 1
-            try:
-                await self.system.actor(ev.tool_actor).tell(SelectTool(t_s, ev.tool))
-            except (KeyError, ActorError) as err:
-                logger.warning("%s: cannot switch tool of %s: %s", self.name, ev.tool_actor, err)
+            self.publish(names.tool_select(ev.tool_actor), SelectTool(t_s, ev.tool))
 
     async def receive(self, message: Any) -> Any:
         """The node takes no mailbox messages.

@@ -16,8 +16,10 @@ from __future__ import annotations
 import asyncio
 import concurrent.futures
 import contextlib
+import ctypes
 import logging
 import multiprocessing
+import os
 import signal
 import time
 from typing import Any
@@ -61,11 +63,25 @@ def _job(
     return result, compaction, seconds, text
 
 
-def _ignore_interrupts() -> None:
-    """The worker's start: a Ctrl-C in the terminal reaches the whole process group;
-    the node that owns the worker stops it, so the worker itself ignores SIGINT
-    (else it would print a KeyboardInterrupt traceback of its own)."""
+#: Linux prctl(2): the signal a process gets when its parent dies.
+_PR_SET_PDEATHSIG = 1
+
+
+def _die_with_parent(parent_pid: int) -> None:
+    """The worker's initializer: end with the form node's process, whatever kills it
+    (a SIGKILL leaves no chance to shut the pool down): no orphan outlives a launch.
+
+    A Ctrl-C in the terminal reaches the whole process group; the node that owns
+    the worker stops it, so the worker itself ignores SIGINT (else it would print
+    a KeyboardInterrupt traceback of its own)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+    except (OSError, AttributeError):  # not Linux: the pool's own checks remain
+        return
+    if os.getppid() != parent_pid:  # the parent died before prctl took effect
+        os._exit(1)
 
 
 def _warm_up() -> None:
@@ -105,7 +121,8 @@ class DeformWorker:
         self._pool = concurrent.futures.ProcessPoolExecutor(
             max_workers=1,
             mp_context=multiprocessing.get_context("spawn"),
-            initializer=_ignore_interrupts,
+            initializer=_die_with_parent,
+            initargs=(os.getpid(),),
         )
         self._pool.submit(_warm_up)  # start the process now: the first request need not
 

@@ -12,7 +12,9 @@ Public surface:
 - Bus load: :func:`bus_loads`, :func:`check_bus_load`, :func:`frame_bits`.
 - The ``visurf can`` commands' work: :class:`BusTool` (scan, SDO, a node's PDOs),
   :func:`dump` (candump log), :func:`eds_report` (what a drive's EDS lacks).
-- :func:`make_realtime`: SCHED_FIFO for the calling thread, where permitted.
+- :func:`make_realtime`: SCHED_FIFO for the calling thread, where permitted;
+  :func:`make_process_normal` back to normal scheduling; :func:`bounded_realtime`
+  how long a real-time thread may run without blocking.
 - The simulated rig (backend ``sim``): :class:`SimRig`, :class:`SimBackend` and
   the scripted hands :class:`ForceScript` and :class:`TrajectoryHand`, imported
   from :mod:`visurf.drivers.canopen._sim` only on first use (module
@@ -32,7 +34,7 @@ from ._eds import Eds, EdsFiles, load_eds, read_eds
 from ._emcy import EmcyRecord, describe_emcy
 from ._mapping import PdoLayout, pdo_layouts
 from ._master import CanopenMaster
-from ._realtime import make_realtime
+from ._realtime import bounded_realtime, make_process_normal, make_realtime
 from ._rigfile import load_rig, parse_rig
 from ._rigmodel import (
     BusConfig,
@@ -114,6 +116,7 @@ __all__ = [
     "TrajectoryHand",
     "WrenchAxis",
     "backend_class",
+    "bounded_realtime",
     "bus_loads",
     "check_bus_load",
     "decode_statusword",
@@ -127,6 +130,7 @@ __all__ = [
     "frame_bits",
     "load_eds",
     "load_rig",
+    "make_process_normal",
     "make_realtime",
     "next_command",
     "open_device",
