@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -104,3 +105,20 @@ def test_an_entry_point_that_is_not_an_export_format_is_refused(
         default_formats().load("bad")
     assert isinstance(default_formats().load("iges"), ExportFormat)
     assert "push" in default_registry(entry_points=False)
+
+
+def test_a_ctrl_c_during_a_held_block_is_raised_after_it_whole() -> None:
+    """A library that swallows every exception while it imports cannot eat the Ctrl-C."""
+    from visurf._plugins import interrupts_held
+
+    swallowed = []
+    with pytest.raises(KeyboardInterrupt), interrupts_held():
+        try:  # what trimesh does around its optional imports
+            signal.raise_signal(signal.SIGINT)
+            ran_on = True
+        except BaseException as err:
+            swallowed.append(err)
+        assert ran_on and swallowed == []  # the block went on
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
+    with interrupts_held():  # no Ctrl-C: nothing raised
+        pass

@@ -25,11 +25,14 @@ the names it exports from heavy modules (vispy, the simulator).
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 import importlib.metadata
 import logging
 import re
-from collections.abc import Callable, Mapping
+import signal
+import threading
+from collections.abc import Callable, Iterator, Mapping
 from typing import Any, Generic, TypeVar
 
 logger = logging.getLogger(__name__)
@@ -40,23 +43,32 @@ _NAME = re.compile(r"^[a-z0-9][a-z0-9_.-]{0,63}$")
 _PATH = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_][\w.]*$")
 
 
-def raise_if_interrupted(err: BaseException) -> None:
-    """Re-raise a Ctrl-C that an import reported as an ImportError.
+@contextlib.contextmanager
+def interrupts_held() -> Iterator[None]:
+    """Hold a Ctrl-C that comes during the block, and raise it when the block ends.
 
-    An extension module's initialisation (OpenCASCADE's, rhino3dm's) turns a
-    KeyboardInterrupt during it into an ImportError; taken for a missing
-    package, a Ctrl-C would end in "install X" and exit 2.
+    For imports of third-party packages: some catch every exception while they
+    load their optional parts (trimesh keeps a KeyboardInterrupt as a stand-in
+    for the module it was importing, and fails later with a TypeError), or
+    report it as an ImportError (OpenCASCADE, rhino3dm: taken for a missing
+    package, a Ctrl-C would end in "install X"). Held, it reaches the command
+    whole, a moment later. Outside the main thread (where no signal handler
+    runs) the block runs as it is.
 
     Raises:
-        KeyboardInterrupt: if one is in ``err``'s chain of causes.
+        KeyboardInterrupt: after the block, if Ctrl-C came during it.
     """
-    seen: set[int] = set()
-    cause: BaseException | None = err
-    while cause is not None and id(cause) not in seen:
-        if isinstance(cause, KeyboardInterrupt):
-            raise KeyboardInterrupt from err
-        seen.add(id(cause))
-        cause = cause.__cause__ or cause.__context__
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    held: list[int] = []
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: held.append(signum))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if held:
+        raise KeyboardInterrupt
 
 
 def import_path(path: str) -> Any:
@@ -68,11 +80,8 @@ def import_path(path: str) -> Any:
         KeyboardInterrupt: a Ctrl-C came while it was imported.
     """
     module_name, _, attr = path.partition(":")
-    try:
+    with interrupts_held():
         obj: Any = importlib.import_module(module_name)
-    except ImportError as err:
-        raise_if_interrupted(err)
-        raise
     for part in attr.split("."):
         obj = getattr(obj, part)
     return obj

@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from visurf._atomic import write_atomically
+from visurf._plugins import interrupts_held
 from visurf.errors import ExportError
 from visurf.exports._common import check_form
 from visurf.forms import BSplineSurface
@@ -82,18 +83,17 @@ def tessellation(
 
 
 def _trimesh_bytes(vertices: FloatArray, normals: FloatArray, faces: IntArray, fmt: str) -> bytes:
-    import trimesh
+    with interrupts_held():  # trimesh keeps a Ctrl-C during its imports as a module
+        import trimesh
+        from trimesh.exchange.obj import export_obj
+        from trimesh.exchange.stl import export_stl_ascii
 
     mesh = trimesh.Trimesh(
         vertices=vertices, faces=faces, vertex_normals=normals, process=False, validate=False
     )
     if fmt == "obj":
-        from trimesh.exchange.obj import export_obj
-
         text = export_obj(mesh, include_normals=True, include_color=False, digits=OBJ_DECIMALS)
         return str(text).encode("ascii")
-    from trimesh.exchange.stl import export_stl_ascii
-
     return export_stl_ascii(mesh).encode("ascii")
 
 

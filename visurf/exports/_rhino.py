@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from visurf._atomic import write_atomically
-from visurf._plugins import raise_if_interrupted
+from visurf._plugins import interrupts_held
 from visurf.errors import ExportError
 from visurf.exports._common import active_range, check_form, points_3d
 from visurf.forms import BSplineCurve, BSplineSurface
@@ -36,9 +36,9 @@ DISK_FULL_MARGIN_BYTES = 1 << 20
 
 def _rhino3dm() -> Any:
     try:
-        import rhino3dm
+        with interrupts_held():  # Ctrl-C while it loads: not a missing package
+            import rhino3dm
     except ImportError as err:  # pragma: no cover - a core dependency
-        raise_if_interrupted(err)
         raise ExportError(
             "Rhino .3dm export needs the rhino3dm package: pip install 'rhino3dm>=8.9'"
         ) from err

@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 
 from visurf._atomic import write_atomically
-from visurf._plugins import raise_if_interrupted
+from visurf._plugins import interrupts_held
 from visurf.errors import ExportError
 from visurf.exports._common import active_range, check_form, points_3d
 from visurf.forms import BSplineCurve, BSplineSurface
@@ -52,22 +52,22 @@ def occ() -> SimpleNamespace:
         ExportError: if the optional package is not installed (says how to install it).
     """
     try:
-        from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeEdge, BRepBuilderAPI_MakeFace
-        from OCP.Geom import Geom_BSplineCurve, Geom_BSplineSurface
-        from OCP.gp import gp_Pnt
-        from OCP.IFSelect import IFSelect_ReturnStatus
-        from OCP.Interface import Interface_Static
-        from OCP.Message import Message, Message_Gravity
-        from OCP.OCP.collections import (
-            Array1_double,
-            Array1_gp_Pnt,
-            Array1_int,
-            Array2_double,
-            Array2_gp_Pnt,
-        )
-        from OCP.STEPControl import STEPControl_AsIs, STEPControl_Writer
+        with interrupts_held():  # Ctrl-C while OpenCASCADE loads: not a missing package
+            from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeEdge, BRepBuilderAPI_MakeFace
+            from OCP.Geom import Geom_BSplineCurve, Geom_BSplineSurface
+            from OCP.gp import gp_Pnt
+            from OCP.IFSelect import IFSelect_ReturnStatus
+            from OCP.Interface import Interface_Static
+            from OCP.Message import Message, Message_Gravity
+            from OCP.OCP.collections import (
+                Array1_double,
+                Array1_gp_Pnt,
+                Array1_int,
+                Array2_double,
+                Array2_gp_Pnt,
+            )
+            from OCP.STEPControl import STEPControl_AsIs, STEPControl_Writer
     except ImportError as err:
-        raise_if_interrupted(err)  # Ctrl-C while OpenCASCADE loaded: not a missing package
         raise ExportError(
             f"STEP export needs OpenCASCADE's Python wheel, which is not installed: {INSTALL_HINT}"
         ) from err

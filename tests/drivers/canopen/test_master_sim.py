@@ -345,11 +345,12 @@ async def test_the_hook_runs_in_the_clock_thread(clocked: CanopenMaster) -> None
     assert threads and threads <= CLOCK_THREADS
 
 
-async def test_an_unknown_interface_is_a_can_bus_error(rig: Any) -> None:
-    from visurf.errors import CanBusError
+async def test_an_unknown_interface_is_the_user_s_to_fix(rig: Any) -> None:
+    """A typo in the interface name is a config error (exit 2), named, with the choices."""
+    from visurf.errors import ConfigError
 
     master = CanopenMaster(rig.with_bus("can0", interface="no_such_can_interface"))
-    with pytest.raises(CanBusError) as info:
+    with pytest.raises(ConfigError) as info:
         await master.start()
-    assert "cannot open bus can0 (interface 'no_such_can_interface'" in str(info.value)
-    assert info.value.__cause__ is not None
+    assert "bus can0: unknown python-can interface 'no_such_can_interface'" in str(info.value)
+    assert "socketcan" in str(info.value)
