@@ -69,7 +69,12 @@ _PR_SET_PDEATHSIG = 1
 
 def _die_with_parent(parent_pid: int) -> None:
     """The worker's initializer: end with the form node's process, whatever kills it
-    (a SIGKILL leaves no chance to shut the pool down): no orphan outlives a launch."""
+    (a SIGKILL leaves no chance to shut the pool down): no orphan outlives a launch.
+
+    A Ctrl-C in the terminal reaches the whole process group; the node that owns
+    the worker stops it, so the worker itself ignores SIGINT (else it would print
+    a KeyboardInterrupt traceback of its own)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
         libc = ctypes.CDLL(None, use_errno=True)
         libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)

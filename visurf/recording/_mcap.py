@@ -18,12 +18,13 @@ reads a file cut short up to its last complete chunk and says so.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import math
 import os
 import struct
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, BinaryIO, TypeVar
@@ -33,7 +34,8 @@ from mcap.records import Channel, Chunk, Footer, Header, Message, Metadata, Sche
 from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap.writer import CompressionType, Writer
 
-from visurf.errors import RecordingError
+from visurf._load import RECORDING, check_file
+from visurf.errors import OutputError, RecordingError
 from visurf.names import Topic, as_topic
 from visurf.recording._codec import MessageCodec
 
@@ -88,7 +90,9 @@ class RecordingWriter:
         except OSError as err:
             raise RecordingError(f"cannot create recording {self.path}: {err}") from err
         self._writer = Writer(self._fh, chunk_size=chunk_size, compression=_compression())
-        self._writer.start(profile=PROFILE, library="visurf")
+        self._guarded(lambda: self._writer.start(profile=PROFILE, library="visurf"))
+        #: Bytes of the file up to its last complete chunk: what stays if a write fails.
+        self.complete_bytes = self._pushed()
         self._schemas: dict[type, int] = {}
         self._channels: dict[str, int] = {}
         self._chunk_start_ns: int | None = None
@@ -128,23 +132,31 @@ class RecordingWriter:
         if self._fh is None:
             raise RecordingError(f"recording {self.path} is closed")
         key = (schema_name, schema_encoding)
-        sid = self._foreign_schemas.get(key)
-        if sid is None:
-            sid = self._writer.register_schema(schema_name, schema_encoding, schema_data)
-            self._foreign_schemas[key] = sid
-        cid = self._channels.get(topic)
-        if cid is None:
-            cid = self._writer.register_channel(topic, message_encoding, sid)
-            self._channels[topic] = cid
-            self._foreign_channels[topic] = (sid, message_encoding)
-        elif self._foreign_channels.get(topic) != (sid, message_encoding):
+        known = self._foreign_schemas.get(key)
+        if topic in self._channels and self._foreign_channels.get(topic) != (
+            known,
+            message_encoding,
+        ):
             raise RecordingError(
                 f"recording {self.path}: topic {topic!r} already carries another schema"
             )
         t_ns = max(0, int(log_time_ns))
-        self._writer.add_message(
-            cid, log_time=t_ns, data=data, publish_time=t_ns, sequence=self.messages_written
-        )
+
+        def add() -> None:
+            sid = self._foreign_schemas.get(key)
+            if sid is None:
+                sid = self._writer.register_schema(schema_name, schema_encoding, schema_data)
+                self._foreign_schemas[key] = sid
+            cid = self._channels.get(topic)
+            if cid is None:
+                cid = self._writer.register_channel(topic, message_encoding, sid)
+                self._channels[topic] = cid
+                self._foreign_channels[topic] = (sid, message_encoding)
+            self._writer.add_message(
+                cid, log_time=t_ns, data=data, publish_time=t_ns, sequence=self.messages_written
+            )
+
+        self._guarded(add)
         self.messages_written += 1
 
     def write_parameters(self, t_s: float, values: dict[str, Any]) -> None:
@@ -157,7 +169,7 @@ class RecordingWriter:
             raise RecordingError(f"recording {self.path} is closed")
         data = {"t_s": repr(float(t_s))}
         data.update({name: json.dumps(value) for name, value in values.items()})
-        self._writer.add_metadata(PARAMETERS_METADATA, data)
+        self._guarded(lambda: self._writer.add_metadata(PARAMETERS_METADATA, data))
         self._chunk_start_ns = None
 
     def write(self, topic: Topic[M], message: M, log_time_s: float) -> None:
@@ -194,11 +206,15 @@ class RecordingWriter:
             self.skipped += 1
             logger.warning("recording %s: skipped a message on %s: %s", self.path, name, err)
             return
-        cid = self._channel(name, type(message))
         t_ns = max(0, round(log_time_s * _NS))
-        self._writer.add_message(
-            cid, log_time=t_ns, data=data, publish_time=t_ns, sequence=self.messages_written
-        )
+
+        def add() -> None:
+            cid = self._channel(name, type(message))
+            self._writer.add_message(
+                cid, log_time=t_ns, data=data, publish_time=t_ns, sequence=self.messages_written
+            )
+
+        self._guarded(add)
         self.messages_written += 1
         if self._chunk_start_ns is None:
             self._chunk_start_ns = t_ns
@@ -206,21 +222,60 @@ class RecordingWriter:
             self.flush()
 
     def flush(self) -> None:
-        """Close the open chunk and push it to the OS (what a crash would keep)."""
+        """Close the open chunk and push it to the OS (what a crash would keep).
+
+        Raises:
+            OutputError: the disk refused it (see :meth:`_guarded`).
+        """
         if self._fh is not None:
-            self._writer.flush()
+            self._guarded(self._writer.flush)
+            self.complete_bytes = self._pushed()
             self._chunk_start_ns = None
 
     def close(self) -> None:
-        """Write the summary and footer and close the file. Idempotent."""
+        """Write the summary and footer and close the file. Idempotent.
+
+        Raises:
+            OutputError: the disk refused the summary (the chunks stay readable).
+        """
         if self._fh is None:
             return
-        try:
-            self._writer.finish()
-        finally:
-            self._fh.close()
-            self._fh = None
+        self._guarded(self._writer.finish)
+        self._pushed()
+        self._fh.close()
+        self._fh = None
         logger.info("recording %s closed: %d messages", self.path, self.messages_written)
+
+    def _pushed(self) -> int:
+        """Push Python's buffer to the OS (so a full disk says so now); the file's size."""
+        fh = self._fh
+        if fh is None:
+            return self.complete_bytes
+        self._guarded(fh.flush)
+        return fh.tell()
+
+    def _guarded(self, write: Callable[[], None]) -> None:
+        """Run a write; if the OS refuses it (disk full, I/O error), cut the file back to
+        its last complete chunk, which readers can read, close it and raise.
+
+        Raises:
+            OutputError: naming the file, the reason and what was kept.
+        """
+        try:
+            write()
+        except OSError as err:
+            fh, self._fh = self._fh, None
+            kept = getattr(self, "complete_bytes", 0)
+            if fh is not None:
+                with contextlib.suppress(OSError):
+                    fh.truncate(kept)  # frees the space of the torn chunk
+                with contextlib.suppress(OSError):
+                    fh.close()
+            raise OutputError(
+                f"recording {self.path}: {err.strerror or err} after {self.messages_written} "
+                f"messages; the file keeps its complete chunks ({kept} bytes), readable up to "
+                "there"
+            ) from err
 
     def __enter__(self) -> RecordingWriter:
         return self
@@ -318,7 +373,8 @@ class RecordingReader:
     """
 
     def __init__(self, path: str | os.PathLike[str], codec: MessageCodec | None = None) -> None:
-        self.path = Path(path)
+        # a regular file within the cap (a FIFO or /dev/zero would be read forever)
+        self.path = check_file(path, RECORDING, RecordingError)
         self.codec = codec or MessageCodec()
         self.truncated = False
         self.note = ""

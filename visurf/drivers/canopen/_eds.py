@@ -32,6 +32,7 @@ from typing import NoReturn
 import canopen
 from canopen import objectdictionary
 
+from visurf._load import EDS, check_file
 from visurf.errors import ConfigError
 
 logger = logging.getLogger(__name__)
@@ -149,8 +150,9 @@ def read_eds(path: str, node_id: int) -> Eds:
             (the message names file, section, key and reason), or it defines no objects.
     """
     name = os.path.basename(path)
-    if not os.path.isfile(path):
+    if not os.path.exists(path):
         raise ConfigError(f"EDS file {path} does not exist; fix the node's 'eds' key")
+    check_file(path, EDS, ConfigError)  # a regular file of sane size, not a FIFO or device
     parser = configparser.RawConfigParser(inline_comment_prefixes=(";",))
     parser.optionxform = str  # type: ignore[assignment, method-assign]
     try:

@@ -24,15 +24,16 @@ from collections.abc import Mapping
 from typing import Annotated, Any, Literal, NoReturn
 
 import msgspec
-import yaml
 from msgspec import Meta
 
 from visurf import _schema
+from visurf._load import RIG, load_data
 from visurf.errors import ConfigError
 
 from . import _od, _rigcheck
 from ._eds import Eds, EdsFiles
 from ._mapping import comm_index, existing_objects
+from ._network import check_interface
 from ._rigmodel import (
     FORCE_UNITS,
     TORQUE_UNITS,
@@ -219,15 +220,7 @@ def load_rig(path: str | os.PathLike[str]) -> RigConfig:
             :class:`~visurf.errors.BusLoadError` for a bus over its ceiling).
     """
     path = os.fspath(path)
-    try:
-        with open(path, encoding="utf-8") as fh:
-            text = fh.read()
-    except OSError as err:
-        raise ConfigError(f"cannot read rig file {path}: {err.strerror}") from err
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as err:
-        raise ConfigError(f"{path}: not valid YAML: {err}") from err
+    data = load_data(path, RIG, ConfigError, syntax="yaml")
     return parse_rig(data, source=path, base_dir=os.path.dirname(os.path.abspath(path)))
 
 
@@ -291,6 +284,7 @@ def _bus(source: str, name: str, raw: Any) -> BusConfig:
     bus: _BusFile = _schema.convert(
         raw, _BusFile, source=source, path=f"$.buses.{name}", error=ConfigError
     )
+    check_interface(bus.interface, f"{source}: $.buses.{name}.interface")
     return BusConfig(
         name=name, interface=bus.interface, channel=str(bus.channel), bitrate=bus.bitrate
     )
