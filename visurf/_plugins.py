@@ -26,11 +26,14 @@ the names it exports from heavy modules (vispy, the simulator).
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 import importlib.metadata
 import logging
 import re
-from collections.abc import Callable, Mapping
+import signal
+import threading
+from collections.abc import Callable, Iterator, Mapping
 from typing import Any, Generic, TypeVar
 
 logger = logging.getLogger(__name__)
@@ -62,15 +65,45 @@ class _EntryPoint:
         return self.entry_point.load()
 
 
+@contextlib.contextmanager
+def interrupts_held() -> Iterator[None]:
+    """Hold a Ctrl-C that comes during the block, and raise it when the block ends.
+
+    For imports of third-party packages: some catch every exception while they
+    load their optional parts (trimesh keeps a KeyboardInterrupt as a stand-in
+    for the module it was importing, and fails later with a TypeError), or
+    report it as an ImportError (OpenCASCADE, rhino3dm: taken for a missing
+    package, a Ctrl-C would end in "install X"). Held, it reaches the command
+    whole, a moment later. Outside the main thread (where no signal handler
+    runs) the block runs as it is.
+
+    Raises:
+        KeyboardInterrupt: after the block, if Ctrl-C came during it.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    held: list[int] = []
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: held.append(signum))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if held:
+        raise KeyboardInterrupt
+
+
 def import_path(path: str) -> Any:
     """Import ``"package.module:attr.sub"`` and return the attribute.
 
     Raises:
         ImportError: the module cannot be imported.
         AttributeError: it has no such attribute.
+        KeyboardInterrupt: a Ctrl-C came while it was imported.
     """
     module_name, _, attr = path.partition(":")
-    obj: Any = importlib.import_module(module_name)
+    with interrupts_held():
+        obj: Any = importlib.import_module(module_name)
     for part in attr.split("."):
         obj = getattr(obj, part)
     return obj

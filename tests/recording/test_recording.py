@@ -58,7 +58,9 @@ def test_codec_rejects_bad_data_clearly() -> None:
     bad_tool = (
         b'{"stamp_s":0,"form_id":"p","tool":{"kind":"push","size_m":"x"},"position_m":[0,0,0]}'
     )
-    with pytest.raises(RecordingError, match=r"\$\.tool\.size_m: expected a number, got \"x\""):
+    with pytest.raises(
+        RecordingError, match=r"\$\.tool\.size_m: expected a number > 0 and <= 10, got \"x\""
+    ):
         codec.decode("DeformRequest", bad_tool)
     with pytest.raises(RecordingError, match=r"\$\.tool: unknown tool kind 'pus'"):
         codec.decode("DeformRequest", bad_tool.replace(b'"push"', b'"pus"'))
@@ -124,8 +126,10 @@ def test_unreadable_files_raise_recording_error(tmp_path: Path) -> None:
     bad.write_bytes(b"this is not an mcap file at all")
     with pytest.raises(RecordingError, match="not a readable MCAP"):
         list(RecordingReader(bad))
-    with pytest.raises(RecordingError, match="no recording"):
+    with pytest.raises(RecordingError, match=r"missing\.mcap: cannot read recording: no such file"):
         RecordingReader(tmp_path / "missing.mcap")
+    with pytest.raises(RecordingError, match="is a folder, not a recording"):
+        RecordingReader(tmp_path)
 
 
 async def test_recorder_node_records_topics_and_closes(tmp_path: Path) -> None:

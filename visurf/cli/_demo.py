@@ -52,7 +52,7 @@ import msgspec
 
 from visurf import names
 from visurf.actors import ActorSystem
-from visurf.cli._args import add_command, add_resolution, image_size
+from visurf.cli._args import add_command, add_resolution, image_size, output_dir
 from visurf.cli._export import export_all, resolve_formats
 from visurf.cli._progress import bar
 from visurf.cli._render import DEFAULT_SIZE, render_messages, with_tool_selections
@@ -488,6 +488,7 @@ def run(args: argparse.Namespace) -> int:
         )
     with demo_config(args.config) as path:
         spec = load_launch(path)
+    output_dir(args.out, "the demo's files")  # after every other check: nothing made for a mistake
     result = None
     if args.window or (display_available() and not args.headless):
         from visurf.cli._demo_window import run_with_window
@@ -507,10 +508,14 @@ def run(args: argparse.Namespace) -> int:
     fault = device_fault(result.stats)
     if fault is not None:
         print(
-            f"visurf demo: error: the device quick-stopped ({fault}); the files show the form as it was"
+            f"visurf demo: error: the device quick-stopped ({fault}); the files show the form as it was",
+            file=sys.stderr,
         )
         return 1
     if not all(result.replay_matches.values()):
-        print("visurf demo: error: a process file does not replay to its final form")
+        print(
+            "visurf demo: error: a process file does not replay to its final form",
+            file=sys.stderr,
+        )
         return 1
     return 0

@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from visurf.actors import ActorSystem, SimClock, format_info
+from visurf.cli._args import output_dir, output_file
 from visurf.errors import UsageError
 from visurf.foxglove import DEFAULT_HOST, DEFAULT_PORT
 from visurf.launch import FOXGLOVE_NODE, LaunchResult, load_launch, run_launch
@@ -81,6 +82,7 @@ def print_result(result: LaunchResult, show_info: bool) -> None:
 def exit_code(result: LaunchResult, command: str) -> int:
     """The exit code of a finished run: 130 stopped, 1 failed (one line on stderr), else 0."""
     if result.reason == "stopped":
+        print("visurf: interrupted", file=sys.stderr)
         return 130
     problem = result.problem()
     if problem is not None:
@@ -98,6 +100,12 @@ def started(system: ActorSystem) -> None:
 
 def run(args: argparse.Namespace) -> int:
     spec = load_launch(args.config)
+    # outputs checked before the run: a path the user can fix is exit 2, not a failed run
+    record = args.record or (spec.record.path if spec.record is not None else None)
+    if record:
+        output_file(record, "the recording")
+    if args.save_forms:
+        output_dir(args.save_forms, "the final forms")
     if args.window:
         return _run_window(args, spec)
     clock = SimClock() if args.sim else None

@@ -23,6 +23,7 @@ from visurf.actors import (
     Clock,
     Failure,
     SimClock,
+    Strategy,
     SupervisionPolicy,
     SystemInfo,
     WallClock,
@@ -40,7 +41,6 @@ from visurf.tools import ToolRegistry, default_registry
 
 logger = logging.getLogger(__name__)
 
-SHAPE_FACTORIES = ("flat_patch",)
 WARM_UP_TIMEOUT_S = 120.0
 #: The node name of the Foxglove view.
 FOXGLOVE_NODE = "foxglove"
@@ -57,20 +57,15 @@ def make_form(spec: FormSpec, source: str = "<launch>") -> Any:
             return forms.load_form(spec.file)
         except (OSError, ValueError) as err:
             raise ConfigError(f"{source}: forms[{spec.id}].file: {err}") from err
-    shape = dict(spec.shape or {})
-    kind = shape.pop("kind")
-    if kind not in SHAPE_FACTORIES:
-        raise ConfigError(
-            f"{source}: forms[{spec.id}].shape.kind: unknown shape {kind!r}; "
-            f"known: {', '.join(SHAPE_FACTORIES)}"
-        )
-    for key in ("degree", "size_m", "center_m"):
-        if key in shape and isinstance(shape[key], list):
-            shape[key] = tuple(shape[key])
+    shape = spec.shape
+    if shape is None:  # FormSpec holds exactly one of shape and file
+        raise ConfigError(f"{source}: $.forms[{spec.id!r}]: give a shape or a file")
     try:
-        return getattr(forms, kind)(**shape)
+        return forms.flat_patch(
+            shape.n_u, shape.n_v, shape.degree, size_m=shape.size_m, center_m=shape.center_m
+        )
     except (TypeError, ValueError) as err:
-        raise ConfigError(f"{source}: forms[{spec.id}].shape: {err}") from err
+        raise ConfigError(f"{source}: $.forms[{spec.id!r}].shape: {err}") from err
 
 
 @dataclass(slots=True)
@@ -155,9 +150,11 @@ class LaunchResult:
 async def _spawn_nodes(
     system: ActorSystem, spec: LaunchSpec, registry: ToolRegistry
 ) -> list[FormActor]:
+    # the rig file and hand first: a bad one is said before any worker process starts
+    device = _device_node(spec, simulated=isinstance(system.clock, SimClock))
     form_actors = await spawn_warm(system, spec, spec, registry)
     if not system.stopping:
-        spawn_sources(system, spec)
+        spawn_sources(system, spec, device)
     return form_actors
 
 
@@ -246,8 +243,9 @@ async def spawn_warm(
     return form_actors
 
 
-def spawn_sources(system: ActorSystem, mine: LaunchSpec) -> None:
-    """Spawn the pose sources of ``mine``: its scripted nodes and its device."""
+def spawn_sources(system: ActorSystem, mine: LaunchSpec, device: DeviceNode | None = None) -> None:
+    """Spawn the pose sources of ``mine``: its scripted nodes and its device
+    (``device`` when built already, else built here)."""
     for s in mine.scripted:
         system.spawn(
             ScriptedPoseSource(
@@ -257,10 +255,21 @@ def spawn_sources(system: ActorSystem, mine: LaunchSpec) -> None:
                 events=s.events,
             )
         )
-    if mine.device is not None:
-        alone = not (mine.forms or mine.tools or mine.scripted)
-        simulated = isinstance(system.clock, SimClock)
-        system.spawn(make_device_node(mine.device, mine.source, alone=alone, simulated=simulated))
+    device = (
+        device
+        if device is not None
+        else _device_node(mine, simulated=isinstance(system.clock, SimClock))
+    )
+    if device is not None:
+        system.spawn(device)
+
+
+def _device_node(mine: LaunchSpec, *, simulated: bool = False) -> DeviceNode | None:
+    """The ``[device]`` node of ``mine``, built (its rig file read and checked), or None."""
+    if mine.device is None:
+        return None
+    alone = not (mine.forms or mine.tools or mine.scripted)
+    return make_device_node(mine.device, mine.source, alone=alone, simulated=simulated)
 
 
 def foxglove_endpoint(spec: LaunchSpec, override: str | None = None) -> str | None:
@@ -383,7 +392,8 @@ def spawn_observers(
             hardness_n=spec.forms[0].hardness_n,
             tool_spec=spec.tools[0].tool if spec.tools else None,
         )
-        system.spawn(recorder)
+        # a recorder that failed is not restarted: it would start the file anew
+        system.spawn(recorder, SupervisionPolicy(Strategy.STOP, 0, 60.0))
         result.recording = path
         result.recorder = recorder.name
     endpoint = foxglove_endpoint(spec, foxglove)

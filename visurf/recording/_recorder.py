@@ -21,6 +21,7 @@ from typing import Any
 
 from visurf import names
 from visurf.actors import Actor, OverflowPolicy, QoS, Subscription
+from visurf.errors import OutputError
 from visurf.foxglove import FoxgloveMessage, SceneStream, schema_of
 from visurf.recording._codec import MessageCodec
 from visurf.recording._mcap import RecordingWriter
@@ -38,7 +39,10 @@ class RecorderActor(Actor):
     Messages are taken from the bus synchronously (a tap: none is missed
     however fast the publisher) into a bounded queue of ``depth`` messages
     and written in this actor's task; an overflow is counted in ``dropped``
-    and logged, never silent. The file is closed in :meth:`on_stop`.
+    and logged, never silent. The file is closed in :meth:`on_stop`. A write the
+    disk refuses ends the recording (the file keeps its complete chunks) with an
+    :class:`~visurf.errors.OutputError`; spawn it with a ``stop`` supervision
+    policy, as the launch runner does: restarting it could not mend the disk.
 
     Args:
         path: the MCAP file to write.
@@ -90,6 +94,8 @@ class RecorderActor(Actor):
         self._queue.handler = self._write
         self._queue.owner = name
         self._remove_tap: Any = None
+        #: A write failed: the file holds its complete chunks and is closed.
+        self.failed = False
 
     @property
     def dropped_messages(self) -> int:
@@ -118,15 +124,21 @@ class RecorderActor(Actor):
             logger.error("%s: recording queue full, %d messages dropped", self.name, before + 1)
 
     def _write(self, item: tuple[names.Topic[Any], float, Any]) -> None:
-        if self.writer is None:
+        """Write one message; a disk that fails ends the recording (``OutputError``:
+        the file keeps its complete chunks) and the failure stops the run."""
+        if self.writer is None or self.failed:
             return
         topic, t_s, message = item
-        self.writer.write(topic, message, t_s)
-        self._last_s = t_s
-        if t_s >= self._params_checked_s + self.flush_interval_s:
-            self._record_parameters(t_s)
-        if self.scene is not None:
-            self._write_scene(self.scene.take(message, t_s))
+        try:
+            self.writer.write(topic, message, t_s)
+            self._last_s = t_s
+            if t_s >= self._params_checked_s + self.flush_interval_s:
+                self._record_parameters(t_s)
+            if self.scene is not None:
+                self._write_scene(self.scene.take(message, t_s))
+        except OutputError:
+            self.failed = True
+            raise
 
     def _record_parameters(self, t_s: float) -> None:
         """Write the parameters' values when they changed (checked every flush interval)."""
@@ -157,6 +169,8 @@ class RecorderActor(Actor):
         if self._remove_tap is not None:
             self._remove_tap()
             self._remove_tap = None
+        if self.failed:
+            return  # the file was cut back to its complete chunks already
         for item in self._queue.drain():
             self._write(item)
         if self.scene is not None:
