@@ -131,7 +131,7 @@ def test_edits_move_loci_and_jitter_by_seed() -> None:
         (
             "[[axes]]\npath = 'steps[kind=push].tool.continuity'\nvalues = [0, -1]\n",
             "$.axes[0].values[1]",
-            "continuity must be None or an int k >= 0",
+            "$.steps[1].tool.continuity: expected an integer in [0, 9], got -1",
         ),
         (
             "[[axes]]\npath = 'steps[*].loci.jitter_m'\nvalues = [-1.0]\n",
@@ -183,7 +183,7 @@ def test_a_missing_or_broken_file_is_one_line(tmp_path: Path) -> None:
 @pytest.mark.parametrize(
     ("path", "value", "where", "says"),
     [
-        ("forms.plate.hardness_n", "-1.0", "$.forms[0].hardness_n", "expected a number >= 0"),
+        ("forms.plate.hardness_n", "-1.0", "$.forms[0].hardness_n", "expected a number in [0,"),
         ("tools.nobody.stiffness_n_per_m", "1.0", "tools.nobody", "no element named 'nobody'"),
         (
             "device.haptics.admittance.damping_n_s_per_m",
@@ -191,7 +191,7 @@ def test_a_missing_or_broken_file_is_one_line(tmp_path: Path) -> None:
             "$.device.haptics.admittance.damping_n_s_per_m",
             "expected a number > 0",
         ),
-        ("tools.hand.tool.width_m", "-0.01", "$.tools[0].tool", "width_m must be a positive"),
+        ("tools.hand.tool.width_m", "-0.01", "$.tools[0].tool.width_m", "expected a number > 0"),
     ],
 )
 def test_a_bad_axis_over_a_launch_base_is_one_line_in_the_launch_schemas_words(
