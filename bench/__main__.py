@@ -27,6 +27,7 @@ SUITES: tuple[str, ...] = (
     "haptics",
     "busfuzz",
     "transport",
+    "experiments",
 )
 
 

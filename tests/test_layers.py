@@ -30,7 +30,7 @@ REPO = Path(__file__).resolve().parents[1]
 #: of a strictly lower layer (siblings in one layer do not import each other):
 #: errors/messages/names/typing and the root helpers < forms < tools, exports,
 #: drawing < actors, drivers.canopen < drivers.haptics < nodes, foxglove
-#: < recording < transport < launch < viz < cli. The drivers sit beside the actor
+#: < recording < transport < launch < viz < experiments < cli. The drivers sit beside the actor
 #: runtime: they never import it.
 LAYERS: dict[str, int] = {
     "visurf": 0,  # the root: errors, messages, names, typing, _atomic, _plugins, _schema
@@ -48,8 +48,9 @@ LAYERS: dict[str, int] = {
     "visurf.transport": 7,
     "visurf.launch": 8,
     "visurf.viz": 9,
-    "visurf.cli": 10,
-    "visurf.__main__": 11,
+    "visurf.experiments": 10,
+    "visurf.cli": 11,
+    "visurf.__main__": 12,
 }
 
 

@@ -1,6 +1,6 @@
 """The one plugin mechanism of ViSurf: a lazy registry ``name -> "module:attr"``.
 
-Every kind of plugin (tools, CAN backends, export formats) is a
+Every kind of plugin (tools, CAN backends, export formats, metrics) is a
 :class:`Registry`: a name maps to an object, or to an import path
 ``"package.module:attribute"`` resolved on first use, or to an installed
 package's entry point in the kind's group, loaded on first use too. So the
@@ -15,6 +15,7 @@ kind                          entry-point group       where
 tools                         ``visurf.tools``        :mod:`visurf.tools`
 CAN backends                  ``visurf.can_backends`` :mod:`visurf.drivers.canopen`
 export formats                ``visurf.exports``      :mod:`visurf.exports`
+experiment metrics            ``visurf.metrics``      :mod:`visurf.experiments`
 ============================  ======================  ============================
 
 There is no module-level registry: each package makes a new one from its
@@ -41,6 +42,27 @@ T = TypeVar("T")
 
 _NAME = re.compile(r"^[a-z0-9][a-z0-9_.-]{0,63}$")
 _PATH = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_][\w.]*$")
+
+
+class _EntryPoint:
+    """An installed entry point, held until first use.
+
+    Kept in a class of ours rather than tested with ``isinstance(...,
+    importlib.metadata.EntryPoint)``: once the ``importlib_metadata`` backport
+    is imported (Dask does), ``entry_points()`` hands out the backport's class.
+    """
+
+    __slots__ = ("entry_point",)
+
+    def __init__(self, entry_point: Any) -> None:
+        self.entry_point = entry_point
+
+    @property
+    def value(self) -> str:
+        return str(self.entry_point.value)
+
+    def load(self) -> Any:
+        return self.entry_point.load()
 
 
 @contextlib.contextmanager
@@ -119,7 +141,7 @@ class Registry(Generic[T]):
         self._group = group
         self._check = check
         self._hint = hint
-        self._entries: dict[str, T | str | importlib.metadata.EntryPoint] = {}
+        self._entries: dict[str, T | str | _EntryPoint] = {}
         self._loaded: dict[str, T] = {}
         for name, target in (builtins or {}).items():
             self.register(name, target)
@@ -199,7 +221,7 @@ class Registry(Generic[T]):
                     "entry point %r (%s) shadowed by a registered one", ep.name, ep.value
                 )
                 continue
-            self._entries[ep.name] = ep
+            self._entries[ep.name] = _EntryPoint(ep)
             added.append(ep.name)
         return added
 
@@ -231,7 +253,7 @@ class Registry(Generic[T]):
                 obj = import_path(entry)
             except (ImportError, AttributeError) as err:
                 raise self._error(f"{self.what} {name!r}: cannot import {entry!r}: {err}") from err
-        elif isinstance(entry, importlib.metadata.EntryPoint):
+        elif isinstance(entry, _EntryPoint):
             try:
                 obj = entry.load()
             except Exception as err:  # a third-party package may raise anything on import

@@ -49,6 +49,7 @@ SUBCOMMANDS: tuple[str, ...] = (
     "_topic",
     "_plot",
     "_can",
+    "_experiment",
 )
 
 EXIT_OK = 0

@@ -36,6 +36,7 @@ from visurf.launch._spec import (
     ViewerSpec,
     load_launch,
     parse_launch,
+    read_launch_data,
 )
 
 __all__ = [
@@ -58,6 +59,7 @@ __all__ = [
     "make_view_node",
     "parse_launch",
     "process_endpoints",
+    "read_launch_data",
     "run_launch",
     "run_process",
 ]

@@ -15,6 +15,8 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+import msgspec
+
 from visurf import forms, names
 from visurf.actors import (
     ActorSystem,
@@ -149,7 +151,7 @@ async def _spawn_nodes(
     system: ActorSystem, spec: LaunchSpec, registry: ToolRegistry
 ) -> list[FormActor]:
     # the rig file and hand first: a bad one is said before any worker process starts
-    device = _device_node(spec)
+    device = _device_node(spec, simulated=isinstance(system.clock, SimClock))
     form_actors = await spawn_warm(system, spec, spec, registry)
     if not system.stopping:
         spawn_sources(system, spec, device)
@@ -172,6 +174,7 @@ async def spawn_warm(
     Returns:
         The form nodes.
     """
+    simulated = isinstance(system.clock, SimClock)
     form_actors = []
     for f in mine.forms:
         state = (resume or {}).get(f.id)
@@ -188,8 +191,9 @@ async def spawn_warm(
             # with a device, deform in a worker: beside it its cycle thread would wait
             # for the interpreter lock; in a modeller process of its own, the tool
             # node's contact proxies would (measured in the two-process demo: proxy
-            # age p99 190 ms deforming in process, over the 100 ms max_age)
-            offload=spec.device is not None,
+            # age p99 190 ms deforming in process, over the 100 ms max_age). In
+            # simulated time the cycle is a task of this loop: deforming here keeps it exact
+            offload=spec.device is not None and not simulated,
         )
         form_actors.append(actor)
         system.spawn(actor)
@@ -251,17 +255,21 @@ def spawn_sources(system: ActorSystem, mine: LaunchSpec, device: DeviceNode | No
                 events=s.events,
             )
         )
-    device = device if device is not None else _device_node(mine)
+    device = (
+        device
+        if device is not None
+        else _device_node(mine, simulated=isinstance(system.clock, SimClock))
+    )
     if device is not None:
         system.spawn(device)
 
 
-def _device_node(mine: LaunchSpec) -> DeviceNode | None:
+def _device_node(mine: LaunchSpec, *, simulated: bool = False) -> DeviceNode | None:
     """The ``[device]`` node of ``mine``, built (its rig file read and checked), or None."""
     if mine.device is None:
         return None
     alone = not (mine.forms or mine.tools or mine.scripted)
-    return make_device_node(mine.device, mine.source, alone=alone)
+    return make_device_node(mine.device, mine.source, alone=alone, simulated=simulated)
 
 
 def foxglove_endpoint(spec: LaunchSpec, override: str | None = None) -> str | None:
@@ -305,17 +313,26 @@ DEVICE_REALTIME_PRIORITY = 50
 
 
 def make_device_node(
-    spec: DeviceSpec, source: str = "<launch>", *, alone: bool = False
+    spec: DeviceSpec, source: str = "<launch>", *, alone: bool = False, simulated: bool = False
 ) -> DeviceNode:
     """Build the ``[device]`` node: rig file, its ``haptics`` section plus overrides, hand.
 
     ``alone``: the node has its process to itself (no form or tool node beside
     it); the rig file's ``realtime_priority: auto`` then asks for SCHED_FIFO.
+    ``simulated``: the node runs in simulated time (a SimClock): backend ``sim`` only.
 
     Raises:
-        ConfigError: for an unreadable or invalid rig file, hand or override.
+        ConfigError: for an unreadable or invalid rig file, hand or override, or
+            simulated time on a rig that is not simulated.
     """
     rig = load_rig(spec.rig)
+    if simulated and rig.backend != "sim":
+        raise ConfigError(
+            f"{source}: $.system.clock: simulated time needs the simulated rig (backend sim); "
+            f'{spec.rig} has backend {rig.backend!r}: use clock = "wall"'
+        )
+    if spec.seed is not None:
+        rig = msgspec.structs.replace(rig, sim=msgspec.structs.replace(rig.sim, seed=spec.seed))
     params = merge_haptics(
         load_haptics(spec.rig), spec.haptics, source=source, path="$.device.haptics"
     )
@@ -325,8 +342,11 @@ def make_device_node(
             hand, end_s = hand_from_spec(spec.hand)
         except ValueError as err:
             raise ConfigError(f"{source}: $.device.hand: {err}") from err
-    wanted = rig.realtime_priority == "on" or (rig.realtime_priority == "auto" and alone)
-    if rig.realtime_priority == "auto" and not alone:
+    # in simulated time the cycle is a task of the event loop: no real-time thread to raise
+    wanted = not simulated and (
+        rig.realtime_priority == "on" or (rig.realtime_priority == "auto" and alone)
+    )
+    if rig.realtime_priority == "auto" and not alone and not simulated:
         logger.info(
             "%s: realtime_priority auto: normal scheduling, the device shares its process "
             "with the modeller's nodes",
@@ -341,7 +361,7 @@ def make_device_node(
             run_s=None if end_s is None else end_s + spec.settle_s,
             events=spec.events,
             realtime_priority=DEVICE_REALTIME_PRIORITY if wanted else None,
-            realtime_required=rig.realtime_priority == "on",
+            realtime_required=rig.realtime_priority == "on" and not simulated,
         )
     except ValueError as err:
         raise ConfigError(f"{source}: $.device: {err}") from err
@@ -421,6 +441,13 @@ async def run_launch(
     if len(spec.process_names()) > 1:
         from visurf.launch._supervise import run_processes
 
+        if spec.clock == "sim" or isinstance(clock, SimClock):
+            raise ConfigError(
+                f"{spec.source}: $.system.clock: simulated time is one event loop's clock and "
+                f"runs every node in one process; this launch names {len(spec.process_names())} "
+                "(drop the nodes' process keys, or use the wall clock)"
+            )
+
         if until_stopped:
             raise ConfigError(
                 f"{spec.source}: a launch in several processes runs until its nodes are "
@@ -435,11 +462,6 @@ async def run_launch(
         )
     if clock is None:
         clock = SimClock() if spec.clock == "sim" else WallClock()
-    if spec.device is not None and isinstance(clock, SimClock):
-        raise ConfigError(
-            f"{spec.source}: the [device] runs in real time; use the wall clock "
-            '(system.clock = "wall", no --sim)'
-        )
     policy = SupervisionPolicy(spec.strategy, spec.max_restarts, spec.window_s)  # type: ignore[arg-type]
     result = LaunchResult(duration_s=spec.duration_s, end=spec.end)
     system = ActorSystem(clock=clock, supervision=policy, auto_advance=isinstance(clock, SimClock))

@@ -181,8 +181,13 @@ class DeviceSpec(_Table, frozen=True, kw_only=True):
             against its schema when the file is read).
         settle_s: how long the node keeps running after the hand's script ends.
         events: timed tool switches, on the rig's time.
+        seed: the simulated rig's sensor-noise seed (None: the rig file's ``sim.seed``).
         process: the process it runs in; a process of its own (``"device"``)
             keeps the modeller's work off its cycle.
+
+    With ``system.clock = "sim"`` the device runs in simulated time (backend
+    ``sim`` only): the rig in lockstep, one cycle per period of the simulated
+    clock, as fast as the machine computes it (see :class:`visurf.nodes.DeviceNode`).
     """
 
     rig: Annotated[str, Meta(min_length=1)]
@@ -192,6 +197,7 @@ class DeviceSpec(_Table, frozen=True, kw_only=True):
     haptics: dict[str, Any] = msgspec.field(default_factory=dict)
     settle_s: Annotated[float, Meta(ge=0, le=1e4)] = 0.5
     events: tuple[SelectEvent, ...] = ()
+    seed: Annotated[int, Meta(ge=0)] | None = None
 
 
 class ProcessSpec(_Table, frozen=True, kw_only=True):
@@ -353,7 +359,11 @@ class _Hooks:
 
 
 def parse_launch(
-    data: Any, source: str = "<launch>", registry: ToolRegistry | None = None
+    data: Any,
+    source: str = "<launch>",
+    registry: ToolRegistry | None = None,
+    *,
+    folder: str | os.PathLike[str] | None = None,
 ) -> LaunchSpec:
     """Validate an already-parsed launch mapping.
 
@@ -362,6 +372,8 @@ def parse_launch(
         source: its name, for messages.
         registry: the tool registry that knows the tool kinds (default
             :func:`visurf.tools.default_registry`).
+        folder: resolve the forms' relative ``file`` and the device's ``rig``
+            against this folder (the launch file's); None leaves them as written.
 
     Raises:
         ConfigError: one line naming ``source``, the key's JSON path and the reason.
@@ -380,7 +392,40 @@ def parse_launch(
     )
     spec = msgspec.structs.replace(spec, _source=source)
     _check(spec, registry)
-    return spec
+    return spec if folder is None else _resolved(spec, Path(folder))
+
+
+def _resolved(spec: LaunchSpec, folder: Path) -> LaunchSpec:
+    """``spec`` with relative form files and rig resolved against ``folder``."""
+    forms = tuple(
+        msgspec.structs.replace(f, file=str((folder / f.file).resolve())) if f.file else f
+        for f in spec.forms
+    )
+    device = spec.device
+    if device is not None:
+        device = msgspec.structs.replace(device, rig=str((folder / device.rig).resolve()))
+    return msgspec.structs.replace(spec, forms=forms, device=device)
+
+
+def read_launch_data(path: str | os.PathLike[str]) -> tuple[Any, Path]:
+    """A launch file's data as parsed (``.toml``, ``.yaml`` or ``.yml``), and its path.
+
+    Raises:
+        ConfigError: a missing file or a syntax error (one line naming the file).
+    """
+    p = Path(path)
+    if not p.exists() and not p.suffix:
+        for suffix in (".toml", ".yaml", ".yml"):
+            if p.with_suffix(suffix).is_file():
+                p = p.with_suffix(suffix)
+                break
+    if p.exists():
+        check_file(p, LAUNCH, ConfigError)  # a folder or a FIFO is said so, whatever its name
+    if p.suffix.lower() not in (".toml", ".yaml", ".yml"):
+        raise ConfigError(
+            f"{p}: launch files are .toml, .yaml or .yml, not {p.suffix or 'no suffix'!r}"
+        )
+    return load_data(p, LAUNCH, ConfigError), p
 
 
 def _fail(source: str, path: str, reason: str) -> NoReturn:
@@ -436,8 +481,6 @@ def _check(spec: LaunchSpec, registry: ToolRegistry) -> None:
     if device is not None:
         _check_events(src, "$.device.events", device.events, tool_names, registry)
         merge_haptics(HapticsParams(), device.haptics, source=src, path="$.device.haptics")
-        if spec.clock == "sim":
-            _fail(src, "$.system.clock", 'a [device] runs in real time: use clock = "wall"')
         if spec.scripted:
             _fail(
                 src,
@@ -496,25 +539,5 @@ def load_launch(path: str | os.PathLike[str], registry: ToolRegistry | None = No
         ConfigError: for a missing file, a syntax error, an unknown key or a
             wrong value (one line naming the file, the key's path and the reason).
     """
-    p = Path(path)
-    if not p.exists() and not p.suffix:
-        for suffix in (".toml", ".yaml", ".yml"):
-            if p.with_suffix(suffix).is_file():
-                p = p.with_suffix(suffix)
-                break
-    if p.exists():
-        check_file(p, LAUNCH, ConfigError)  # a folder or a FIFO is said so, whatever its name
-    if p.suffix.lower() not in (".toml", ".yaml", ".yml"):
-        raise ConfigError(
-            f"{p}: launch files are .toml, .yaml or .yml, not {p.suffix or 'no suffix'!r}"
-        )
-    data = load_data(p, LAUNCH, ConfigError)
-    spec = parse_launch(data, str(p), registry)
-    forms = tuple(
-        msgspec.structs.replace(f, file=str((p.parent / f.file).resolve())) if f.file else f
-        for f in spec.forms
-    )
-    device = spec.device
-    if device is not None:
-        device = msgspec.structs.replace(device, rig=str((p.parent / device.rig).resolve()))
-    return msgspec.structs.replace(spec, forms=forms, device=device)
+    data, p = read_launch_data(path)
+    return parse_launch(data, str(p), registry, folder=p.parent)

@@ -34,7 +34,9 @@ class NodeLink:
     """The master's handle on one node: its remote node, layouts and heartbeat.
 
     Heartbeat fields are written on the Notifier thread (or the cycle thread in
-    direct receive) under :attr:`condition`.
+    direct receive) under :attr:`condition`; :attr:`heartbeat_at` is on
+    :attr:`clock` (the monotonic clock unless the master runs in simulated
+    time, see ``CanopenMaster.start_stepping``).
 
     Attributes:
         present: the node answered at boot (an optional node may not).
@@ -68,6 +70,7 @@ class NodeLink:
         self.condition = threading.Condition()
         self.nmt_state: int | None = None
         self.heartbeat_at = 0.0
+        self.clock: Callable[[], float] = time.monotonic
         self.bootups = 0
         self.bootups_handled = 0
         self.present = True
@@ -93,7 +96,7 @@ class NodeLink:
     def _on_heartbeat(self, state: int) -> None:
         with self.condition:
             self.nmt_state = state
-            self.heartbeat_at = time.monotonic()
+            self.heartbeat_at = self.clock()
             if state == _od.NMT_BOOTUP:
                 self.bootups += 1
             self.condition.notify_all()
@@ -104,8 +107,8 @@ class NodeLink:
             return self.condition.wait_for(predicate, timeout_s)
 
     def silent_s(self) -> float:
-        """Seconds since the node's last heartbeat."""
-        return time.monotonic() - self.heartbeat_at
+        """Seconds since the node's last heartbeat, on :attr:`clock`."""
+        return self.clock() - self.heartbeat_at
 
     def close(self) -> None:
         """Detach the remote node from the network."""

@@ -187,19 +187,22 @@ class CanopenMaster:
         for i, line in enumerate(warnings):
             self.engine.watch.note(f"recovered:{link.name}:{i}", line)
 
-    def step(self, wait_s: float = 1.0) -> DeviceSample:
-        """Run one cycle now on this thread (tests and tools; not with the clock running).
+    def step(self, wait_s: float = 1.0, *, start_s: float | None = None) -> DeviceSample:
+        """Run one cycle now on this thread (tests, tools, simulated time; not with the clock running).
 
         Args:
             wait_s: wait up to this long for the cycle's TPDOs, so stepping is
                 deterministic however loaded the machine is.
+            start_s: the cycle's start time, the sample's stamp (default: the
+                monotonic clock; a simulated run passes its simulated time).
 
         Raises:
             DeviceError: the clock thread is running.
         """
         if self._clock.running:
             raise DeviceError("step() while the cycle clock runs; stop the clock first")
-        sample = self.engine.run_cycle(self._step_index, time.monotonic(), wait_s)
+        start = time.monotonic() if start_s is None else start_s
+        sample = self.engine.run_cycle(self._step_index, start, wait_s)
         self._step_index += 1
         self._publish(sample)
         return sample
@@ -216,16 +219,33 @@ class CanopenMaster:
         put in lockstep: the callable it returns runs on the clock thread right
         after each SYNC, so the device side answers without a thread hand-off.
         """
+        self.start_stepping()
+        self._clock.start()
+
+    def start_stepping(self, *, simulated: bool = False) -> None:
+        """Lockstep and direct receive as under the clock thread, but no thread: :meth:`step` cycles.
+
+        For simulated time: each :meth:`step` then sends SYNC, has the
+        simulated rig answer on this thread and reads its TPDOs, with no
+        thread hand-off and no wall-clock wait. :meth:`stop_clock` undoes it.
+
+        Args:
+            simulated: the steps' ``start_s`` are simulated time: the simulated
+                rig beats on SYNCs and the heartbeat consumer counts the steps'
+                times, so no wall clock is left in the cycle.
+        """
         engine = self.engine
         start_lockstep = getattr(self.backend, "start_lockstep", None)
         if start_lockstep is not None and engine.service is None:
-            engine.service = start_lockstep()
+            engine.service = start_lockstep(beats_on_sync=True) if simulated else start_lockstep()
+            if simulated:
+                engine.time_heartbeats_by_cycle()
         if len(self._networks) == 1:
             for network in self._networks.values():
                 if network.notifier is not None:
                     network.notifier.stop(network.NOTIFIER_SHUTDOWN_TIMEOUT)
+                    network.notifier = None
             engine.direct_receive = True
-        self._clock.start()
 
     def stop_clock(self, *, restart_notifier: bool = True) -> None:
         """Stop the cycle clock thread and give the bus back to a Notifier (idempotent).
@@ -240,6 +260,8 @@ class CanopenMaster:
             stop_lockstep = getattr(self.backend, "stop_lockstep", None)
             if stop_lockstep is not None:
                 stop_lockstep()
+            if engine.heartbeats_by_cycle:
+                engine.time_heartbeats_by_monotonic()
         if engine is not None and engine.direct_receive:
             engine.direct_receive = False
             for network in self._networks.values():

@@ -97,6 +97,8 @@ class SimRig:
         self._sync_counts: dict[str, int] = {}
         self._lock = threading.Lock()
         self.lockstep = False
+        #: Heartbeats, and the devices' consumers, on SYNC time (see :meth:`start_lockstep`).
+        self.beats_on_sync = False
         self.heartbeat_clock = heartbeat_clock
         self._stop_watch = threading.Event()
         self._watch: threading.Thread | None = None
@@ -143,14 +145,23 @@ class SimRig:
             for name, node in self.nodes.items():
                 node.attach(self.networks[self._bus_of[name]])
             if self.heartbeat_clock is None:
-                self._stop_watch.clear()
-                self._watch = threading.Thread(
-                    target=self._watch_heartbeats, name="visurf-sim-heartbeat", daemon=True
-                )
-                self._watch.start()
+                self._start_heartbeat_watch()
         except BaseException:
             self.stop()
             raise
+
+    def _start_heartbeat_watch(self) -> None:
+        self._stop_watch.clear()
+        self._watch = threading.Thread(
+            target=self._watch_heartbeats, name="visurf-sim-heartbeat", daemon=True
+        )
+        self._watch.start()
+
+    def _stop_heartbeat_watch(self) -> None:
+        self._stop_watch.set()
+        watch, self._watch = self._watch, None
+        if watch is not None:
+            watch.join(1.0)
 
     def _watch_heartbeats(self) -> None:
         while not self._stop_watch.wait(self.HEARTBEAT_CHECK_S):
@@ -166,11 +177,8 @@ class SimRig:
 
     def stop(self) -> None:
         """Stop heartbeats and close the buses (idempotent)."""
-        self.lockstep = False
-        self._stop_watch.set()
-        watch, self._watch = self._watch, None
-        if watch is not None:
-            watch.join(1.0)
+        self.lockstep = self.beats_on_sync = False
+        self._stop_heartbeat_watch()
         for node in self.nodes.values():
             node.detach()
         for network in self.networks.values():
@@ -179,7 +187,7 @@ class SimRig:
 
     # -- lockstep service ------------------------------------------------------------
 
-    def start_lockstep(self) -> Callable[[], None]:
+    def start_lockstep(self, *, beats_on_sync: bool = False) -> Callable[[], None]:
         """Pause the rig's Notifier threads; frames are then serviced by :meth:`service`.
 
         The master's clock thread calls the returned :meth:`service` right after
@@ -188,6 +196,14 @@ class SimRig:
         that reads them changes. While in lockstep, nothing answers between
         services (an SDO answer waits for the next cycle).
 
+        Args:
+            beats_on_sync: the nodes' heartbeats go out on SYNCs (every producer
+                time's worth of cycles, before the TPDOs) instead of on canopen's
+                wall-clock timer, and the devices' heartbeat consumers count
+                SYNC time, checked on each SYNC (no watch thread): in simulated
+                time no wall clock is left on the bus, and a stall of the
+                machine cannot starve a heartbeat.
+
         Returns:
             :meth:`service`, to be called once per cycle after SYNC.
         """
@@ -195,14 +211,35 @@ class SimRig:
             if network.notifier is not None:
                 network.notifier.stop(network.NOTIFIER_SHUTDOWN_TIMEOUT)
                 network.notifier = None
+        if beats_on_sync:
+            self._stop_heartbeat_watch()
+            self.beats_on_sync = True
+            for node in self.nodes.values():
+                node.clock_heartbeats_by_sync(True)
+                with node.lock:  # the devices' consumers count SYNC time from now on
+                    node.clock = self._sync_clock
+                    node.heard = {}
         self.lockstep = True
         return self.service
+
+    def _sync_clock(self) -> float:
+        """Simulated time as the devices see it: the last SYNC's count times the cycle, s."""
+        return max(self._sync_counts.values(), default=0) * self.rig.cycle_s
 
     def stop_lockstep(self) -> None:
         """Give the rig's buses back to Notifier threads (idempotent)."""
         if not self.lockstep:
             return
         self.lockstep = False
+        if self.beats_on_sync:
+            self.beats_on_sync = False
+            for node in self.nodes.values():
+                node.clock_heartbeats_by_sync(False)
+                with node.lock:
+                    node.clock = self.heartbeat_clock
+                    node.heard = {}
+            if self.heartbeat_clock is None:
+                self._start_heartbeat_watch()
         for network in self.networks.values():
             if network.bus is not None and network.notifier is None:
                 network.notifier = can.Notifier(
@@ -344,6 +381,9 @@ class SimRig:
             if sensor is not None and not sensor.silent:
                 sensor.step(force, torque, rotation_matrix(q[3], q[4], q[5]))
             for node in on_bus:
+                node.beat_on_sync(count, self.rig.cycle_s)
+                if self.beats_on_sync:  # the devices' consumers, on SYNC time
+                    node.check_heartbeats()
                 node.send_tpdos(t_s)
 
         return on_sync
