@@ -51,7 +51,7 @@ from visurf.actors import (
     introspect,
 )
 from visurf.errors import ProcessError
-from visurf.launch._process import SUPERVISOR, spec_to_data
+from visurf.launch._process import READY_TIMEOUT_S, SUPERVISOR, spec_to_data
 from visurf.launch._run import LaunchResult, ProcessOutcome, spawn_observers
 from visurf.launch._spec import LaunchSpec
 from visurf.messages import FormState
@@ -210,6 +210,16 @@ async def run_processes(
                 loop.add_signal_handler(signal.SIGINT, stop.set)
             try:
                 spawn_observers(system, spec, result, record_path, foxglove)
+                running = asyncio.Event()  # a pose source started: the run proper began
+                watch = system.bus.subscribe(
+                    names.PROCESSES,
+                    QoS(256),
+                    notify=lambda sub: (
+                        running.set()
+                        if any(s.state in ("running", "done") for s in sub.drain())
+                        else None
+                    ),
+                )
                 for child in children.values():
                     child.forms = [
                         system.bus.subscribe(names.form_state(f.id), QoS.latest())
@@ -218,7 +228,10 @@ async def run_processes(
                     await _start_child(child, spec, folder)
                 if on_started is not None:
                     on_started(system)
-                result.reason = await _supervise(spec, children, folder, stop, policy, result)
+                result.reason = await _supervise(
+                    spec, children, folder, stop, policy, result, running
+                )
+                system.bus.unsubscribe(watch)
                 for child in children.values():
                     _end_input(child)
                 await asyncio.gather(*(_reap(c) for c in children.values()))
@@ -251,33 +264,47 @@ async def _supervise(
     stop: asyncio.Event,
     policy: SupervisionPolicy,
     result: LaunchResult,
+    running: asyncio.Event,
 ) -> str:
-    """Wait until every child ended as it should, a stop, the cap or a fatal death."""
+    """Wait until every child ended as it should, a stop, the cap or a fatal death.
+
+    The ``system.duration_s`` cap counts from ``running`` (a pose source
+    started, every process warm), as in one process: start-up, cold kernel
+    compilation above all (tens of seconds on a fresh install), is not the run's.
+    :data:`READY_TIMEOUT_S` bounds the wait for it.
+    """
     loop = asyncio.get_running_loop()
-    deadline = None if spec.duration_s is None else loop.time() + spec.duration_s
+    deadline: float | None = None
+    start_by = loop.time() + READY_TIMEOUT_S
     stopper = asyncio.ensure_future(stop.wait())
     try:
         while True:
-            running = {
+            if deadline is None and spec.duration_s is not None and running.is_set():
+                deadline = loop.time() + spec.duration_s
+            alive = {
                 asyncio.ensure_future(c.proc.wait()): c
                 for c in children.values()
                 if c.proc is not None and c.proc.returncode is None
             }
-            if not running:
+            if not alive:
                 return "done"
-            timeout = None if deadline is None else max(0.0, deadline - loop.time())
+            started = asyncio.ensure_future(running.wait())
+            end = deadline if deadline is not None else start_by
             finished, _ = await asyncio.wait(
-                {*running, stopper}, timeout=timeout, return_when=asyncio.FIRST_COMPLETED
+                {*alive, stopper, *([started] if deadline is None else [])},
+                timeout=max(0.0, end - loop.time()),
+                return_when=asyncio.FIRST_COMPLETED,
             )
-            for fut in running:
+            for fut in (*alive, started):
                 if fut not in finished:
                     fut.cancel()
             if stopper in finished:
                 return "stopped"
             if not finished:
                 return "duration"
+            finished.discard(started)
             for fut in finished:
-                child = running[fut]
+                child = alive[fut]
                 for task in child.tasks:  # the outcome line and the last log lines
                     with contextlib.suppress(Exception):
                         await asyncio.wait_for(task, 2.0)
