@@ -288,11 +288,12 @@ async def _supervise(
             }
             if not alive:
                 return "done"
+            waiting = not running.is_set()  # for the start: bounded by start_by
             started = asyncio.ensure_future(running.wait())
-            end = deadline if deadline is not None else start_by
+            end = start_by if waiting else deadline  # None: no cap once running
             finished, _ = await asyncio.wait(
-                {*alive, stopper, *([started] if deadline is None else [])},
-                timeout=max(0.0, end - loop.time()),
+                {*alive, stopper, *([started] if waiting else [])},
+                timeout=None if end is None else max(0.0, end - loop.time()),
                 return_when=asyncio.FIRST_COMPLETED,
             )
             for fut in (*alive, started):
