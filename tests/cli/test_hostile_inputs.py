@@ -215,3 +215,46 @@ def test_ctrl_c_at_any_moment_is_130_and_one_line(
         from visurf.recording import recording_info
 
         assert recording_info(out / "r.mcap").messages > 0  # closed, readable
+
+
+# A Ctrl-C that lands inside a third-party import is lost or garbled there (importlib's
+# module-lock callback swallows it and the run then goes on to exit 0; numba turns it into
+# an ImportError or a RuntimeError; found at 0.35-0.38 s into `visurf launch`, where the
+# command modules load numba). So the start-up handler stays until the arguments are parsed.
+CTRL_C_IN_IMPORTS = """
+import os, signal, sys, time
+import visurf.__main__ as script
+import visurf.cli as cli
+
+build = cli.build_parser
+
+def interrupted_while_importing():
+    try:  # a package that loses a Ctrl-C while it loads, as importlib's lock callback does
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(0.2)
+    except BaseException:
+        pass
+    return build()
+
+cli.build_parser = interrupted_while_importing
+sys.argv = ["visurf", "launch", sys.argv[1]]
+script.entry()
+"""
+
+
+def test_ctrl_c_while_the_command_modules_load_ends_at_once(tmp_path: Path) -> None:
+    import subprocess
+    import sys
+
+    run_file = tmp_path / "run.toml"
+    run_file.write_text(WALL_CLOCK_RUN.replace("t_s = 60.0", "t_s = 1.0"), encoding="utf-8")
+    done = subprocess.run(
+        [sys.executable, "-c", CTRL_C_IN_IMPORTS, str(run_file)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        cwd=tmp_path,
+    )
+    assert done.returncode == 130, done.stderr
+    assert done.stderr.strip().splitlines() == ["visurf: interrupted"]
+    assert done.stdout == ""  # the run never started

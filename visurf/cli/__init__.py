@@ -30,7 +30,7 @@ import os
 import signal
 import sys
 import threading
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from types import FrameType
 from typing import Any
 
@@ -92,9 +92,18 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def main(argv: Sequence[str] | None = None) -> int:
+def main(
+    argv: Sequence[str] | None = None, *, on_parsed: Callable[[], object] | None = None
+) -> int:
     """Run the ``visurf`` command; returns the process exit code (never raises but
-    ``SystemExit`` from ``--help``/usage errors, which carries 0 or 2)."""
+    ``SystemExit`` from ``--help``/usage errors, which carries 0 or 2).
+
+    Args:
+        argv: the arguments (default ``sys.argv[1:]``).
+        on_parsed: called once every command module is imported and the
+            arguments are parsed, just before the command runs (the console
+            script hands Ctrl-C to the command there).
+    """
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv or os.environ.get(DEBUG_ENV, "") not in ("", "0")
     command = next((a for a in argv if not a.startswith("-")), "")
@@ -103,6 +112,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             parser = build_parser()
             args = parser.parse_args(argv)
             command = args.command
+            if on_parsed is not None:
+                on_parsed()
             _configure_logging(args.verbose, debug)
             return int(args.func(args))
         except KeyboardInterrupt:
@@ -118,8 +129,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             return code
 
 
-def entry() -> None:
-    """The console script: :func:`main`, then exit at once with its code.
+def entry(*, on_parsed: Callable[[], object] | None = None) -> None:
+    """The console script: :func:`main` (``on_parsed`` passed on), then exit at once
+    with its code.
 
     The job has closed its files and ended its threads when ``main``
     returns; the interpreter's own shutdown (atexit handlers, module teardown)
@@ -129,7 +141,7 @@ def entry() -> None:
     waiting) are ended here, as that shutdown would have: none outlives the
     command holding its output open.
     """
-    code = main()
+    code = main(on_parsed=on_parsed)
     signal.signal(signal.SIGINT, _interrupted_at_exit)
     _end_children()
     for stream in (sys.stdout, sys.stderr):
