@@ -8,6 +8,7 @@ deterministically on a :class:`SimClock` without a single real sleep.
 from __future__ import annotations
 
 import asyncio
+import collections
 import contextlib
 import heapq
 import itertools
@@ -18,6 +19,10 @@ from typing import Protocol, TypeVar, runtime_checkable
 logger = logging.getLogger(__name__)
 
 T = TypeVar("T")
+
+#: How long :meth:`SimClock.run_auto` sleeps in real time while the clock is held
+#: (a worker thread boots a device) or nothing is timed, s: the GIL goes to the thread.
+HELD_POLL_S = 0.0005
 
 
 @runtime_checkable
@@ -91,14 +96,15 @@ class SimClock:
 
     Time advances either explicitly with :meth:`advance` or automatically
     while :meth:`run_auto` is running: whenever every task is waiting on the
-    clock (the loop has had ``idle_yields`` turns with no timer due), the
-    clock jumps to the earliest pending deadline. With no I/O in play this is
-    deterministic: the same program produces the same interleaving.
+    clock (the event loop has nothing else to run), the clock jumps to the
+    earliest pending deadline. With no I/O in play this is deterministic: the
+    same program produces the same interleaving.
 
     Args:
         start_s: the initial time, seconds.
-        idle_yields: event-loop turns to wait before deciding the system is
-            idle and jumping forward.
+        idle_yields: event-loop turns :meth:`advance` gives woken tasks between
+            timers (and :meth:`run_auto` waits, on an event loop whose ready
+            queue it cannot see, before deciding the system is idle).
     """
 
     def __init__(self, start_s: float = 0.0, idle_yields: int = 20) -> None:
@@ -109,6 +115,7 @@ class SimClock:
         self._heap: list[tuple[float, int, asyncio.Future[None]]] = []
         self._counter = itertools.count()
         self._holds = 0
+        self._quiet_waiters: list[asyncio.Future[None]] = []
 
     @contextlib.contextmanager
     def held(self) -> Iterator[None]:
@@ -184,18 +191,77 @@ class SimClock:
             await self._settle()
         self._now_s = end_s
 
+    async def quiet(self) -> None:
+        """Wait until :meth:`run_auto` next finds the loop with nothing to run.
+
+        Resolves before time moves on from that point, once per point: a
+        waiter that waits again is told at the next point, after the jump.
+        For code that must see the system at rest (``ActorSystem.wait_idle``)
+        without spinning beside the clock, which would keep the loop busy.
+        Only :meth:`run_auto` resolves it (every waiter, too, when it ends):
+        await it only while that runs or is about to.
+        """
+        fut: asyncio.Future[None] = asyncio.get_running_loop().create_future()
+        self._quiet_waiters.append(fut)
+        await fut
+
+    def _tell_quiet(self) -> bool:
+        waiters, self._quiet_waiters = self._quiet_waiters, []
+        told = False
+        for fut in waiters:
+            if not fut.done():
+                fut.set_result(None)
+                told = True
+        return told
+
     async def run_auto(self, activity: Callable[[], int] | None = None) -> None:
         """Advance time whenever the program is idle, forever (cancel to stop).
 
+        Idle is exact: the event loop has no callback or task step ready but
+        this one, so every chain of messages, futures and task wake-ups has run
+        to its end before time moves on, however many loop turns it takes.
+        While :meth:`held`, or with no timer pending, it polls in real time
+        (:data:`HELD_POLL_S`), leaving the GIL to the threads that hold it.
+
         Args:
             activity: a counter that grows whenever the program does something
-                (messages handled, published); time only jumps after
-                ``idle_yields`` loop turns in which it did not change, so a
-                chain of messages completes before time moves on.
+                (messages handled, published); used only on an event loop
+                whose ready queue is not visible (not asyncio's own loops):
+                time then jumps after ``idle_yields`` loop turns in which the
+                counter did not change.
 
         Run it as a task of the system's TaskGroup (``ActorSystem(clock=SimClock(),
         auto_advance=True)`` does that).
         """
+        loop = asyncio.get_running_loop()
+        ready = getattr(loop, "_ready", None)  # asyncio.BaseEventLoop's queue of ready handles
+        try:
+            if not isinstance(ready, collections.deque):
+                await self._run_auto_counting(activity)
+                return
+            told = False
+            while True:
+                await asyncio.sleep(0)
+                if ready:
+                    continue  # something else runs this turn or the next: not idle
+                if self._holds:
+                    await asyncio.sleep(HELD_POLL_S)
+                    continue
+                if not told and self._tell_quiet():
+                    told = True  # the waiters look first; time moves at the next quiet point
+                    continue
+                nxt = self._next_deadline()
+                if nxt is None:
+                    await asyncio.sleep(HELD_POLL_S)  # nothing timed: a thread or a stop comes
+                    told = False
+                    continue
+                self._now_s = max(self._now_s, nxt)
+                self._fire_due()
+                told = False
+        finally:
+            self._tell_quiet()
+
+    async def _run_auto_counting(self, activity: Callable[[], int] | None) -> None:
         last = activity() if activity is not None else 0
         while True:
             quiet = 0
@@ -204,8 +270,11 @@ class SimClock:
                 now = activity() if activity is not None else 0
                 quiet = quiet + 1 if now == last else 0
                 last = now
+            if self._holds:
+                continue
+            self._tell_quiet()
             nxt = self._next_deadline()
-            if nxt is None or self._holds:
+            if nxt is None:
                 continue
             self._now_s = max(self._now_s, nxt)
             self._fire_due()

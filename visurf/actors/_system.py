@@ -355,7 +355,9 @@ class ActorSystem:
         """Wait until every actor is idle for ``settle_turns`` loop turns in a row.
 
         With a :class:`SimClock` and ``auto_advance`` pending timers (e.g. a
-        scripted trajectory) keep the system busy until they are done.
+        scripted trajectory) keep the system busy until they are done; idle is
+        then checked where the clock finds the loop with nothing to run (see
+        :meth:`SimClock.quiet`), and ``settle_turns`` is not used.
 
         Raises:
             AskTimeoutError: if the system is still busy after ``timeout_s``
@@ -363,19 +365,34 @@ class ActorSystem:
             ActorError: if the system stopped because of a failure meanwhile.
         """
         start_s = self.clock.now_s()
-        pause_s = 0.0 if isinstance(self.clock, SimClock) else 0.0005
+        clock = self.clock
+        # exact: looked at only where the loop has nothing to run, never spinning beside
+        # the clock (a spinning task would keep the loop busy and time from moving)
+        while isinstance(clock, SimClock) and self._clock_task is not None:
+            if self._clock_task.done():
+                break  # the system is closing: nothing tells the waiters any more
+            await clock.quiet()
+            if self._check_ended(start_s, timeout_s) or self.is_idle():
+                return
+        pause_s = 0.0 if isinstance(clock, SimClock) else 0.0005
         quiet = 0
         while quiet < settle_turns:
             await asyncio.sleep(pause_s if quiet == 0 else 0)
-            if self._stopping and self._fatal is None:
-                return  # stopped on request (Ctrl-C, stop()): nothing more will happen
-            if self._fatal is not None:
-                raise ActorError(
-                    f"system stopped: actor {self._fatal.actor!r} failed: {self._fatal.error}"
-                ) from self._fatal.error
-            if self.clock.now_s() - start_s > timeout_s:
-                raise AskTimeoutError(f"the system was still busy after {timeout_s} s")
+            if self._check_ended(start_s, timeout_s):
+                return
             quiet = quiet + 1 if self.is_idle() else 0
+
+    def _check_ended(self, start_s: float, timeout_s: float) -> bool:
+        """For :meth:`wait_idle`: True if stopped on request; raises its errors."""
+        if self._stopping and self._fatal is None:
+            return True  # stopped on request (Ctrl-C, stop()): nothing more will happen
+        if self._fatal is not None:
+            raise ActorError(
+                f"system stopped: actor {self._fatal.actor!r} failed: {self._fatal.error}"
+            ) from self._fatal.error
+        if self.clock.now_s() - start_s > timeout_s:
+            raise AskTimeoutError(f"the system was still busy after {timeout_s} s")
+        return False
 
     def activity(self) -> int:
         """A counter that grows with every message handled or published (for SimClock)."""
