@@ -258,3 +258,29 @@ def test_ctrl_c_while_the_command_modules_load_ends_at_once(tmp_path: Path) -> N
     assert done.returncode == 130, done.stderr
     assert done.stderr.strip().splitlines() == ["visurf: interrupted"]
     assert done.stdout == ""  # the run never started
+
+
+EDS = Path(__file__).resolve().parents[1] / "data" / "eds" / "cia404_ft_sensor.eds"
+
+
+def test_a_reader_that_goes_away_ends_the_command_quietly(tmp_path: Path) -> None:
+    # `visurf can eds check X | head -1`: the reader has gone before the report is written
+    import os
+    import subprocess
+    import sys
+
+    read_end, write_end = os.pipe()
+    os.close(read_end)
+    try:
+        done = subprocess.run(
+            [sys.executable, "-m", "visurf", "can", "eds", "check", str(EDS)],
+            stdout=write_end,
+            stderr=subprocess.PIPE,
+            text=True,
+            timeout=60,
+            cwd=tmp_path,
+        )
+    finally:
+        os.close(write_end)
+    assert done.returncode == 141  # as the shell reports a program ended by SIGPIPE
+    assert done.stderr == ""

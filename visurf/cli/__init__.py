@@ -27,6 +27,7 @@ import errno
 import importlib
 import logging
 import os
+import select
 import signal
 import sys
 import threading
@@ -56,6 +57,9 @@ EXIT_OK = 0
 EXIT_FAILED = 1
 EXIT_USAGE = 2
 EXIT_INTERRUPTED = 130
+#: The reader of the output went away (``visurf info rec.mcap | head``): ended
+#: quietly, as a program that SIGPIPE ends is reported by the shell (128 + 13).
+EXIT_OUTPUT_CLOSED = 141
 #: Set to 1 for tracebacks, as ``--debug`` does.
 DEBUG_ENV = "VISURF_DEBUG"
 
@@ -122,6 +126,8 @@ def main(
         except SystemExit:
             raise
         except BaseException as err:  # every other ending is one line and a code
+            if isinstance(err, BrokenPipeError) and _stdout_closed():
+                return EXIT_OUTPUT_CLOSED
             code, line = classify(err)
             if debug:
                 logging.getLogger("visurf").exception("visurf %s failed", command)
@@ -249,6 +255,23 @@ def _end_children() -> None:
     multiprocessing.util._exit_function()  # type: ignore[attr-defined]
 
 
+def _stdout_closed() -> bool:
+    """Whether standard output is a pipe whose reader is gone; if so, it now goes to
+    /dev/null, so the flush on the way out cannot fail again."""
+    try:
+        fd = sys.stdout.fileno()
+        poll = select.poll()
+        poll.register(fd, select.POLLOUT)
+        gone = any(events & select.POLLERR for _, events in poll.poll(0))
+        if gone:
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, fd)
+            os.close(devnull)
+        return gone
+    except (OSError, ValueError, AttributeError):  # no real stdout (a test's capture)
+        return False
+
+
 def _interrupted_at_exit(signum: int, frame: FrameType | None) -> None:
     print("visurf: interrupted", file=sys.stderr)
     os._exit(EXIT_INTERRUPTED)
@@ -259,6 +282,7 @@ __all__ = [
     "EXIT_FAILED",
     "EXIT_INTERRUPTED",
     "EXIT_OK",
+    "EXIT_OUTPUT_CLOSED",
     "EXIT_USAGE",
     "SUBCOMMANDS",
     "build_parser",
