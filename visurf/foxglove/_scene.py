@@ -355,15 +355,7 @@ class SceneEncoder:
             ),
             normals=mesh.normals.reshape(-1, 3),
         )
-        fm = self._fm
-        model = fm.ModelPrimitive(
-            pose=_pose(fm),
-            scale=fm.Vector3(x=1.0, y=1.0, z=1.0),
-            color=_color(fm, SURFACE_COLOR),
-            override_color=False,
-            media_type=MEDIA_TYPE,
-            data=glb,
-        )
+        model = self._model(glb, SURFACE_COLOR)
         lines = []
         if mesh.region:
             lift = OUTLINE_LIFT_REL * float(np.linalg.norm(hi - lo))
@@ -373,29 +365,27 @@ class SceneEncoder:
         # the net as line segments in a GLB: numpy to bytes, no message per control point
         n_u, n_v = ctrl.shape[:2]
         net_glb = glb_mesh(ctrl.reshape(-1, 3), (Part(_net_indices(n_u, n_v), NET_COLOR, "lines"),))
-        net_model = fm.ModelPrimitive(
-            pose=_pose(fm),
-            scale=fm.Vector3(x=1.0, y=1.0, z=1.0),
-            color=_color(fm, NET_COLOR),
-            override_color=False,
-            media_type=MEDIA_TYPE,
-            data=net_glb,
-        )
+        net_model = self._model(net_glb, NET_COLOR)
         net = self._entity(f"net/{fid}", stamp_s, models=[net_model])
         return self._update(body), self._update(net)
+
+    def _model(self, glb: bytes, color: Rgba) -> Any:
+        """A GLB model at the frame's origin, drawn in its own colours (``color`` as a fallback)."""
+        fm = self._fm
+        return fm.ModelPrimitive(
+            pose=_pose(fm),
+            scale=fm.Vector3(x=1.0, y=1.0, z=1.0),
+            color=_color(fm, color),
+            override_color=False,
+            media_type=MEDIA_TYPE,
+            data=glb,
+        )
 
     def _tool(self, spec: dict[str, Any], stamp_s: float) -> Any:
         fm = self._fm
         verts, faces = tool_mesh(spec)
         glb = glb_mesh(verts, (Part(faces, TOOL_COLOR),))
-        model = fm.ModelPrimitive(
-            pose=_pose(fm),
-            scale=fm.Vector3(x=1.0, y=1.0, z=1.0),
-            color=_color(fm, TOOL_COLOR),
-            override_color=False,
-            media_type=MEDIA_TYPE,
-            data=glb,
-        )
+        model = self._model(glb, TOOL_COLOR)
         metadata = [fm.KeyValuePair(key="kind", value=str(spec.get("kind", "")))]
         entity = self._entity(
             "tool",
